@@ -1,0 +1,144 @@
+"""The ``c2ftp`` console script. Subcommands that need torch import it lazily."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+class MissingExtra(SystemExit):
+    pass
+
+
+def need_torch(what: str) -> None:
+    try:
+        import torch  # noqa: F401
+    except ImportError:
+        raise MissingExtra(f"c2ftp {what} needs PyTorch, which the base (runtime-only) install "
+                           "does not include: pip install 'c2ftp[train]'") from None
+
+
+def _prepare(a):
+    from c2ftp.data.prepare import prepare
+    s = prepare(a.source, a.paths, Path(a.out), split=a.split, show_progress=not a.quiet)
+    print(json.dumps({k: v["samples"] for k, v in s["splits"].items()}))
+    print(f"wrote {a.out} in {s['seconds']:.1f} s")
+
+
+def _train(a):
+    need_torch("train")
+    from c2ftp.training.cli import run_train
+    run_train(a)
+
+
+def _evaluate(a):
+    from c2ftp.evaluation.cli import run_evaluate
+    run_evaluate(a)
+
+
+def _export(a):
+    need_torch("export")
+    from c2ftp_export.cli import run_export
+    run_export(a)
+
+
+def _predict(a):
+    from c2ftp.demo import run_predict
+    run_predict(a)
+
+
+def _demo(a):
+    from c2ftp.demo import run_demo
+    run_demo(a)
+
+
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="c2ftp", description="C2F-TP Edge: coarse-to-fine "
+                                "diffusion trajectory prediction, torch-free runtime.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    s = sub.add_parser("prepare", help="recordings -> train/val/test sample sets (.npz)")
+    s.add_argument("--source", required=True, choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
+    s.add_argument("paths", nargs="+", help="files or directories of the source")
+    s.add_argument("--out", required=True, help="output directory")
+    s.add_argument("--split", default="by-vehicle", choices=["by-vehicle", "all"])
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=_prepare)
+
+    s = sub.add_parser("train", help="train a stage (needs the train extra)")
+    s.add_argument("stage", choices=["coarse", "denoiser", "joint", "vlstm"])
+    s.add_argument("--data", required=True, nargs="+", help="prepared directories (train.npz, val.npz)")
+    s.add_argument("--preset", default="edge", choices=["edge", "reference"])
+    s.add_argument("--out", required=True, help="run directory")
+    s.add_argument("--init", help="for joint: run directory with coarse.pt and denoiser.pt")
+    s.add_argument("--epochs", type=int, help="override the preset's epoch count")
+    s.add_argument("--batch-size", type=int)
+    s.add_argument("--max-train-samples", type=int, help="subsample the training set")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--resume", action="store_true", help="continue from RUN_DIR/<stage>.last.pt")
+    s.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=_train)
+
+    s = sub.add_parser("evaluate", help="metrics on a test split (checkpoint or bundle)")
+    g = s.add_mutually_exclusive_group(required=True)
+    g.add_argument("--checkpoint", help="run directory with coarse.pt, denoiser.pt, vlstm.pt")
+    g.add_argument("--bundle", help="ONNX bundle directory (runtime, no torch)")
+    s.add_argument("--data", nargs="+", help="prepared .npz file(s)")
+    s.add_argument("--source", choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
+    s.add_argument("paths", nargs="*", help="raw files for --source")
+    s.add_argument("--steps", type=int, default=10)
+    s.add_argument("--k", type=int, default=20)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--json", help="write the metrics JSON here")
+    s.add_argument("--plot", help="write a PNG of a few test cases here")
+    s.add_argument("--vlstm", help="vlstm.pt for the learned baseline (bundle mode; needs torch)")
+    s.set_defaults(func=_evaluate)
+
+    s = sub.add_parser("export", help="checkpoint -> ONNX bundle (needs the train extra)")
+    s.add_argument("--checkpoint", required=True)
+    s.add_argument("--out", required=True)
+    s.add_argument("--check", action="store_true", help="torch vs onnxruntime parity report")
+    s.add_argument("--metrics", help="evaluation JSON to record in the manifest")
+    s.add_argument("--data", help="prepared .npz for the parity check (default: synthetic)")
+    s.set_defaults(func=_export)
+
+    s = sub.add_parser("predict", help="predict from a prepared .npz or a raw track CSV")
+    s.add_argument("--bundle", default=None, help="bundle directory (default: the shipped edge bundle)")
+    s.add_argument("--input", required=True)
+    s.add_argument("--out", required=True, help="output .npz")
+    s.add_argument("--steps", type=int, default=10)
+    s.add_argument("--k", type=int, default=20)
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--threads", type=int, default=None)
+    s.set_defaults(func=_predict)
+
+    s = sub.add_parser("demo", help="the shipped bundle on the shipped NGSIM sample")
+    s.add_argument("--bundle", default=None)
+    s.add_argument("--out", default="demo_out", help="directory for the PNG and JSON")
+    s.add_argument("--repeats", type=int, default=20, help="latency calls per tau")
+    s.set_defaults(func=_demo)
+    return p
+
+
+def main(argv=None) -> int:
+    p = build_parser()
+    a = p.parse_args(argv)
+    if not getattr(a, "func", None):
+        p.print_help()
+        return 0
+    from c2ftp.data.tracks import DataFormatError
+    from c2ftp_runtime.errors import C2FTPError
+    try:
+        a.func(a)
+    except (DataFormatError, C2FTPError, FileNotFoundError) as e:
+        print(f"c2ftp {a.command}: error: {e}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
