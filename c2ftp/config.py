@@ -1,0 +1,113 @@
+"""Presets: frozen dataclass configs saved inside every checkpoint (DESIGN.md §4)."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields, replace
+
+
+class ConfigError(ValueError):
+    pass
+
+
+def _strict(cls, d: dict):
+    allowed = {f.name for f in fields(cls)}
+    unknown = set(d) - allowed
+    if unknown:
+        raise ConfigError(f"{cls.__name__}: unknown keys {sorted(unknown)}; allowed {sorted(allowed)}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    # coarse stage (spatial-temporal interaction module)
+    embed_dim: int = 32
+    enc_dim: int = 64
+    attn_heads: int = 4
+    attn_head_dim: int = 48
+    wave_mlp_ratio: int = 4
+    dec_dim: int = 64
+    num_lat: int = 3
+    num_lon: int = 2
+    # refinement stage: context encoder
+    ctx_dim: int = 256
+    ctx_heads: int = 2
+    ctx_ff_dim: int = 256
+    ctx_layers: int = 2
+    # refinement stage: noise estimator
+    eps_dim: int = 512
+    eps_heads: int = 2
+    eps_ff_dim: int = 512
+    eps_layers: int = 2
+    eps_head_dims: tuple = (256, 128)
+    # diffusion
+    num_diffusion_steps: int = 100
+    beta_start: float = 1e-4
+    beta_end: float = 5e-2
+    k: int = 20
+    eta: float = 0.0
+
+    @property
+    def num_modes(self) -> int:
+        return self.num_lat * self.num_lon
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    batch_size: int = 128
+    samples_per_epoch: int = 0  # 0: the whole training split each epoch
+    coarse_epochs: int = 8
+    coarse_mse_epochs: int = 2
+    coarse_lr: float = 1e-3
+    denoiser_epochs: int = 30
+    denoiser_lr: float = 1e-3
+    denoiser_noise_draws: int = 4
+    joint_epochs: int = 4
+    joint_lr: float = 5e-4
+    joint_steps: int = 10
+    joint_k: int = 20
+    joint_samples_per_epoch: int = 0
+    vlstm_epochs: int = 8
+    vlstm_lr: float = 1e-3
+    lr_decay_every: int = 10  # epochs
+    lr_decay: float = 0.5
+    grad_clip: float = 10.0
+    weight_decay: float = 0.0
+
+
+@dataclass(frozen=True)
+class Preset:
+    name: str
+    model: ModelConfig = field(default_factory=ModelConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @staticmethod
+    def from_dict(d: dict) -> "Preset":
+        extra = set(d) - {"name", "model", "train"}
+        if extra:
+            raise ConfigError(f"Preset: unknown keys {sorted(extra)}")
+        return Preset(name=d["name"], model=_strict(ModelConfig, d.get("model", {})),
+                      train=_strict(TrainConfig, d.get("train", {})))
+
+
+REFERENCE = Preset(name="reference")
+EDGE = Preset(
+    name="edge",
+    model=ModelConfig(ctx_dim=64, ctx_heads=2, ctx_ff_dim=128, eps_dim=64, eps_heads=2,
+                      eps_ff_dim=128, eps_head_dims=(64, 32)),
+    train=TrainConfig(samples_per_epoch=20000, coarse_epochs=8, denoiser_epochs=20,
+                      joint_epochs=3, joint_samples_per_epoch=6000),
+)
+PRESETS = {"reference": REFERENCE, "edge": EDGE}
+
+
+def get_preset(name: str) -> Preset:
+    if name not in PRESETS:
+        raise ConfigError(f"preset {name!r}; expected one of {sorted(PRESETS)}")
+    return PRESETS[name]
+
+
+def with_overrides(p: Preset, **train_overrides) -> Preset:
+    kw = {k: v for k, v in train_overrides.items() if v is not None}
+    return replace(p, train=replace(p.train, **kw)) if kw else p

@@ -1,0 +1,38 @@
+"""Conditioning layers of the noise estimator."""
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+
+class ConcatSquashLinear(nn.Module):
+    """out = Linear(x) * sigmoid(Linear_g(c)) + Linear_b(c), c broadcast over x's middle axes."""
+
+    def __init__(self, in_dim: int, out_dim: int, cond_dim: int):
+        super().__init__()
+        self.layer = nn.Linear(in_dim, out_dim)
+        self.gate = nn.Linear(cond_dim, out_dim)
+        self.bias = nn.Linear(cond_dim, out_dim, bias=False)
+
+    def forward(self, x, c):
+        """x [B, ..., in_dim]; c [B, cond_dim]."""
+        shape = (c.shape[0],) + (1,) * (x.dim() - 2) + (-1,)
+        return self.layer(x) * torch.sigmoid(self.gate(c)).view(shape) + self.bias(c).view(shape)
+
+
+def sinusoidal_positions(length: int, dim: int) -> torch.Tensor:
+    """[length, dim] fixed sinusoidal position encoding (Vaswani et al. 2017)."""
+    pos = torch.arange(length, dtype=torch.float32)[:, None]
+    freq = torch.exp(torch.arange(0, dim, 2, dtype=torch.float32) * (-math.log(10000.0) / dim))
+    pe = torch.zeros(length, dim)
+    pe[:, 0::2] = torch.sin(pos * freq)
+    pe[:, 1::2] = torch.cos(pos * freq[: dim // 2])
+    return pe
+
+
+def time_embedding(beta: torch.Tensor) -> torch.Tensor:
+    """[B] -> [B, 3]: [beta, sin beta, cos beta] (DESIGN.md §3)."""
+    b = beta[:, None]
+    return torch.cat([b, torch.sin(b), torch.cos(b)], dim=-1)

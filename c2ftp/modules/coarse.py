@@ -1,0 +1,99 @@
+"""Coarse stage: the spatial-temporal interaction module (DESIGN.md §2).
+
+Outputs for every one of the 6 maneuver modes (m = lat * num_lon + lon) a bivariate
+Gaussian per future step, ``[B, 6, 25, 5]`` = (mu_x, mu_y, sigma_x, sigma_y, rho), with
+sigma a standard deviation, plus P(lat) [B, 3] and P(lon) [B, 2].
+"""
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from c2ftp.config import ModelConfig
+from c2ftp.layers.attention import MultiHeadSelfAttention
+from c2ftp.layers.wave_mlp import WaveBlock
+from c2ftp_runtime.featurize import DEFAULT_SPEC, FeatureSpec
+
+
+class MotionEncoder(nn.Module):
+    """Shared Linear(2 -> embed) + ELU, LSTM(embed -> enc) over the history, all steps kept."""
+
+    def __init__(self, embed_dim: int, enc_dim: int):
+        super().__init__()
+        self.embed = nn.Sequential(nn.Linear(2, embed_dim), nn.ELU())
+        self.lstm = nn.LSTM(embed_dim, enc_dim, batch_first=True)
+
+    def forward(self, tracks):  # [N, T_h, 2] -> [N, T_h, enc]
+        return self.lstm(self.embed(tracks))[0]
+
+
+class CoarseModule(nn.Module):
+    def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
+        super().__init__()
+        self.cfg, self.spec = cfg, spec
+        self.dense_neighbours = False  # True for ONNX export: same result, static shapes
+        d = cfg.enc_dim
+        self.encoder = MotionEncoder(cfg.embed_dim, d)
+        self.wave = WaveBlock(d, spec.grid_rows, spec.grid_cols, cfg.wave_mlp_ratio)
+        self.temporal = MultiHeadSelfAttention(d, cfg.attn_heads, cfg.attn_head_dim, out_dim=d)
+        self.glu = nn.Sequential(nn.Linear(d, 2 * d), nn.GLU(dim=-1))
+        self.norm = nn.LayerNorm(d)
+        self.lat_head = nn.Linear(d, cfg.num_lat)
+        self.lon_head = nn.Linear(d, cfg.num_lon)
+        n_man = cfg.num_lat + cfg.num_lon
+        self.U = nn.Parameter(torch.zeros(spec.num_hist_steps, spec.num_fut_steps, n_man))
+        self.dec_in = nn.Linear(d + n_man, cfg.dec_dim)
+        self.dec = nn.LSTM(cfg.dec_dim, cfg.dec_dim, batch_first=True)
+        self.dec_out = nn.Linear(cfg.dec_dim, 5)
+        lat = torch.arange(cfg.num_modes) // cfg.num_lon
+        lon = torch.arange(cfg.num_modes) % cfg.num_lon
+        onehots = torch.cat([nn.functional.one_hot(lat, cfg.num_lat),
+                             nn.functional.one_hot(lon, cfg.num_lon)], dim=-1).float()
+        self.register_buffer("mode_onehots", onehots, persistent=False)  # [M, 5]
+
+    def social(self, nbrs, nbrs_mask):
+        """Neighbour encodings scattered on the grid, Wave-MLP per step, centre cell read.
+
+        nbrs [B, 39, T_h, 2], nbrs_mask [B, 39] -> [B, T_h, enc]. Absent cells are zero
+        whatever their input values.
+        """
+        b, c, th, _ = nbrs.shape
+        flat = nbrs.reshape(b * c, th, 2)
+        if self.dense_neighbours:
+            # every cell through the encoder, absent ones zeroed (static shapes for export)
+            enc = self.encoder(flat) * nbrs_mask.reshape(b * c, 1, 1).to(flat.dtype)
+        else:
+            # only present neighbours through the encoder (training: ~1 of 39 cells is full)
+            idx = nbrs_mask.reshape(-1).nonzero().squeeze(1)
+            enc_p = self.encoder(flat.index_select(0, idx))
+            enc = enc_p.new_zeros(b * c, th, enc_p.shape[-1]).index_copy(0, idx, enc_p)
+        enc = enc.view(b, c, th, -1)
+        s = self.spec
+        # cell = col * rows + row -> grid [B, T_h, rows, cols, D]
+        grid = enc.view(b, s.grid_cols, s.grid_rows, th, -1).permute(0, 3, 2, 1, 4)
+        grid = self.wave(grid.reshape(b * th, s.grid_rows, s.grid_cols, -1))
+        centre = grid[:, s.grid_rows // 2, s.grid_cols // 2]
+        return centre.view(b, th, -1)
+
+    def forward(self, hist, nbrs, nbrs_mask):
+        """hist [B,16,2], nbrs [B,39,16,2], nbrs_mask [B,39] bool ->
+        (gauss [B,6,25,5], p_lat [B,3], p_lon [B,2])."""
+        h_self = self.encoder(hist)  # [B, T_h, D]
+        h_soc = self.social(nbrs, nbrs_mask)
+        ctx = self.norm(self.glu(self.temporal(h_soc)) + h_self)  # C [B, T_h, D]
+        last = ctx[:, -1]
+        p_lat = self.lat_head(last).softmax(-1)
+        p_lon = self.lon_head(last).softmax(-1)
+        w = torch.einsum("hfn,mn->mhf", self.U, self.mode_onehots).softmax(dim=1)  # [M, T_h, T_f]
+        mctx = torch.einsum("mhf,bhd->bmfd", w, ctx)  # [B, M, T_f, D]
+        b, m, tf, _ = mctx.shape
+        oh = self.mode_onehots[None, :, None, :].expand(b, m, tf, -1)
+        x = self.dec_in(torch.cat([mctx, oh], dim=-1)).reshape(b * m, tf, -1)
+        out = self.dec_out(self.dec(x)[0]).view(b, m, tf, 5)
+        gauss = torch.cat([out[..., :2], torch.exp(out[..., 2:4]), torch.tanh(out[..., 4:5])], dim=-1)
+        return gauss, p_lat, p_lon
+
+    @staticmethod
+    def mode_probs(p_lat, p_lon):
+        """P(mode) = P(lat) P(lon), [B, 6] in the order m = lat * num_lon + lon."""
+        return (p_lat[:, :, None] * p_lon[:, None, :]).flatten(1)

@@ -1,0 +1,110 @@
+"""Refinement stage: context encoder + single-step noise estimator (DESIGN.md §3)."""
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import nn
+
+from c2ftp.config import ModelConfig
+from c2ftp.layers.attention import TransformerLayer
+from c2ftp.layers.conditioning import ConcatSquashLinear, sinusoidal_positions, time_embedding
+from c2ftp_runtime.featurize import DEFAULT_SPEC, FeatureSpec
+from c2ftp_runtime.scheduler import Scheduler, linear_betas
+
+
+def agent_features(hist, nbrs):
+    """Per agent and step: [pos in target frame, pos - own current pos, displacement] ->
+    tokens [B, 1 + 39, T_h * 6] (target first)."""
+    agents = torch.cat([hist[:, None], nbrs], dim=1)  # [B, A, T_h, 2]
+    rel = agents - agents[:, :, -1:]
+    disp = torch.cat([torch.zeros_like(agents[:, :, :1]), agents[:, :, 1:] - agents[:, :, :-1]], dim=2)
+    return torch.cat([agents, rel, disp], dim=-1).flatten(2)
+
+
+class ContextEncoder(nn.Module):
+    """One token per agent, Transformer with a padding mask over absent neighbours; the
+    target's token plus its input embedding (residual) is the context chi [B, ctx_dim]."""
+
+    def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
+        super().__init__()
+        self.embed = nn.Linear(spec.num_hist_steps * 6, cfg.ctx_dim)
+        self.layers = nn.ModuleList(TransformerLayer(cfg.ctx_dim, cfg.ctx_heads, cfg.ctx_ff_dim)
+                                    for _ in range(cfg.ctx_layers))
+
+    def forward(self, hist, nbrs, nbrs_mask):
+        tokens = agent_features(hist, nbrs)
+        key_mask = torch.cat([torch.ones_like(nbrs_mask[:, :1]), nbrs_mask], dim=1)
+        x = e = self.embed(tokens)
+        # absent tokens are zeroed so that their values cannot leak through any path
+        x = x * key_mask[..., None].to(x.dtype)
+        for layer in self.layers:
+            x = layer(x, key_mask)
+        return x[:, 0] + e[:, 0]
+
+
+class NoiseEstimator(nn.Module):
+    """eps_hat(y_t, chi, beta_t): [B, K, 25, 2], [B, ctx], [B] -> [B, K, 25, 2]."""
+
+    def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
+        super().__init__()
+        cond = cfg.ctx_dim + 3
+        d = cfg.eps_dim
+        self.inp = ConcatSquashLinear(2, d, cond)
+        self.register_buffer("pos", sinusoidal_positions(spec.num_fut_steps, d), persistent=False)
+        self.layers = nn.ModuleList(TransformerLayer(d, cfg.eps_heads, cfg.eps_ff_dim)
+                                    for _ in range(cfg.eps_layers))
+        dims = (d,) + tuple(cfg.eps_head_dims) + (2,)
+        self.head = nn.ModuleList(ConcatSquashLinear(a, b, cond) for a, b in zip(dims[:-1], dims[1:]))
+        self.act = nn.SiLU()
+
+    def forward(self, y, ctx, beta):
+        b, k, tf, _ = y.shape
+        c = torch.cat([ctx, time_embedding(beta)], dim=-1)  # [B, ctx+3]
+        x = self.inp(y, c) + self.pos  # [B, K, T_f, d]
+        x = x.reshape(b * k, tf, -1)
+        for layer in self.layers:
+            x = layer(x)
+        x = x.view(b, k, tf, -1)
+        for i, lin in enumerate(self.head):
+            x = lin(x, c)
+            if i < len(self.head) - 1:
+                x = self.act(x)
+        return x
+
+
+class Denoiser(nn.Module):
+    """Context encoder + noise estimator + schedule tables; futures live in y / scale."""
+
+    def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC, scale=(1.0, 1.0)):
+        super().__init__()
+        self.cfg = cfg
+        self.context = ContextEncoder(cfg, spec)
+        self.estimator = NoiseEstimator(cfg, spec)
+        self.scheduler = Scheduler(linear_betas(cfg.num_diffusion_steps, cfg.beta_start, cfg.beta_end),
+                                   eta=cfg.eta)
+        self.register_buffer("scale", torch.tensor(scale, dtype=torch.float32))
+        self.register_buffer("betas", torch.tensor(self.scheduler.betas, dtype=torch.float32), persistent=False)
+        self.register_buffer("alpha_bars", torch.tensor(self.scheduler.alpha_bars, dtype=torch.float32),
+                             persistent=False)
+
+    def noise_loss(self, fut, chi, draws: int, generator=None):
+        """Stage 1: E ||eps - eps_hat(sqrt(ab) y0 + sqrt(1-ab) eps, chi, beta_t)||^2."""
+        b = fut.shape[0]
+        y0 = (fut / self.scale)[:, None].expand(b, draws, -1, -1)
+        t = torch.randint(0, self.cfg.num_diffusion_steps, (b,), device=fut.device, generator=generator)
+        eps = torch.randn(y0.shape, device=fut.device, generator=generator)
+        ab = self.alpha_bars[t][:, None, None, None]
+        y_t = ab.sqrt() * y0 + (1 - ab).sqrt() * eps
+        return ((self.estimator(y_t, chi, self.betas[t]) - eps) ** 2).mean()
+
+    def refine(self, samples_m, chi, steps: int, noise=None):
+        """Reverse loop from y_tau = samples / scale. samples_m [B, K, 25, 2] (m) -> same."""
+        y = samples_m / self.scale
+        b = y.shape[0]
+        for i, t in enumerate(self.scheduler.timesteps(steps)):
+            a, bc, c = self.scheduler.coefficients(int(t))
+            eps = self.estimator(y, chi, self.betas[int(t)].expand(b))
+            y = a * y - bc * eps
+            if c != 0.0:
+                y = y + c * noise[i]
+        return y * self.scale

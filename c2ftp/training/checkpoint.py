@@ -1,0 +1,69 @@
+"""Checkpoints: atomic writes; each holds its preset so it alone rebuilds its model."""
+from __future__ import annotations
+
+import io
+from pathlib import Path
+
+import torch
+
+from c2ftp.config import Preset
+from c2ftp.io import atomic_write_bytes
+from c2ftp.modules.coarse import CoarseModule
+from c2ftp.modules.denoiser import Denoiser
+from c2ftp.modules.vlstm import VanillaLSTM
+from c2ftp_runtime.featurize import FeatureSpec
+
+STAGE_FILES = {"coarse": "coarse.pt", "denoiser": "denoiser.pt", "joint": "joint.pt", "vlstm": "vlstm.pt"}
+
+
+def save(path: Path, payload: dict) -> None:
+    buf = io.BytesIO()
+    torch.save(payload, buf)
+    atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def load(path: Path) -> dict:
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: checkpoint not found")
+    return torch.load(path, map_location="cpu", weights_only=False)
+
+
+def build_model(ck: dict):
+    """Rebuild the module a checkpoint holds and load its weights (eval mode)."""
+    preset = Preset.from_dict(ck["preset"])
+    spec = FeatureSpec.from_dict(ck["feature_spec"])
+    kind = ck["model_kind"]
+    if kind == "coarse":
+        m = CoarseModule(preset.model, spec)
+    elif kind == "denoiser":
+        m = Denoiser(preset.model, spec, scale=tuple(ck["scale"]))
+    elif kind == "vlstm":
+        m = VanillaLSTM(preset.model.embed_dim, preset.model.enc_dim, spec.num_fut_steps)
+    else:
+        raise ValueError(f"model_kind {kind!r}; expected coarse, denoiser or vlstm")
+    m.load_state_dict(ck["state_dict"])
+    return m.eval(), preset
+
+
+def load_run(run_dir: Path):
+    """(coarse, denoiser, preset) of a run: joint.pt's coarse weights when present."""
+    run_dir = Path(run_dir)
+    cfile = run_dir / ("joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt")
+    coarse, preset = build_model(load(cfile))
+    denoiser, _ = build_model(load(run_dir / "denoiser.pt"))
+    return coarse, denoiser, preset
+
+
+def save_untrained_run(run_dir: Path, preset: Preset, scale=(1.0, 20.0), seed: int = 0) -> Path:
+    """Randomly initialised coarse.pt + denoiser.pt (for tests and timing runs only)."""
+    from c2ftp_runtime.featurize import DEFAULT_SPEC
+    torch.manual_seed(seed)
+    run_dir = Path(run_dir)
+    base = {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
+            "data": [{"note": "untrained: random initial weights"}], "seed": seed, "history": []}
+    save(run_dir / "coarse.pt", dict(base, model_kind="coarse", stage="coarse",
+                                     state_dict=CoarseModule(preset.model).state_dict()))
+    save(run_dir / "denoiser.pt", dict(base, model_kind="denoiser", stage="denoiser", scale=list(scale),
+                                       state_dict=Denoiser(preset.model, scale=scale).state_dict()))
+    return run_dir

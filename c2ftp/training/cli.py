@@ -1,0 +1,137 @@
+"""``c2ftp train {coarse,denoiser,joint,vlstm}``."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from c2ftp.config import get_preset, with_overrides
+from c2ftp.data.batches import Batch, load_split
+from c2ftp.modules.coarse import CoarseModule
+from c2ftp.modules.denoiser import Denoiser
+from c2ftp.modules.vlstm import VanillaLSTM
+from c2ftp_runtime.featurize import DEFAULT_SPEC
+
+from . import checkpoint
+from .loop import dist_info, fit
+from .objectives import (CoarseObjective, DenoiserObjective, JointObjective, VlstmObjective,
+                         pick_mode, true_mode)
+
+VAL_MAX = 4000
+
+
+def _chunks(batch: Batch, size: int, device):
+    for i in range(0, len(batch), size):
+        yield batch.index(slice(i, i + size)).to(device)
+
+
+def provenance(dirs) -> list[dict]:
+    out = []
+    for d in dirs:
+        s = Path(d) / "summary.json"
+        entry = {"dir": str(d)}
+        if s.exists():
+            summ = json.loads(s.read_text())
+            entry.update(source=summ.get("source"), files=len(summ.get("files", [])),
+                         samples={k: v["samples"] for k, v in summ.get("splits", {}).items()})
+        out.append(entry)
+    return out
+
+
+def run_train(a) -> None:
+    preset = with_overrides(get_preset(a.preset), batch_size=a.batch_size,
+                            samples_per_epoch=a.max_train_samples)
+    device = torch.device(a.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    torch.manual_seed(a.seed)
+    train_set = load_split(a.data, "train")
+    val_set = load_split(a.data, "val")
+    rng = np.random.default_rng(a.seed)
+    if len(val_set) > VAL_MAX:
+        val_set = val_set.subset(np.sort(rng.choice(len(val_set), VAL_MAX, replace=False)))
+    train, val = Batch.from_samples(train_set), Batch.from_samples(val_set)
+    tc, mc = preset.train, preset.model
+    run_dir = Path(a.out)
+    payload = {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
+               "data": provenance(a.data), "seed": a.seed}
+    common = dict(train=train, batch_size=tc.batch_size, samples_per_epoch=tc.samples_per_epoch,
+                  decay_every=tc.lr_decay_every, decay=tc.lr_decay, grad_clip=tc.grad_clip,
+                  weight_decay=tc.weight_decay, run_dir=run_dir, seed=a.seed, device=device,
+                  resume=a.resume, quiet=a.quiet)
+    epochs = a.epochs
+
+    if a.stage == "coarse":
+        model = CoarseModule(mc, DEFAULT_SPEC)
+        obj = CoarseObjective(model)
+
+        def validate(m):
+            from c2ftp.losses.gaussian import bivariate_nll
+            tot = []
+            for b in _chunks(val, 512, device):
+                g, _, _ = m(b.hist, b.nbrs, b.nbrs_mask)
+                tot.append(float(bivariate_nll(pick_mode(g, true_mode(b.lat, b.lon, mc.num_lon)), b.fut)) * len(b))
+            return sum(tot) / len(val)
+
+        def warmup(epoch):
+            obj.use_mse = epoch < tc.coarse_mse_epochs
+        fit(stage="coarse", objective=obj, model=model, model_kind="coarse", validate=validate,
+            epochs=epochs or tc.coarse_epochs, lr=tc.coarse_lr, payload=payload,
+            on_epoch_start=warmup, select_from_epoch=tc.coarse_mse_epochs, **common)
+
+    elif a.stage == "denoiser":
+        scale = train_set.fut.reshape(-1, 2).std(axis=0).astype(float).tolist()
+        model = Denoiser(mc, DEFAULT_SPEC, scale=tuple(scale))
+        obj = DenoiserObjective(model, tc.denoiser_noise_draws)
+
+        def validate(m):
+            gen = torch.Generator(device=device).manual_seed(1234)
+            tot = 0.0
+            for b in _chunks(val, 512, device):
+                chi = m.context(b.hist, b.nbrs, b.nbrs_mask)
+                tot += float(m.noise_loss(b.fut, chi, 4, generator=gen)) * len(b)
+            return tot / len(val)
+        fit(stage="denoiser", objective=obj, model=model, model_kind="denoiser", validate=validate,
+            epochs=epochs or tc.denoiser_epochs, lr=tc.denoiser_lr,
+            payload=dict(payload, scale=scale), **common)
+
+    elif a.stage == "joint":
+        init = Path(a.init) if a.init else run_dir
+        ck_c = checkpoint.load(init / "coarse.pt")
+        coarse, _ = checkpoint.build_model(ck_c)
+        denoiser, _ = checkpoint.build_model(checkpoint.load(init / "denoiser.pt"))
+        denoiser.to(device).eval()
+        obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps)
+        gen = torch.Generator().manual_seed(4321)
+        vsub = val.index(slice(0, 1000))
+        z_val = torch.randn(len(vsub), tc.joint_k, DEFAULT_SPEC.num_fut_steps, 2, generator=gen)
+
+        def validate(m):
+            from c2ftp.losses.gaussian import min_of_k_ade
+            tot = 0.0
+            for i in range(0, len(vsub), 250):
+                b = vsub.index(slice(i, i + 250)).to(device)
+                pred, _, _ = obj.refined(b.hist, b.nbrs, b.nbrs_mask, z=z_val[i:i + 250].to(device))
+                tot += float(min_of_k_ade(pred, b.fut)) * len(b)
+            return tot / len(vsub)
+        denoiser.eval()
+        common["samples_per_epoch"] = (a.max_train_samples or tc.joint_samples_per_epoch
+                                       or tc.samples_per_epoch)
+        fit(stage="joint", objective=obj, model=coarse, model_kind="coarse", validate=validate,
+            epochs=epochs or tc.joint_epochs, lr=tc.joint_lr,
+            payload=dict(payload, denoiser_file=str(init / "denoiser.pt")), **common)
+
+    elif a.stage == "vlstm":
+        model = VanillaLSTM(mc.embed_dim, mc.enc_dim, DEFAULT_SPEC.num_fut_steps)
+        obj = VlstmObjective(model)
+
+        def validate(m):
+            tot = 0.0
+            for b in _chunks(val, 1024, device):
+                tot += float(((m(b.hist) - b.fut) ** 2).sum(-1).mean()) * len(b)
+            return tot / len(val)
+        fit(stage="vlstm", objective=obj, model=model, model_kind="vlstm", validate=validate,
+            epochs=epochs or tc.vlstm_epochs, lr=tc.vlstm_lr, payload=payload, **common)
+    rank, world = dist_info()
+    if world > 1:
+        torch.distributed.destroy_process_group()

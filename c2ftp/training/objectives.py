@@ -1,0 +1,88 @@
+"""Per-stage training objectives as modules whose forward returns the loss (DDP-friendly)."""
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from c2ftp.losses.gaussian import bivariate_nll, min_of_k_ade, sample_bivariate
+from c2ftp.modules.coarse import CoarseModule
+from c2ftp.modules.denoiser import Denoiser
+
+
+def true_mode(lat, lon, num_lon: int):
+    return lat * num_lon + lon
+
+
+def pick_mode(gauss, mode):
+    """gauss [B, M, T, 5], mode [B] -> [B, T, 5]."""
+    return gauss[torch.arange(gauss.shape[0], device=gauss.device), mode]
+
+
+def maneuver_ce(p_lat, p_lon, lat, lon):
+    eps = 1e-9
+    return F.nll_loss(torch.log(p_lat + eps), lat) + F.nll_loss(torch.log(p_lon + eps), lon)
+
+
+class CoarseObjective(nn.Module):
+    """MSE of the true mode's mean (warm-up) or its NLL, plus maneuver cross-entropy."""
+
+    def __init__(self, coarse: CoarseModule):
+        super().__init__()
+        self.coarse = coarse
+        self.use_mse = True
+
+    def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
+        gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
+        g = pick_mode(gauss, true_mode(lat, lon, self.coarse.cfg.num_lon))
+        if self.use_mse:
+            main = ((g[..., :2] - fut) ** 2).sum(-1).mean()
+        else:
+            main = bivariate_nll(g, fut)
+        return main + maneuver_ce(p_lat, p_lon, lat, lon)
+
+
+class DenoiserObjective(nn.Module):
+    def __init__(self, denoiser: Denoiser, draws: int):
+        super().__init__()
+        self.denoiser, self.draws = denoiser, draws
+
+    def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
+        chi = self.denoiser.context(hist, nbrs, nbrs_mask)
+        return self.denoiser.noise_loss(fut, chi, self.draws)
+
+
+class JointObjective(nn.Module):
+    """Coarse trained through the frozen denoiser: min-of-K ADE of the refined samples of the
+    true mode's Gaussian + maneuver cross-entropy (DESIGN.md §3, stage 2)."""
+
+    def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int):
+        super().__init__()
+        self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
+        for p in self.denoiser.parameters():
+            p.requires_grad_(False)
+
+    def refined(self, hist, nbrs, nbrs_mask, mode=None, z=None):
+        gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
+        if mode is None:
+            mode = CoarseModule.mode_probs(p_lat, p_lon).argmax(-1)
+        g = pick_mode(gauss, mode)
+        if z is None:
+            z = torch.randn(g.shape[0], self.k, g.shape[1], 2, device=g.device)
+        with torch.no_grad():
+            chi = self.denoiser.context(hist, nbrs, nbrs_mask)
+        return self.denoiser.refine(sample_bivariate(g, z), chi, self.steps), p_lat, p_lon
+
+    def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
+        mode = true_mode(lat, lon, self.coarse.cfg.num_lon)
+        pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode)
+        return min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon)
+
+
+class VlstmObjective(nn.Module):
+    def __init__(self, model):
+        super().__init__()
+        self.model = model
+
+    def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
+        return ((self.model(hist) - fut) ** 2).sum(-1).mean()

@@ -1,0 +1,124 @@
+"""Write one bundle directory: three ONNX graphs + manifest.json + MODEL_CARD.md."""
+from __future__ import annotations
+
+import json
+import time
+import warnings
+from pathlib import Path
+
+import numpy as np
+import onnx
+import onnxruntime as ort
+import torch
+
+from c2ftp.io import atomic_dir, atomic_write_json
+from c2ftp.training import checkpoint
+from c2ftp_runtime.featurize import FeatureSpec
+from c2ftp_runtime.manifest import FORMAT_VERSION, GRAPH_FILES, MANIFEST_FILE, sha256_file
+
+from .graphs import CoarseGraph, ContextGraph, EstimatorGraph
+from .model_card import model_card
+
+OPSET = 17
+TAUS = (3, 10, 15)
+
+
+def dummy_inputs(spec: FeatureSpec, b: int = 2, k: int = 3, ctx_dim: int = 64, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    hist = torch.randn(b, spec.num_hist_steps, 2, generator=g)
+    nbrs = torch.randn(b, spec.num_cells, spec.num_hist_steps, 2, generator=g)
+    mask = torch.rand(b, spec.num_cells, generator=g) > 0.7
+    y = torch.randn(b, k, spec.num_fut_steps, 2, generator=g)
+    ctx = torch.randn(b, ctx_dim, generator=g)
+    beta = torch.full((b,), 0.01)
+    return (hist, nbrs, mask), (y, ctx, beta)
+
+
+def _io_spec(spec: FeatureSpec, ctx_dim: int) -> dict:
+    th, tf, c = spec.num_hist_steps, spec.num_fut_steps, spec.num_cells
+    scene_in = [{"name": "hist", "shape": ["B", th, 2], "dtype": "float32"},
+                {"name": "nbrs", "shape": ["B", c, th, 2], "dtype": "float32"},
+                {"name": "nbrs_mask", "shape": ["B", c], "dtype": "bool"}]
+    return {
+        "coarse": {"inputs": scene_in,
+                   "outputs": [{"name": "gauss", "shape": ["B", 6, tf, 5], "dtype": "float32"},
+                               {"name": "mode_probs", "shape": ["B", 6], "dtype": "float32"}]},
+        "context": {"inputs": scene_in,
+                    "outputs": [{"name": "context", "shape": ["B", ctx_dim], "dtype": "float32"}]},
+        "estimator": {"inputs": [{"name": "y", "shape": ["B", "K", tf, 2], "dtype": "float32"},
+                                 {"name": "context", "shape": ["B", ctx_dim], "dtype": "float32"},
+                                 {"name": "beta", "shape": ["B"], "dtype": "float32"}],
+                      "outputs": [{"name": "eps", "shape": ["B", "K", tf, 2], "dtype": "float32"}]},
+    }
+
+
+def _export_one(module, args, path: Path, io: dict) -> None:
+    names_in = [i["name"] for i in io["inputs"]]
+    names_out = [o["name"] for o in io["outputs"]]
+    dyn = {}
+    for t in io["inputs"] + io["outputs"]:
+        axes = {i: a for i, a in enumerate(t["shape"]) if isinstance(a, str)}
+        if axes:
+            dyn[t["name"]] = axes
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        torch.onnx.export(module, args, str(path), input_names=names_in, output_names=names_out,
+                          dynamic_axes=dyn, opset_version=OPSET, dynamo=False, do_constant_folding=True)
+    onnx.checker.check_model(onnx.load(str(path)), full_check=True)
+    ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+
+
+def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None) -> dict:
+    """Export the run's coarse (joint.pt when present) and denoiser to ``out``."""
+    run_dir = Path(run_dir)
+    coarse, denoiser, preset = checkpoint.load_run(run_dir)
+    dck = checkpoint.load(run_dir / "denoiser.pt")
+    cfile = "joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt"
+    cck = checkpoint.load(run_dir / cfile)
+    spec = FeatureSpec.from_dict(cck["feature_spec"])
+    mc = preset.model
+    coarse.dense_neighbours = True  # static shapes in the graph; same numbers
+    io = _io_spec(spec, mc.ctx_dim)
+    scene, step = dummy_inputs(spec, ctx_dim=mc.ctx_dim)
+    sched = denoiser.scheduler
+    with atomic_dir(Path(out)) as tmp:
+        with torch.no_grad():
+            _export_one(CoarseGraph(coarse).eval(), scene, tmp / GRAPH_FILES["coarse"], io["coarse"])
+            _export_one(ContextGraph(denoiser).eval(), scene, tmp / GRAPH_FILES["context"], io["context"])
+            _export_one(EstimatorGraph(denoiser).eval(), step, tmp / GRAPH_FILES["estimator"], io["estimator"])
+        graphs = {role: dict(io[role], file=fname, sha256=sha256_file(tmp / fname),
+                             bytes=(tmp / fname).stat().st_size)
+                  for role, fname in GRAPH_FILES.items()}
+        n_params = {"coarse": sum(p.numel() for p in coarse.parameters()),
+                    "denoiser": sum(p.numel() for p in denoiser.parameters())}
+        manifest = {
+            "format_version": FORMAT_VERSION,
+            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            "preset": {"name": preset.name, "model": preset.to_dict()["model"], "parameters": n_params},
+            "units": {"position": "m", "time": "s",
+                      "frame": "target frame: origin at the target's position at the prediction "
+                               "time; x lateral (right of travel positive), y longitudinal (along travel)"},
+            "feature_spec": spec.to_dict(),
+            "grid": {"rows": spec.grid_rows, "cols": spec.grid_cols, "cell_m": spec.cell_m,
+                     "cell_index": "col * rows + row; cols = left, own, right lane; "
+                                   "row = floor((dy + half_range_m) / cell_m + 0.5)",
+                     "half_range_m": spec.half_range_m, "target_cell": spec.target_cell},
+            "modes": {"count": mc.num_modes, "index": "lat * num_lon + lon",
+                      "lat": ["keep", "left", "right"], "lon": ["normal", "braking"]},
+            "scale": [float(v) for v in denoiser.scale.tolist()],
+            "diffusion": {"num_steps": sched.num_steps, "schedule": "linear",
+                          "beta_start": mc.beta_start, "beta_end": mc.beta_end,
+                          "betas": sched.betas.tolist(), "eta": sched.eta, "k": mc.k,
+                          "default_steps": 10,
+                          "schedules": {str(t): sched.table(t) for t in TAUS},
+                          "update": "y <- a*y - b*eps + c*z per tabulated step (t = tau-1 .. 0)"},
+            "graphs": graphs,
+            "opset": OPSET,
+            "provenance": {"run_dir": str(run_dir), "coarse_checkpoint": cfile,
+                           "data": cck.get("data"), "training_history": {
+                               "coarse": len(cck.get("history", [])), "denoiser": len(dck.get("history", []))}},
+            "metrics": metrics or {},
+        }
+        atomic_write_json(tmp / MANIFEST_FILE, manifest)
+        (tmp / "MODEL_CARD.md").write_text(model_card(manifest))
+    return manifest

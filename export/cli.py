@@ -1,0 +1,54 @@
+"""``c2ftp export --checkpoint RUN_DIR --out BUNDLE_DIR [--check] [--metrics JSON...]``."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from c2ftp.io import atomic_write_json
+
+from .bundle import export_bundle
+from .parity import format_report, parity
+
+PARITY_TOL_M = 1e-4
+
+
+def _metrics(arg):
+    if not arg:
+        return None
+    out = {}
+    for item in arg.split(","):
+        name, _, path = item.partition("=")
+        if not path:
+            name, path = Path(name).stem, name
+        out[name] = json.loads(Path(path).read_text())
+    return out
+
+
+def parity_inputs(data: str | None, n: int = 64, seed: int = 0):
+    """Seeded real samples from a prepared .npz, else the embedded NGSIM sample's scene."""
+    if data:
+        with np.load(data) as z:
+            idx = np.random.default_rng(seed).choice(z["hist"].shape[0], min(n, z["hist"].shape[0]), replace=False)
+            idx.sort()
+            return z["hist"][idx], z["nbrs"][idx], z["nbrs_mask"][idx]
+    from c2ftp.assets import sample_samples
+    s = sample_samples()
+    idx = np.random.default_rng(seed).choice(len(s), min(n, len(s)), replace=False)
+    idx.sort()
+    return s.hist[idx], s.nbrs[idx], s.nbrs_mask[idx]
+
+
+def run_export(a) -> None:
+    m = export_bundle(Path(a.checkpoint), Path(a.out), metrics=_metrics(a.metrics))
+    size = sum(g["bytes"] for g in m["graphs"].values())
+    print(f"wrote {a.out}: 3 graphs, {size / 1e6:.2f} MB, preset {m['preset']['name']}")
+    if a.check:
+        rep = parity(Path(a.checkpoint), Path(a.out), *parity_inputs(a.data))
+        print(format_report(rep))
+        atomic_write_json(Path(a.out) / "parity.json", rep)
+        if rep["max_abs_loop_m"] > PARITY_TOL_M:
+            raise SystemExit(f"parity failed: max abs error over the loop {rep['max_abs_loop_m']:.3e} m "
+                             f"> {PARITY_TOL_M} m")
+        print(f"parity ok: loop max abs {rep['max_abs_loop_m']:.3e} m <= {PARITY_TOL_M} m")

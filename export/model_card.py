@@ -1,0 +1,46 @@
+"""MODEL_CARD.md from the manifest: data, metrics, latency, intended use, limits."""
+from __future__ import annotations
+
+
+def _table(models: dict) -> str:
+    rows = ["| model | metric | 1 s | 2 s | 3 s | 4 s | 5 s |", "|---|---|---|---|---|---|---|"]
+    for name, mets in models.items():
+        for met, vals in mets.items():
+            rows.append(f"| {name} | {met} | " + " | ".join(f"{v:.2f}" for v in vals) + " |")
+    return "\n".join(rows)
+
+
+def model_card(m: dict) -> str:
+    p = m["preset"]
+    met = m.get("metrics") or {}
+    parts = [f"# C2F-TP Edge model card: preset `{p['name']}`", "",
+             f"Bundle format {m['format_version']}, created {m['created_utc']}, ONNX opset {m['opset']}. "
+             f"Parameters: coarse {p['parameters']['coarse']:,}, denoiser {p['parameters']['denoiser']:,}.", "",
+             "## What it does", "",
+             "Predicts 5 s (25 steps at 5 Hz) of a highway vehicle's future from 3 s of its history and "
+             "the histories of neighbours on a 13 x 3 grid (own lane and the two adjacent lanes, ±27.4 m). "
+             "A coarse module predicts a Gaussian per maneuver mode (3 lateral x 2 longitudinal); "
+             "K samples of the most probable mode are refined by a conditional denoiser in tau reverse "
+             "steps (3, 10 or 15 tabulated). Outputs are metres in the target's frame.", "",
+             "## Training data", "",
+             "```", str(m["provenance"].get("data")), "```", "",
+             "## Metrics measured at export (metres, test split)", ""]
+    if met:
+        for src, rep in met.items():
+            parts += [f"### {src} (n = {rep.get('n_samples')}, tau = {rep.get('steps')}, K = {rep.get('k')})", "",
+                      _table(rep.get("models", {})), ""]
+    else:
+        parts += ["No metrics were recorded for this bundle.", ""]
+    parts += ["## Latency", "",
+              "See `c2ftp bench --bundle DIR` on the target machine; the project README lists the "
+              "figures measured on its development machine.", "",
+              "## Intended use and limits", "",
+              "- Research and integration testing of highway trajectory prediction; **not** a safety "
+              "function. Never use it as the only input to a driving decision.",
+              "- Trained on a small part of NGSIM US-101 (southbound, Los Angeles, 2005, congested "
+              "traffic): a few hundred vehicles, sparse neighbours. Other roads, speeds, countries and "
+              "sensors are out of distribution.",
+              "- Inputs must follow the manifest's frame, units, sample rate and grid rules; the "
+              "runtime rejects wrong shapes, dtypes and non-finite values but cannot detect a wrong frame.",
+              ""]
+    return "\n".join(parts)

@@ -1,0 +1,60 @@
+"""The bundle manifest: one versioned JSON beside the three graphs (DESIGN.md §6)."""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from .errors import BundleError
+
+FORMAT_VERSION = "1.0"
+MANIFEST_FILE = "manifest.json"
+GRAPH_FILES = {"coarse": "coarse.onnx", "context": "context.onnx", "estimator": "estimator.onnx"}
+REQUIRED_KEYS = ("format_version", "preset", "graphs", "feature_spec", "diffusion", "scale", "units")
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def check_version(found: str, expected: str = FORMAT_VERSION) -> None:
+    try:
+        f_major = int(str(found).split(".")[0])
+    except ValueError:
+        raise BundleError(f"manifest format_version {found!r} is not major.minor; "
+                          f"this runtime reads {expected}") from None
+    if f_major != int(expected.split(".")[0]):
+        raise BundleError(f"bundle format version {found} is not compatible with this runtime's "
+                          f"format version {expected} (major versions differ)")
+
+
+def load_manifest(bundle_dir, verify_hashes: bool = True) -> dict:
+    """Read and validate ``bundle_dir/manifest.json``: version, keys, graph files, sha256."""
+    bundle_dir = Path(bundle_dir)
+    mpath = bundle_dir / MANIFEST_FILE
+    if not mpath.is_file():
+        raise BundleError(f"{mpath}: not found; expected a bundle directory written by `c2ftp export`")
+    try:
+        m = json.loads(mpath.read_text())
+    except json.JSONDecodeError as e:
+        raise BundleError(f"{mpath}: not valid JSON: {e}") from e
+    missing = [k for k in REQUIRED_KEYS if k not in m]
+    if missing:
+        raise BundleError(f"{mpath}: missing keys {missing}; expected {list(REQUIRED_KEYS)}")
+    check_version(m["format_version"])
+    for role, fname in GRAPH_FILES.items():
+        g = m["graphs"].get(role)
+        if g is None:
+            raise BundleError(f"{mpath}: no graph entry {role!r}; expected {sorted(GRAPH_FILES)}")
+        p = bundle_dir / g["file"]
+        if not p.is_file():
+            raise BundleError(f"{p}: graph {role!r} missing from the bundle")
+        if verify_hashes:
+            h = sha256_file(p)
+            if h != g["sha256"]:
+                raise BundleError(f"{p}: sha256 {h} does not match the manifest's {g['sha256']}")
+    return m

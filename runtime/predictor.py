@@ -1,0 +1,141 @@
+"""Predictor: bundle -> coarse -> mode + K samples -> context once -> tau estimator steps."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .featurize import FeatureSpec, featurize_scene
+from .manifest import load_manifest
+from .sampling import sample_bivariate, standard_normal
+from .scheduler import Scheduler
+from .session import Session
+
+
+@dataclass
+class Prediction:
+    trajectories: np.ndarray  # [B, K, 25, 2] float32, m, target frame (refined)
+    mode_probs: np.ndarray  # [B, 6] float32, P(lat) P(lon), m = lat * 2 + lon
+    coarse: np.ndarray  # [B, 6, 25, 5] float32: mu_x, mu_y, sigma_x, sigma_y, rho
+    mode: np.ndarray  # [B] int64, the most probable mode
+    coarse_samples: np.ndarray  # [B, K, 25, 2] float32, the K samples before refinement
+
+
+@dataclass
+class TrackPrediction:
+    vehicle_ids: np.ndarray  # [B] the vehicles predicted (those with a full history)
+    prediction: Prediction
+    hist: np.ndarray  # [B, 16, 2] the featurized inputs, target frame
+    origin_xy: np.ndarray  # [B, 2] each target's current position in the scene frame
+
+
+class Predictor:
+    """Torch-free C2F-TP inference over the three ONNX graphs of a bundle.
+
+    Thread-safe: a call keeps its buffers and its generator to itself. ``seed`` fixes the
+    noise of every call (override per call with ``predict(..., seed=...)``).
+    """
+
+    def __init__(self, bundle_dir, steps: int = 10, k: int = 20, threads: int | None = None,
+                 seed: int = 0, verify_hashes: bool = True):
+        self.bundle_dir = Path(bundle_dir)
+        m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
+        d = m["diffusion"]
+        self.scheduler = Scheduler(np.asarray(d["betas"], dtype=np.float64), eta=float(d["eta"]))
+        allowed = sorted(int(s) for s in d["schedules"])
+        if not isinstance(steps, (int, np.integer)) or not 1 <= steps <= self.scheduler.num_steps:
+            raise InputError(f"steps={steps!r}; expected an integer in 1..{self.scheduler.num_steps} "
+                             f"(tabulated in the bundle: {allowed})")
+        if not isinstance(k, (int, np.integer)) or k < 1:
+            raise InputError(f"k={k!r}; expected a positive integer (bundle default {d['k']})")
+        self.steps, self.k, self.seed = int(steps), int(k), int(seed)
+        self.spec = FeatureSpec.from_dict(m["feature_spec"])
+        self.scale = np.asarray(m["scale"], dtype=np.float32)
+        if str(self.steps) in d["schedules"]:
+            tab = d["schedules"][str(self.steps)]
+        else:
+            tab = self.scheduler.table(self.steps)
+        self._t = [int(t) for t in tab["t"]]
+        self._beta = np.asarray(tab["beta"], dtype=np.float32)
+        self._a = [np.float32(v) for v in tab["a"]]
+        self._b = [np.float32(v) for v in tab["b"]]
+        self._c = [np.float32(v) for v in tab["c"]]
+        g = m["graphs"]
+        self.coarse = Session(self.bundle_dir / g["coarse"]["file"], g["coarse"], threads)
+        self.context = Session(self.bundle_dir / g["context"]["file"], g["context"], threads)
+        self.estimator = Session(self.bundle_dir / g["estimator"]["file"], g["estimator"], threads)
+
+    def _validate(self, hist, nbrs, nbrs_mask):
+        s = self.spec
+        want = {"hist": (hist, np.float32, ("B", s.num_hist_steps, 2)),
+                "nbrs": (nbrs, np.float32, ("B", s.num_cells, s.num_hist_steps, 2)),
+                "nbrs_mask": (nbrs_mask, np.bool_, ("B", s.num_cells))}
+        b = None
+        for name, (a, dt, shape) in want.items():
+            if not isinstance(a, np.ndarray):
+                raise InputError(f"{name}: expected a numpy array of shape {list(shape)}, got {type(a).__name__}")
+            if a.dtype != dt:
+                raise InputError(f"{name}: dtype {a.dtype}; expected {np.dtype(dt)}")
+            if a.ndim != len(shape) or tuple(a.shape[1:]) != shape[1:]:
+                raise InputError(f"{name}: shape {list(a.shape)}; expected {list(shape)}")
+            if b is None:
+                b = a.shape[0]
+            elif a.shape[0] != b:
+                raise InputError(f"{name}: batch {a.shape[0]}; expected {b} like hist")
+            if dt == np.float32 and not np.all(np.isfinite(a)):
+                idx = np.unravel_index(int(np.flatnonzero(~np.isfinite(a))[0]), a.shape)
+                raise InputError(f"{name}{list(idx)} = {a[idx]}: expected finite values "
+                                 "(absent neighbours: zeros with nbrs_mask False)")
+        if b == 0:
+            raise InputError("empty batch: expected at least one target (B >= 1)")
+
+    def predict(self, hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray,
+                seed: int | None = None) -> Prediction:
+        """hist [B,16,2] f32, nbrs [B,39,16,2] f32, nbrs_mask [B,39] bool (metres, target
+        frame) -> Prediction with trajectories [B,K,25,2]."""
+        self._validate(hist, nbrs, nbrs_mask)
+        feeds = {"hist": hist, "nbrs": nbrs, "nbrs_mask": nbrs_mask}
+        gauss, probs = self.coarse.run(feeds, check=False)
+        (chi,) = self.context.run(feeds, check=False)  # once per prediction
+        b = hist.shape[0]
+        mode = probs.argmax(axis=1)
+        g = gauss[np.arange(b), mode]  # [B, 25, 5]
+        rng_seed = self.seed if seed is None else int(seed)
+        tf = self.spec.num_fut_steps
+        z = standard_normal(rng_seed, (b, self.k, tf, 2))
+        samples = sample_bivariate(g, z)
+        y = samples / self.scale  # y_tau in the diffusion space; updated in place below
+        beta = np.empty(b, dtype=np.float32)
+        noise_rng = np.random.default_rng([rng_seed, 1])
+        for i in range(len(self._t)):
+            beta.fill(self._beta[i])
+            (eps,) = self.estimator.run({"y": y, "context": chi, "beta": beta}, check=False)
+            # y <- a_t y - b_t eps (+ c_t z), scheduler.py (5)
+            y *= self._a[i]
+            eps *= self._b[i]
+            y -= eps
+            if self._c[i] != 0.0:
+                y += self._c[i] * noise_rng.standard_normal(y.shape, dtype=np.float32)
+        y *= self.scale
+        return Prediction(trajectories=y, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),
+                          coarse_samples=samples)
+
+    def predict_tracks(self, vehicle_id, t_s, x_m, y_m, lane, seed: int | None = None) -> TrackPrediction:
+        """Raw tracks of a scene (1-D arrays, metres, seconds; lanes ascending to the right;
+        at least the last 3 s) -> predictions for every vehicle with a full history at the
+        latest time, by the data pipeline's featurizer rules."""
+        ids, f = featurize_scene(vehicle_id, t_s, x_m, y_m, lane, self.spec)
+        if ids.size == 0:
+            raise InputError(f"no vehicle has the full {self.spec.num_hist_steps}-step history "
+                             f"at dt {self.spec.dt_s} s ending at the latest time")
+        vid = np.asarray(vehicle_id)
+        t = np.asarray(t_s, dtype=np.float64)
+        now = t.max()
+        origin = np.zeros((ids.size, 2))
+        for i, v in enumerate(ids):
+            r = np.flatnonzero((vid == v) & (np.abs(t - now) < 1e-3))[0]
+            origin[i] = (float(np.asarray(x_m)[r]), float(np.asarray(y_m)[r]))
+        p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed)
+        return TrackPrediction(vehicle_ids=ids, prediction=p, hist=f.hist, origin_xy=origin)

@@ -1,0 +1,21 @@
+"""Samples from the coarse bivariate Gaussians (numpy twin of the training sampler)."""
+from __future__ import annotations
+
+import numpy as np
+
+
+def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:
+    """gauss [B, T, 5] = (mu_x, mu_y, sigma_x, sigma_y, rho), z [B, K, T, 2] standard normal
+    -> [B, K, T, 2]: x = mu_x + sx z1, y = mu_y + sy (rho z1 + sqrt(1 - rho^2) z2)."""
+    g = gauss[:, None]
+    mx, my, sx, sy, rho = (g[..., i] for i in range(5))
+    z1, z2 = z[..., 0], z[..., 1]
+    out = np.empty(z.shape, dtype=np.float32)
+    out[..., 0] = mx + sx * z1
+    out[..., 1] = my + sy * (rho * z1 + np.sqrt(np.maximum(1.0 - rho * rho, 0.0)) * z2)
+    return out
+
+
+def standard_normal(seed: int, shape) -> np.ndarray:
+    """The runtime's seeded noise: numpy's PCG64 generator, float32."""
+    return np.random.default_rng(seed).standard_normal(shape, dtype=np.float32)
