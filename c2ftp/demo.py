@@ -1,0 +1,106 @@
+"""``c2ftp demo`` (the main job) and ``c2ftp predict`` (for integrators). Torch-free."""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from c2ftp.io import atomic_dir, atomic_write_json
+
+PAPER_MS = {3: 186, 10: 269, 15: 288}  # the paper's Table (authors' GPU timings)
+
+
+def _bundle(arg):
+    from c2ftp import assets
+    return Path(arg) if arg else assets.bundle_dir()
+
+
+def run_demo(a) -> None:
+    from c2ftp import assets
+    from c2ftp.data.samples import build_samples, split_masks
+    from c2ftp.evaluation.report import build_report, markdown
+    from c2ftp_runtime import Predictor
+
+    bundle = _bundle(a.bundle)
+    print(f"bundle: {bundle}")
+    tracks = assets.sample_tracks()
+    print(f"sample: {assets.SAMPLE_CSV.name}: {len(tracks)} rows, "
+          f"{np.unique(tracks.vehicle_id).size} vehicles (NGSIM US-101, public domain)")
+    s = build_samples(tracks)
+    test = s.subset(split_masks(s, "vehicle")["test"])
+    print(f"{len(s)} samples; evaluating the {len(test)} of the test-split vehicles (unseen in training)")
+    p = Predictor(bundle, steps=10, k=20, seed=0)
+    out = p.predict(test.hist, test.nbrs, test.nbrs_mask)
+    means = out.coarse[np.arange(len(test)), out.mode, :, :2]
+    rep = build_report(test.fut, out.trajectories, out.coarse_samples, means, test.hist, 10, 20)
+    print(markdown(rep))
+
+    print("\nlatency of one prediction (1 target, K = 20, 1 thread; median of "
+          f"{a.repeats} calls after warm-up) on this CPU beside the paper's GPU figures:")
+    lat = {}
+    one = (test.hist[:1], test.nbrs[:1], test.nbrs_mask[:1])
+    for tau in (3, 10, 15):
+        pt = Predictor(bundle, steps=tau, k=20, threads=1, seed=0)
+        for _ in range(3):
+            pt.predict(*one)
+        ts = []
+        for _ in range(a.repeats):
+            t0 = time.perf_counter()
+            pt.predict(*one)
+            ts.append((time.perf_counter() - t0) * 1e3)
+        lat[tau] = float(np.median(ts))
+        print(f"  tau = {tau:>2}: {lat[tau]:7.2f} ms   (paper: {PAPER_MS[tau]} ms)")
+
+    # the integrator's path: raw tracks of one moment of the scene -> every vehicle
+    t_now = float(np.median(tracks.t_s))
+    recent = (tracks.t_s <= t_now + 1e-6) & (tracks.t_s > t_now - 3.05)
+    tp = p.predict_tracks(tracks.vehicle_id[recent], tracks.t_s[recent], tracks.x_m[recent],
+                          tracks.y_m[recent], tracks.lane[recent])
+    print(f"\npredict_tracks at t = {t_now:.1f} s: {tp.vehicle_ids.size} vehicles with a full "
+          f"history predicted, trajectories {list(tp.prediction.trajectories.shape)}")
+    with atomic_dir(Path(a.out)) as tmp:
+        atomic_write_json(tmp / "demo.json", {"metrics_test_vehicles": rep, "latency_ms_p50": lat,
+                                              "paper_ms": PAPER_MS, "bundle": str(bundle)})
+        try:
+            from c2ftp.evaluation.plots import case_study, pick_cases
+            idx = pick_cases(test.fut)
+            case_study(tmp / "demo_predictions.png", test.hist[idx], test.fut[idx],
+                       out.trajectories[idx], means[idx], nbrs=test.nbrs[idx], nbrs_mask=test.nbrs_mask[idx],
+                       title="C2F-TP Edge on the embedded NGSIM sample (tau = 10, K = 20)")
+        except ImportError:
+            print("(no PNG: matplotlib is not installed; pip install 'c2ftp[train]' for plots)")
+    print(f"wrote {a.out}/demo.json" + (f" and {a.out}/demo_predictions.png"
+                                         if (Path(a.out) / 'demo_predictions.png').exists() else ""))
+
+
+def run_predict(a) -> None:
+    from c2ftp.data.track_csv import read_track_csv
+    from c2ftp.io import atomic_write_bytes
+    from c2ftp_runtime import InputError, Predictor
+    import io
+    p = Predictor(_bundle(a.bundle), steps=a.steps, k=a.k, seed=a.seed, threads=a.threads)
+    path = Path(a.input)
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: input not found")
+    extra = {}
+    if path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in ("hist", "nbrs", "nbrs_mask") if k not in z.files]
+            if missing:
+                raise InputError(f"{path}: missing arrays {missing}; expected hist, nbrs, nbrs_mask")
+            out = p.predict(z["hist"], z["nbrs"], z["nbrs_mask"])
+    elif path.suffix == ".csv":
+        t = read_track_csv(path)
+        tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane)
+        out = tp.prediction
+        extra = {"vehicle_id": tp.vehicle_ids, "origin_xy": tp.origin_xy}
+    else:
+        raise InputError(f"{path}: suffix {path.suffix!r}; expected .npz (prepared samples) "
+                         "or .csv (tracks: vehicle_id,t_s,x_m,y_m,lane)")
+    buf = io.BytesIO()
+    np.savez(buf, trajectories=out.trajectories, mode_probs=out.mode_probs, coarse=out.coarse,
+             mode=out.mode, **extra)
+    atomic_write_bytes(Path(a.out), buf.getvalue())
+    print(f"wrote {a.out}: trajectories {list(out.trajectories.shape)} (m, target frame)", file=sys.stderr)

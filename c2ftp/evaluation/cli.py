@@ -1,0 +1,121 @@
+"""``c2ftp evaluate``: checkpoint (torch) or bundle (runtime, no torch) on a test set."""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from c2ftp.data.samples import SampleSet
+from c2ftp.data.tracks import DataFormatError
+from c2ftp.io import atomic_write_json
+from c2ftp.progress import progress
+
+from .plots import case_study, pick_cases
+from .report import PAPER_NOTE, build_report, markdown
+
+CHUNK = 256
+
+
+def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, show=True):
+    import torch
+
+    from c2ftp.losses.gaussian import sample_bivariate
+    from c2ftp.training.checkpoint import load_run
+    from c2ftp_runtime.sampling import standard_normal
+    coarse, denoiser, _ = load_run(run_dir)
+    refined, samples, means = [], [], []
+    n = len(s)
+    with torch.no_grad(), progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
+        for i, a in enumerate(range(0, n, CHUNK)):
+            h, nb, m = (torch.from_numpy(x[a:a + CHUNK]) for x in (s.hist, s.nbrs, s.nbrs_mask))
+            gauss, p_lat, p_lon = coarse(h, nb, m)
+            mode = coarse.mode_probs(p_lat, p_lon).argmax(-1)
+            g = gauss[torch.arange(gauss.shape[0]), mode]
+            z = torch.from_numpy(standard_normal(seed + i, (g.shape[0], k, g.shape[1], 2)))
+            smp = sample_bivariate(g, z)
+            refined.append(denoiser.refine(smp, denoiser.context(h, nb, m), steps).numpy())
+            samples.append(smp.numpy())
+            means.append(g[..., :2].numpy())
+            bar.update(1)
+    return np.concatenate(refined), np.concatenate(samples), np.concatenate(means)
+
+
+def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=True, threads=None):
+    from c2ftp_runtime import Predictor
+    p = Predictor(bundle, steps=steps, k=k, seed=seed, threads=threads)
+    refined, samples, means = [], [], []
+    n = len(s)
+    with progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
+        for i, a in enumerate(range(0, n, CHUNK)):
+            out = p.predict(s.hist[a:a + CHUNK], s.nbrs[a:a + CHUNK], s.nbrs_mask[a:a + CHUNK], seed=seed + i)
+            refined.append(out.trajectories)
+            samples.append(out.coarse_samples)
+            means.append(out.coarse[np.arange(out.mode.size), out.mode, :, :2])
+            bar.update(1)
+    return np.concatenate(refined), np.concatenate(samples), np.concatenate(means)
+
+
+def predict_vlstm(path, s: SampleSet):
+    import torch
+
+    from c2ftp.training.checkpoint import build_model, load
+    model, _ = build_model(load(path))
+    with torch.no_grad():
+        return np.concatenate([model(torch.from_numpy(s.hist[a:a + 4096])).numpy()
+                               for a in range(0, len(s), 4096)])
+
+
+def load_eval_samples(a) -> SampleSet:
+    if a.data:
+        return SampleSet.concat([SampleSet.load(p) for p in a.data])
+    if a.source:
+        if not a.paths:
+            raise DataFormatError(f"--source {a.source} needs at least one PATH")
+        from c2ftp.data.prepare import SPLIT_BY, read_tracks
+        from c2ftp.data.samples import build_samples, split_masks
+        s = build_samples(read_tracks(a.source, a.paths))
+        return s.subset(split_masks(s, SPLIT_BY[a.source])["test"])
+    raise DataFormatError("give --data FILE.npz or --source NAME PATH...")
+
+
+def evaluate(a, show=True) -> dict:
+    s = load_eval_samples(a)
+    if len(s) == 0:
+        raise DataFormatError("no samples to evaluate")
+    vlstm, note = None, None
+    if a.checkpoint:
+        from c2ftp.cli import need_torch
+        need_torch("evaluate --checkpoint")
+        refined, samples, means = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show)
+        vpath = Path(a.checkpoint) / "vlstm.pt"
+        if vpath.exists():
+            vlstm = predict_vlstm(vpath, s)
+        else:
+            note = f"skipped: {vpath} not found"
+    else:
+        refined, samples, means = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show)
+        if a.vlstm:
+            try:
+                vlstm = predict_vlstm(a.vlstm, s)
+            except ImportError:
+                note = "skipped: the vanilla-LSTM baseline needs torch (pip install 'c2ftp[train]')"
+        else:
+            note = "skipped: no --vlstm checkpoint given (the learned baseline runs in torch)"
+        if note:
+            print(f"vlstm baseline {note}", file=sys.stderr)
+    rep = build_report(s.fut, refined, samples, means, s.hist, a.steps, a.k, vlstm, note)
+    if getattr(a, "plot", None):
+        idx = pick_cases(s.fut)
+        case_study(a.plot, s.hist[idx], s.fut[idx], refined[idx], means[idx],
+                   title=f"C2F-TP, tau = {a.steps}, K = {a.k}", nbrs=s.nbrs[idx], nbrs_mask=s.nbrs_mask[idx])
+    return rep
+
+
+def run_evaluate(a) -> None:
+    rep = evaluate(a)
+    print(markdown(rep))
+    print(f"\n{PAPER_NOTE}; the data differ (ours: a few hundred US-101 vehicles).")
+    if a.json:
+        atomic_write_json(Path(a.json), rep)
+        print(f"wrote {a.json}")

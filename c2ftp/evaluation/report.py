@@ -1,0 +1,46 @@
+"""Metrics JSON and markdown table shared by checkpoint and bundle evaluation (numpy)."""
+from __future__ import annotations
+
+import numpy as np
+
+from c2ftp.metrics.trajectory import constant_velocity, deterministic_report, min_ade_fde, rmse_by_horizon
+
+PAPER_NGSIM = {"c2ftp_coarse": {"rmse": [0.32, 0.92, 1.62, 2.44, 3.45]},
+               "c2ftp": {"minADE_5s": 0.79, "minFDE_5s": 1.09}}
+PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0.32/0.92/1.62/2.44/3.45 m; "
+              "refined minADE / minFDE (K = 20) averaged over the horizon 0.79 / 1.09 m, at 5 s 1.45 / 1.36 m")
+
+
+def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k: int, vlstm=None,
+                 vlstm_note: str | None = None) -> dict:
+    """fut [N,25,2]; refined, coarse_samples [N,K,25,2]; coarse_mean [N,25,2]; hist [N,16,2]."""
+    ade, fde = min_ade_fde(refined, fut)
+    c_ade, c_fde = min_ade_fde(coarse_samples, fut)
+    models = {"c2ftp": {"minADE": ade, "minFDE": fde},
+              "c2ftp_coarse": {"rmse": rmse_by_horizon(coarse_mean, fut), "minADE": c_ade, "minFDE": c_fde},
+              "cv": deterministic_report(constant_velocity(hist, fut.shape[1]), fut)}
+    if vlstm is not None:
+        models["vlstm"] = deterministic_report(vlstm, fut)
+    out = {"n_samples": int(fut.shape[0]), "steps": int(steps), "k": int(k), "models": models}
+    if vlstm_note:
+        out["notes"] = {"vlstm": vlstm_note}
+    return out
+
+
+def markdown(report: dict) -> str:
+    rows = [f"n = {report['n_samples']}, tau = {report['steps']}, K = {report['k']} (metres)", "",
+            "| model | metric | 1 s | 2 s | 3 s | 4 s | 5 s |", "|---|---|---|---|---|---|---|"]
+    for name, mets in report["models"].items():
+        for met, vals in mets.items():
+            rows.append(f"| {name} | {met} | " + " | ".join(f"{v:.3f}" for v in vals) + " |")
+    return "\n".join(rows)
+
+
+def summary_ok(report: dict) -> dict:
+    """The acceptance checks at 5 s: refined < coarse samples and < CV; coarse RMSE < CV."""
+    m = report["models"]
+    return {"c2ftp_minADE_below_coarse": m["c2ftp"]["minADE"][-1] < m["c2ftp_coarse"]["minADE"][-1],
+            "c2ftp_minFDE_below_coarse": m["c2ftp"]["minFDE"][-1] < m["c2ftp_coarse"]["minFDE"][-1],
+            "c2ftp_minADE_below_cv": m["c2ftp"]["minADE"][-1] < m["cv"]["minADE"][-1],
+            "c2ftp_minFDE_below_cv": m["c2ftp"]["minFDE"][-1] < m["cv"]["minFDE"][-1],
+            "coarse_rmse_below_cv": m["c2ftp_coarse"]["rmse"][-1] < m["cv"]["rmse"][-1]}
