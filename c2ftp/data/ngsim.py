@@ -26,7 +26,7 @@ def _table(path, recording, cols: dict) -> TrackTable:
     vid = cols["Vehicle_ID"].astype(np.int64)
     frame = cols["Frame_ID"].astype(np.int64)
     t = frame * FRAME_DT_S
-    check_monotonic(path, vid, t)
+    check_monotonic(path, vid, t, recording=recording)
     return TrackTable(recording=recording, vehicle_id=vid, t_s=t,
                       x_m=cols["Local_X"] * FEET_TO_M, y_m=cols["Local_Y"] * FEET_TO_M,
                       lane=cols["Lane_ID"].astype(np.int64),

@@ -44,9 +44,11 @@ class TrackTable:
 
 
 def check_monotonic(path: Path, vehicle_id: np.ndarray, t_s: np.ndarray,
-                    line_offset: int = 2) -> None:
-    """Within each vehicle, in file order, times must strictly increase."""
+                    line_offset: int = 2, recording: np.ndarray | None = None) -> None:
+    """Within each vehicle (of each recording), in file order, times must strictly increase."""
     same = vehicle_id[1:] == vehicle_id[:-1]
+    if recording is not None:
+        same &= recording[1:] == recording[:-1]
     bad = np.flatnonzero(same & (t_s[1:] <= t_s[:-1]))
     if bad.size:
         i = int(bad[0]) + 1

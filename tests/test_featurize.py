@@ -1,0 +1,137 @@
+"""Featurizer and sample builder on hand-built track tables with known answers."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from c2ftp.data.samples import LAT_KEEP, LAT_LEFT, LAT_RIGHT, LON_BRAKING, LON_NORMAL, build_recording, split_masks
+from c2ftp_runtime.featurize import DEFAULT_SPEC, featurize_scene
+
+DT = 0.1
+
+
+def straight(vid, lane, y0, speed, t0=0.0, t1=10.0, x=None):
+    t = np.arange(round(t0 / DT), round(t1 / DT) + 1) * DT
+    return {"vehicle_id": np.full(t.size, vid), "t_s": t,
+            "x_m": np.full(t.size, (lane - 0.5) * 3.66 if x is None else x),
+            "y_m": y0 + speed * (t - t0), "lane": np.full(t.size, lane)}
+
+
+def table(*vehicles):
+    return {k: np.concatenate([v[k] for v in vehicles]) for k in vehicles[0]}
+
+
+def build(tab):
+    return build_recording("r", tab["vehicle_id"], tab["t_s"], tab["x_m"], tab["y_m"], tab["lane"])
+
+
+def at(s, vid, t):
+    i = np.flatnonzero((s.vehicle_id == vid) & np.isclose(s.t_s, t))
+    assert i.size == 1, (vid, t, i)
+    return int(i[0])
+
+
+def test_neighbour_20m_ahead_left_lane_lands_in_expected_cell():
+    s = build(table(straight(1, 3, 0.0, 10.0), straight(2, 2, 20.0, 10.0)))
+    i = at(s, 1, 4.0)
+    row = int(np.floor((20.0 + 27.432) / 4.572 + 0.5))  # 10
+    cell = 0 * 13 + row  # left column
+    assert np.flatnonzero(s.nbrs_mask[i]).tolist() == [cell]
+    assert np.allclose(s.nbrs[i, cell, -1], [-3.66, 20.0], atol=1e-4)
+    assert np.allclose(s.nbrs[i, cell, 0], [-3.66, 20.0 - 30.0], atol=1e-4)  # 3 s earlier, target frame
+    # and the left neighbour sees the target in its right column, 20 m behind
+    j = at(s, 2, 4.0)
+    assert np.flatnonzero(s.nbrs_mask[j]).tolist() == [2 * 13 + int(np.floor((-20 + 27.432) / 4.572 + 0.5))]
+
+
+def test_hist_and_fut_relative_to_position_at_t():
+    s = build(table(straight(1, 2, 5.0, 8.0)))
+    i = at(s, 1, 3.0)
+    assert np.allclose(s.hist[i, :, 1], 8.0 * (np.arange(16) * 0.2 - 3.0), atol=1e-4)
+    assert np.allclose(s.fut[i, :, 1], 8.0 * np.arange(1, 26) * 0.2, atol=1e-4)
+    assert s.hist.shape[1:] == (16, 2) and s.fut.shape[1:] == (25, 2) and s.nbrs.shape[1:] == (39, 16, 2)
+
+
+def test_target_cell_stays_empty_and_far_or_two_lanes_away_is_absent():
+    s = build(table(straight(1, 3, 0.0, 10.0), straight(2, 3, 1.0, 10.0),  # own cell
+                    straight(3, 1, 0.0, 10.0), straight(4, 3, 40.0, 10.0)))  # 2 lanes left, 40 m
+    i = at(s, 1, 4.0)
+    assert not s.nbrs_mask[i].any()
+    assert DEFAULT_SPEC.target_cell == 19
+
+
+def test_neighbour_without_full_history_is_absent():
+    s = build(table(straight(1, 2, 0.0, 10.0), straight(2, 2, 20.0 + 10.0 * 2.0, 10.0, t0=2.0)))
+    # at t = 4 s, vehicle 2 has only 2 s of history: absent; at t = 5 s it has 3 s: present
+    assert not s.nbrs_mask[at(s, 1, 4.0)].any()
+    assert s.nbrs_mask[at(s, 1, 5.0)].sum() == 1
+
+
+def test_lane_change_3s_ahead_gives_right_label_and_left_after():
+    v = straight(1, 2, 0.0, 10.0, t0=-2.0, t1=17.0)
+    v["lane"] = np.where(v["t_s"] >= 7.0 - 1e-9, 3, 2)  # moves one lane right at 7 s
+    s = build(table(v))
+    assert s.lat[at(s, 1, 4.0)] == LAT_RIGHT  # the change is 3 s ahead
+    assert s.lat[at(s, 1, 3.0)] == LAT_RIGHT  # exactly 4 s ahead still counts
+    assert s.lat[at(s, 1, 2.8)] == LAT_KEEP  # 4.2 s ahead: outside the horizon
+    assert s.lat[at(s, 1, 9.0)] == LAT_RIGHT  # 2 s after: the lane 4 s ago differs
+    assert s.lat[at(s, 1, 11.2)] == LAT_KEEP  # 4.2 s after: outside again
+    w = straight(1, 3, 0.0, 10.0, t1=14.0)
+    w["lane"] = np.where(w["t_s"] >= 7.0 - 1e-9, 2, 3)  # one lane left
+    s2 = build(table(w))
+    assert s2.lat[at(s2, 1, 4.0)] == LAT_LEFT
+    assert s2.lat[at(s2, 1, 9.0)] == LAT_LEFT
+
+
+def _braking_case(v_fut):
+    t = np.arange(0, 81) * DT  # 8 s
+    y = np.where(t <= 3.0, 10.0 * t, 30.0 + v_fut * (t - 3.0))
+    tab = {"vehicle_id": np.ones(t.size, int), "t_s": t, "x_m": np.zeros(t.size), "y_m": y,
+           "lane": np.ones(t.size, int)}
+    s = build(tab)
+    assert len(s) == 1
+    return int(s.lon[0])
+
+
+def test_braking_threshold_exactly_08_is_normal():
+    assert _braking_case(8.0) == LON_NORMAL  # ratio exactly 0.8: not braking (< 0.8 is)
+    assert _braking_case(7.99) == LON_BRAKING
+    assert _braking_case(10.0) == LON_NORMAL
+
+
+def test_split_by_vehicle_70_10_20():
+    vs = [straight(v, 2, 100.0 * v, 10.0) for v in range(1, 11)]
+    s = build(table(*vs))
+    m = split_masks(s, "vehicle")
+    assert sorted(set(s.vehicle_id[m["train"]])) == list(range(1, 8))
+    assert sorted(set(s.vehicle_id[m["val"]])) == [8]
+    assert sorted(set(s.vehicle_id[m["test"]])) == [9, 10]
+
+
+def test_featurize_scene_equals_sample_builder():
+    tab = table(straight(1, 3, 0.0, 10.0), straight(2, 2, 20.0, 9.0), straight(3, 4, -10.0, 11.0))
+    s = build(tab)
+    keep = tab["t_s"] <= 4.0 + 1e-9
+    ids, f = featurize_scene(*(tab[k][keep] for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane")))
+    for n, v in enumerate(ids):
+        i = at(s, v, 4.0)
+        assert np.array_equal(f.hist[n], s.hist[i])
+        assert np.array_equal(f.nbrs[n], s.nbrs[i]) and np.array_equal(f.nbrs_mask[n], s.nbrs_mask[i])
+
+
+def test_featurize_scene_rejects_bad_input():
+    from c2ftp_runtime import InputError
+    tab = table(straight(1, 3, 0.0, 10.0, t1=3.0))
+    args = [tab[k] for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane")]
+    bad = [a.copy() for a in args]
+    bad[2] = bad[2].astype(float)
+    bad[2][3] = np.nan
+    with pytest.raises(InputError, match="not finite"):
+        featurize_scene(*bad)
+    with pytest.raises(InputError, match="shape"):
+        featurize_scene(args[0], args[1][:-1], *args[2:])
+    with pytest.raises(InputError, match="empty"):
+        featurize_scene(*(a[:0] for a in args))
+    dup = [np.concatenate([a, a[-1:]]) for a in args]
+    with pytest.raises(InputError, match="two rows"):
+        featurize_scene(*dup)
