@@ -55,6 +55,12 @@ def _demo(a):
 
 
 
+def _bench(a):
+    need_torch("bench")
+    from c2ftp.benchmark import run_bench_cli
+    run_bench_cli(a)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="c2ftp", description="C2F-TP Edge: coarse-to-fine "
                                 "diffusion trajectory prediction, torch-free runtime.")
@@ -115,6 +121,18 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--threads", type=int, default=None)
     s.set_defaults(func=_predict)
+
+    s = sub.add_parser("bench", help="latency: runtime vs torch eager, tau 3/10/15 (needs the train extra)")
+    s.add_argument("--bundle", default=None, help="edge bundle (default: the shipped one)")
+    s.add_argument("--checkpoint", default=None, help="its run directory, for torch eager (default: shipped)")
+    s.add_argument("--json", required=True)
+    s.add_argument("--plot", default=None, help="PNG of latency against tau")
+    s.add_argument("--quick", action="store_true", help="a few calls per configuration (for tests)")
+    s.add_argument("--calls", type=int, default=100, help="timed calls per configuration")
+    s.add_argument("--max-seconds", type=float, default=120.0,
+                   help="cap per configuration: fewer calls (>= 10) when one call is slow")
+    s.add_argument("--edge-only", action="store_true", help="skip the (untrained) reference preset")
+    s.set_defaults(func=_bench)
 
     s = sub.add_parser("demo", help="the shipped bundle on the shipped NGSIM sample")
     s.add_argument("--bundle", default=None)

@@ -6,6 +6,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 SAMPLE_CSV = HERE / "ngsim_us101_sample.csv"
 BUNDLE_DIR = HERE / "c2ftp-edge"
+# the trained edge run (torch checkpoints) the bundle was exported from; repository only
+RUN_DIR = HERE.parents[1] / "models" / "edge"
 
 
 def sample_tracks():
