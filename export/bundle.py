@@ -21,6 +21,10 @@ from .model_card import model_card
 
 OPSET = 17
 TAUS = (3, 10, 15)
+# True: all 39 cells go through the LSTM, absent ones zeroed (static shapes). The gathered
+# path (NonZero + Gather + ScatterND, only present neighbours) gives the same numbers but
+# onnxruntime 1.32 aborts the process when no neighbour is present (LSTM on a batch of 0).
+DENSE_NEIGHBOURS = True
 
 
 def dummy_inputs(spec: FeatureSpec, b: int = 2, k: int = 3, ctx_dim: int = 64, seed: int = 0):
@@ -77,7 +81,7 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None) -> dict
     cck = checkpoint.load(run_dir / cfile)
     spec = FeatureSpec.from_dict(cck["feature_spec"])
     mc = preset.model
-    coarse.dense_neighbours = True  # static shapes in the graph; same numbers
+    coarse.dense_neighbours = DENSE_NEIGHBOURS
     io = _io_spec(spec, mc.ctx_dim)
     scene, step = dummy_inputs(spec, ctx_dim=mc.ctx_dim)
     sched = denoiser.scheduler

@@ -231,6 +231,14 @@ def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec: FeatureSpec = DEFAULT
         if not np.all(np.isfinite(v)):
             bad = int(np.flatnonzero(~np.isfinite(v))[0])
             raise InputError(f"{k}[{bad}] = {v[bad]} is not finite")
+    vid = arrays["vehicle_id"].astype(np.int64)
+    order = np.argsort(vid, kind="stable")  # input order within each vehicle
+    same = vid[order][1:] == vid[order][:-1]
+    bad = np.flatnonzero(same & (t[order][1:] <= t[order][:-1]))
+    if bad.size:
+        i = int(order[bad[0] + 1])
+        raise InputError(f"vehicle {vid[i]}: t_s[{i}] = {t[i]} does not increase after "
+                         f"{t[order][bad[0]]}: expected strictly increasing times within a vehicle")
     t_now = float(t.max())
     steps, keep = on_grid(t - t_now, spec.dt_s, tol_s)
     keep &= steps > -spec.num_hist_steps

@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 
 from .errors import InputError
-from .featurize import FeatureSpec, featurize_scene
+from . import backends as bk
+from .featurize import FeatureSpec
 from .manifest import load_manifest
-from .sampling import sample_bivariate, standard_normal
 from .scheduler import Scheduler
 from .session import Session
 
@@ -104,20 +104,16 @@ class Predictor:
         g = gauss[np.arange(b), mode]  # [B, 25, 5]
         rng_seed = self.seed if seed is None else int(seed)
         tf = self.spec.num_fut_steps
-        z = standard_normal(rng_seed, (b, self.k, tf, 2))
-        samples = sample_bivariate(g, z)
+        z = bk.standard_normal(rng_seed, (b, self.k, tf, 2))
+        samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
         y = samples / self.scale  # y_tau in the diffusion space; updated in place below
         beta = np.empty(b, dtype=np.float32)
-        noise_rng = np.random.default_rng([rng_seed, 1])
         for i in range(len(self._t)):
             beta.fill(self._beta[i])
             (eps,) = self.estimator.run({"y": y, "context": chi, "beta": beta}, check=False)
-            # y <- a_t y - b_t eps (+ c_t z), scheduler.py (5)
-            y *= self._a[i]
-            eps *= self._b[i]
-            y -= eps
-            if self._c[i] != 0.0:
-                y += self._c[i] * noise_rng.standard_normal(y.shape, dtype=np.float32)
+            # y <- a_t y - b_t eps (+ c_t z), scheduler.py (5), in place
+            noise = bk.standard_normal(rng_seed, y.shape, stream=1 + i) if self._c[i] != 0.0 else None
+            bk.reverse_step(y, eps, self._a[i], self._b[i], self._c[i], noise)
         y *= self.scale
         return Prediction(trajectories=y, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),
                           coarse_samples=samples)
@@ -126,7 +122,7 @@ class Predictor:
         """Raw tracks of a scene (1-D arrays, metres, seconds; lanes ascending to the right;
         at least the last 3 s) -> predictions for every vehicle with a full history at the
         latest time, by the data pipeline's featurizer rules."""
-        ids, f = featurize_scene(vehicle_id, t_s, x_m, y_m, lane, self.spec)
+        ids, f = bk.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, self.spec)
         if ids.size == 0:
             raise InputError(f"no vehicle has the full {self.spec.num_hist_steps}-step history "
                              f"at dt {self.spec.dt_s} s ending at the latest time")

@@ -16,6 +16,8 @@ def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:
     return out
 
 
-def standard_normal(seed: int, shape) -> np.ndarray:
-    """The runtime's seeded noise: numpy's PCG64 generator, float32."""
-    return np.random.default_rng(seed).standard_normal(shape, dtype=np.float32)
+def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:
+    """The runtime's seeded noise: Philox4x32-10 + Box-Muller (philox.py), float32;
+    identical in the native core."""
+    from .philox import standard_normal as philox_normal
+    return philox_normal(seed, shape, stream)

@@ -133,5 +133,5 @@ def test_featurize_scene_rejects_bad_input():
     with pytest.raises(InputError, match="empty"):
         featurize_scene(*(a[:0] for a in args))
     dup = [np.concatenate([a, a[-1:]]) for a in args]
-    with pytest.raises(InputError, match="two rows"):
+    with pytest.raises(InputError, match="does not increase|two rows"):
         featurize_scene(*dup)

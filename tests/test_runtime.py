@@ -56,6 +56,14 @@ def test_prediction_shapes_and_same_seed_bitwise(tiny_bundle):
     assert not np.array_equal(a.trajectories, c.trajectories)
 
 
+def test_no_neighbours_at_all(tiny_bundle):
+    _, bundle = tiny_bundle
+    h, nb, m = scene_inputs(2, present=0.0)
+    assert not m.any()
+    out = Predictor(bundle, steps=3).predict(h, nb, m)
+    assert np.all(np.isfinite(out.trajectories))
+
+
 def test_one_vs_two_threads_equal(tiny_bundle):
     _, bundle = tiny_bundle
     h, nb, m = scene_inputs(8, seed=3)

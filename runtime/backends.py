@@ -1,0 +1,68 @@
+"""Which implementation does the work around the graphs: the native C++ core when it was
+built (``pip install .`` compiles it), else numpy. Both give the same numbers (tests).
+
+Set ``C2FTP_BACKEND=numpy`` to force the numpy path.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import featurize as _np_feat
+from . import philox as _np_philox
+from . import sampling as _np_sampling
+from .errors import InputError
+
+_native = None
+if os.environ.get("C2FTP_BACKEND", "").lower() != "numpy":
+    try:
+        from . import _native  # type: ignore[attr-defined,no-redef]
+    except ImportError:
+        _native = None
+
+
+def backend() -> str:
+    """'native' or 'numpy'."""
+    return "native" if _native is not None else "numpy"
+
+
+def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:
+    if _native is None:
+        return _np_philox.standard_normal(seed, shape, stream)
+    return _native.standard_normal(int(seed), int(stream), int(np.prod(shape))).reshape(shape)
+
+
+def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:
+    if _native is None:
+        return _np_sampling.sample_bivariate(gauss, z)
+    return _native.sample_bivariate(gauss, z)
+
+
+def reverse_step(y: np.ndarray, eps: np.ndarray, a, b, c, noise=None) -> None:
+    """In place: y <- a*y - b*eps (+ c*noise), float32 (scheduler.py (5))."""
+    if _native is None:
+        y *= np.float32(a)
+        eps *= np.float32(b)
+        y -= eps
+        if noise is not None:
+            y += np.float32(c) * noise
+        return
+    if y.dtype != np.float32 or not y.flags.c_contiguous or not y.flags.writeable:
+        raise InputError("reverse_step: y must be a writeable C-contiguous float32 array (updated in place)")
+    _native.reverse_step(y, eps, float(a), float(b), float(c), noise)
+
+
+def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec=_np_feat.DEFAULT_SPEC, tol_s: float = 1e-3):
+    """(vehicle_ids [A], SceneFeatures) of every vehicle with a full history at the latest time."""
+    if _native is None:
+        return _np_feat.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec, tol_s)
+    try:
+        ids, hist, nbrs, mask = _native.featurize_scene(
+            np.asarray(vehicle_id, np.int64), np.asarray(t_s, np.float64), np.asarray(x_m, np.float64),
+            np.asarray(y_m, np.float64), np.asarray(lane, np.int64), spec.dt_s, spec.num_hist_steps,
+            spec.grid_rows, spec.grid_cols, spec.cell_m, tol_s)
+    except ValueError as e:
+        raise InputError(str(e)) from None
+    return ids, _np_feat.SceneFeatures(hist=hist, nbrs=nbrs, nbrs_mask=mask,
+                                       nbrs_vehicle_id=np.full(mask.shape, -1, np.int64))

@@ -1,0 +1,77 @@
+// pybind11 bindings of the native core: c2ftp_runtime._native
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include "c2ftp_core.hpp"
+
+namespace py = pybind11;
+using namespace c2ftp;
+
+template <typename T>
+using Arr = py::array_t<T, py::array::c_style | py::array::forcecast>;
+
+static void need_1d(const py::array& a, const char* name, py::ssize_t n) {
+  if (a.ndim() != 1 || a.shape(0) != n) {
+    throw std::invalid_argument(std::string(name) + " has shape of " + std::to_string(a.ndim()) +
+                                " dims / length " + std::to_string(a.ndim() ? a.shape(0) : 0) +
+                                "; expected a 1-D array of length " + std::to_string(n) + " like vehicle_id");
+  }
+}
+
+PYBIND11_MODULE(_native, m) {
+  m.doc() = "C2F-TP Edge native core (featurization, Philox sampling, reverse update)";
+  m.def("featurize_scene",
+        [](Arr<int64_t> vid, Arr<double> t, Arr<double> x, Arr<double> y, Arr<int64_t> lane, double dt_s,
+           int num_hist_steps, int grid_rows, int grid_cols, double cell_m, double tol_s) {
+          const py::ssize_t n = vid.ndim() == 1 ? vid.shape(0) : -1;
+          if (n < 0) throw std::invalid_argument("vehicle_id: expected a 1-D array");
+          need_1d(t, "t_s", n); need_1d(x, "x_m", n); need_1d(y, "y_m", n); need_1d(lane, "lane", n);
+          FeatureSpec spec;
+          spec.dt_s = dt_s; spec.num_hist_steps = num_hist_steps; spec.grid_rows = grid_rows;
+          spec.grid_cols = grid_cols; spec.cell_m = cell_m;
+          SceneFeatures f;
+          {
+            py::gil_scoped_release release;
+            f = featurize_scene(vid.data(), t.data(), x.data(), y.data(), lane.data(), n, spec, tol_s);
+          }
+          const py::ssize_t a = static_cast<py::ssize_t>(f.vehicle_ids.size());
+          const py::ssize_t th = num_hist_steps, c = spec.num_cells();
+          Arr<int64_t> ids(a);
+          std::copy(f.vehicle_ids.begin(), f.vehicle_ids.end(), ids.mutable_data());
+          Arr<float> hist({a, th, py::ssize_t(2)});
+          std::copy(f.hist.begin(), f.hist.end(), hist.mutable_data());
+          Arr<float> nbrs({a, c, th, py::ssize_t(2)});
+          std::copy(f.nbrs.begin(), f.nbrs.end(), nbrs.mutable_data());
+          py::array_t<bool> mask({a, c});
+          std::copy(f.nbrs_mask.begin(), f.nbrs_mask.end(), mask.mutable_data());
+          return py::make_tuple(ids, hist, nbrs, mask);
+        });
+  m.def("standard_normal", [](uint64_t seed, uint32_t stream, int64_t n) {
+    Arr<float> out(n);
+    {
+      py::gil_scoped_release release;
+      standard_normal(seed, stream, n, out.mutable_data());
+    }
+    return out;
+  });
+  m.def("sample_bivariate", [](Arr<float> gauss, Arr<float> z) {
+    if (gauss.ndim() != 3 || gauss.shape(2) != 5) throw std::invalid_argument("gauss: expected shape [B, T, 5]");
+    if (z.ndim() != 4 || z.shape(0) != gauss.shape(0) || z.shape(2) != gauss.shape(1) || z.shape(3) != 2)
+      throw std::invalid_argument("z: expected shape [B, K, T, 2] matching gauss [B, T, 5]");
+    Arr<float> out({z.shape(0), z.shape(1), z.shape(2), z.shape(3)});
+    sample_bivariate(gauss.data(), z.data(), z.shape(0), z.shape(1), z.shape(2), out.mutable_data());
+    return out;
+  });
+  m.def("reverse_step", [](py::array_t<float, py::array::c_style> y, Arr<float> eps, float a, float b, float c,
+                           py::object noise) {
+    if (eps.size() != y.size()) throw std::invalid_argument("eps: expected the shape of y");
+    const float* nz = nullptr;
+    Arr<float> narr;
+    if (!noise.is_none()) {
+      narr = noise.cast<Arr<float>>();
+      if (narr.size() != y.size()) throw std::invalid_argument("noise: expected the shape of y");
+      nz = narr.data();
+    }
+    reverse_step(y.mutable_data(), eps.data(), y.size(), a, b, c, nz);
+  }, py::arg("y"), py::arg("eps"), py::arg("a"), py::arg("b"), py::arg("c"), py::arg("noise") = py::none());
+}

@@ -1,0 +1,198 @@
+#include "c2ftp_core.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <sstream>
+#include <string>
+#include <tuple>
+
+namespace c2ftp {
+
+namespace {
+std::string fmt_index(const char* name, int64_t i, double v) {
+  std::ostringstream s;
+  s << name << "[" << i << "] = " << v << " is not finite";
+  return s.str();
+}
+}  // namespace
+
+SceneFeatures featurize_scene(const int64_t* vid, const double* t, const double* x, const double* y,
+                              const int64_t* lane, int64_t n, const FeatureSpec& spec, double tol_s) {
+  if (n <= 0) throw std::invalid_argument("empty scene: expected at least one track row");
+  for (int64_t i = 0; i < n; ++i) {
+    if (!std::isfinite(t[i])) throw std::invalid_argument(fmt_index("t_s", i, t[i]));
+    if (!std::isfinite(x[i])) throw std::invalid_argument(fmt_index("x_m", i, x[i]));
+    if (!std::isfinite(y[i])) throw std::invalid_argument(fmt_index("y_m", i, y[i]));
+  }
+  // times strictly increase within each vehicle, in input order
+  {
+    std::map<int64_t, double> last;
+    for (int64_t i = 0; i < n; ++i) {
+      auto it = last.find(vid[i]);
+      if (it != last.end() && !(t[i] > it->second)) {
+        std::ostringstream s;
+        s << "vehicle " << vid[i] << ": t_s[" << i << "] = " << t[i] << " does not increase after "
+          << it->second << ": expected strictly increasing times within a vehicle";
+        throw std::invalid_argument(s.str());
+      }
+      last[vid[i]] = t[i];
+    }
+  }
+  double t_now = t[0];
+  for (int64_t i = 1; i < n; ++i) t_now = std::max(t_now, t[i]);
+  const int th = spec.num_hist_steps;
+  std::vector<int64_t> kept, step;
+  for (int64_t i = 0; i < n; ++i) {
+    double rel = t[i] - t_now;
+    int64_t s = static_cast<int64_t>(std::floor(rel / spec.dt_s + 0.5));
+    if (std::abs(rel - s * spec.dt_s) < tol_s && s > -th) {
+      kept.push_back(i);
+      step.push_back(s);
+    }
+  }
+  std::vector<int64_t> ids;
+  for (int64_t i : kept) ids.push_back(vid[i]);
+  std::sort(ids.begin(), ids.end());
+  ids.erase(std::unique(ids.begin(), ids.end()), ids.end());
+  int64_t step0 = *std::min_element(step.begin(), step.end());
+  int64_t ns = 0 - step0 + 1;  // the latest time is step 0
+  const int64_t nv = static_cast<int64_t>(ids.size());
+  std::vector<int64_t> row(nv * ns, -1);
+  for (size_t j = 0; j < kept.size(); ++j) {
+    int64_t v = std::lower_bound(ids.begin(), ids.end(), vid[kept[j]]) - ids.begin();
+    int64_t& cell = row[v * ns + (step[j] - step0)];
+    if (cell >= 0) {
+      std::ostringstream s;
+      s << "vehicle " << ids[v] << " has two rows at step " << step[j]
+        << ": expected one row per vehicle and time";
+      throw std::invalid_argument(s.str());
+    }
+    cell = kept[j];
+  }
+  const int64_t lastc = ns - 1;
+  std::vector<int64_t> anchors;  // vehicle indices with the full history at the latest step
+  if (ns >= th) {
+    for (int64_t v = 0; v < nv; ++v) {
+      bool full = true;
+      for (int j = 0; j < th && full; ++j) full = row[v * ns + lastc - (th - 1) + j] >= 0;
+      if (full) anchors.push_back(v);
+    }
+  }
+  const int64_t na = static_cast<int64_t>(anchors.size());
+  const int nc = spec.num_cells();
+  SceneFeatures f;
+  f.hist.assign(na * th * 2, 0.f);
+  f.nbrs.assign(na * nc * th * 2, 0.f);
+  f.nbrs_mask.assign(na * nc, 0);
+  const double half = spec.half_range_m();
+  const int side = spec.grid_cols / 2;
+  for (int64_t a = 0; a < na; ++a) {
+    const int64_t v = anchors[a];
+    f.vehicle_ids.push_back(ids[v]);
+    const int64_t ref = row[v * ns + lastc];
+    const double rx = x[ref], ry = y[ref];
+    for (int j = 0; j < th; ++j) {
+      int64_t r = row[v * ns + lastc - (th - 1) + j];
+      f.hist[(a * th + j) * 2 + 0] = static_cast<float>(x[r] - rx);
+      f.hist[(a * th + j) * 2 + 1] = static_cast<float>(y[r] - ry);
+    }
+    // best candidate per cell: smallest distance to the cell centre, then smallest id
+    std::vector<std::tuple<double, int64_t, int64_t>> best(nc, {0.0, 0, -1});
+    for (int64_t c = 0; c < na; ++c) {
+      const int64_t u = anchors[c];
+      if (u == v) continue;
+      const int64_t cr = row[u * ns + lastc];
+      const int64_t dlane = lane[cr] - lane[ref];
+      const double dy = y[cr] - ry;
+      if (std::llabs(dlane) > side || !(std::abs(dy) < half)) continue;
+      const double rowpos = (dy + half) / spec.cell_m;
+      const int64_t grow = static_cast<int64_t>(std::floor(rowpos + 0.5));
+      const int64_t cell = (dlane + side) * spec.grid_rows + grow;
+      if (cell == spec.target_cell()) continue;
+      const double dist = std::abs(rowpos - static_cast<double>(grow));
+      auto& b = best[cell];
+      if (std::get<2>(b) < 0 || dist < std::get<0>(b) || (dist == std::get<0>(b) && ids[u] < std::get<1>(b)))
+        b = {dist, ids[u], u};
+    }
+    for (int cell = 0; cell < nc; ++cell) {
+      const int64_t u = std::get<2>(best[cell]);
+      if (u < 0) continue;
+      f.nbrs_mask[a * nc + cell] = 1;
+      for (int j = 0; j < th; ++j) {
+        int64_t r = row[u * ns + lastc - (th - 1) + j];
+        size_t o = ((a * nc + cell) * th + j) * 2;
+        f.nbrs[o + 0] = static_cast<float>(x[r] - rx);
+        f.nbrs[o + 1] = static_cast<float>(y[r] - ry);
+      }
+    }
+  }
+  return f;
+}
+
+void philox4x32(const uint32_t ctr_in[4], const uint32_t key_in[2], uint32_t out[4]) {
+  const uint64_t M0 = 0xD2511F53u, M1 = 0xCD9E8D57u;
+  const uint32_t W0 = 0x9E3779B9u, W1 = 0xBB67AE85u;
+  uint32_t c0 = ctr_in[0], c1 = ctr_in[1], c2 = ctr_in[2], c3 = ctr_in[3];
+  uint32_t k0 = key_in[0], k1 = key_in[1];
+  for (int r = 0; r < 10; ++r) {
+    const uint64_t p0 = M0 * c0, p1 = M1 * c2;
+    const uint32_t hi0 = static_cast<uint32_t>(p0 >> 32), lo0 = static_cast<uint32_t>(p0);
+    const uint32_t hi1 = static_cast<uint32_t>(p1 >> 32), lo1 = static_cast<uint32_t>(p1);
+    c0 = hi1 ^ c1 ^ k0;
+    c1 = lo1;
+    c2 = hi0 ^ c3 ^ k1;
+    c3 = lo0;
+    if (r < 9) {
+      k0 += W0;
+      k1 += W1;
+    }
+  }
+  out[0] = c0; out[1] = c1; out[2] = c2; out[3] = c3;
+}
+
+void standard_normal(uint64_t seed, uint32_t stream, int64_t n, float* out) {
+  const uint32_t key[2] = {static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32)};
+  const double two32 = 4294967296.0, two_pi = 2.0 * 3.141592653589793;
+  for (int64_t blk = 0; blk * 4 < n; ++blk) {
+    const uint64_t b = static_cast<uint64_t>(blk);
+    const uint32_t ctr[4] = {static_cast<uint32_t>(b), static_cast<uint32_t>(b >> 32), stream, 0};
+    uint32_t w[4];
+    philox4x32(ctr, key, w);
+    for (int p = 0; p < 2; ++p) {
+      const double u1 = (static_cast<double>(w[2 * p]) + 1.0) / two32;
+      const double u2 = static_cast<double>(w[2 * p + 1]) / two32;
+      const double r = std::sqrt(-2.0 * std::log(u1));
+      const double ang = two_pi * u2;
+      const int64_t i = blk * 4 + 2 * p;
+      if (i < n) out[i] = static_cast<float>(r * std::cos(ang));
+      if (i + 1 < n) out[i + 1] = static_cast<float>(r * std::sin(ang));
+    }
+  }
+}
+
+void sample_bivariate(const float* g, const float* z, int64_t b, int64_t k, int64_t t, float* out) {
+  for (int64_t i = 0; i < b; ++i)
+    for (int64_t s = 0; s < k; ++s)
+      for (int64_t j = 0; j < t; ++j) {
+        const float* gj = g + (i * t + j) * 5;
+        const int64_t o = ((i * k + s) * t + j) * 2;
+        const float z1 = z[o], z2 = z[o + 1];
+        const float rho = gj[4];
+        const float one_m = std::max(1.0f - rho * rho, 0.0f);
+        out[o] = gj[0] + gj[2] * z1;
+        out[o + 1] = gj[1] + gj[3] * (rho * z1 + std::sqrt(one_m) * z2);
+      }
+}
+
+void reverse_step(float* y, const float* eps, int64_t n, float a, float b, float c, const float* noise) {
+  for (int64_t i = 0; i < n; ++i) {
+    float v = y[i] * a;
+    const float e = eps[i] * b;
+    v = v - e;
+    if (noise != nullptr) v = v + c * noise[i];
+    y[i] = v;
+  }
+}
+
+}  // namespace c2ftp

@@ -1,0 +1,49 @@
+// C2F-TP Edge native core: scene featurization, Philox sampling, reverse update.
+// Dependency-free C++17. Mirrors runtime/featurize.py, runtime/philox.py,
+// runtime/sampling.py and the update in runtime/scheduler.py exactly (compile with
+// -ffp-contract=off so that float arithmetic rounds as numpy's does).
+#pragma once
+#include <cstdint>
+#include <stdexcept>
+#include <vector>
+
+namespace c2ftp {
+
+struct FeatureSpec {
+  double dt_s = 0.2;
+  int num_hist_steps = 16;
+  int num_fut_steps = 25;
+  int grid_rows = 13;
+  int grid_cols = 3;
+  double cell_m = 4.572;
+  double half_range_m() const { return cell_m * (grid_rows - 1) / 2.0; }
+  int num_cells() const { return grid_rows * grid_cols; }
+  int target_cell() const { return (grid_cols / 2) * grid_rows + grid_rows / 2; }
+};
+
+struct SceneFeatures {
+  std::vector<int64_t> vehicle_ids;  // [A]
+  std::vector<float> hist;           // [A, Th, 2]
+  std::vector<float> nbrs;           // [A, C, Th, 2]
+  std::vector<uint8_t> nbrs_mask;    // [A, C]
+};
+
+// Raw tracks of one scene -> features of every vehicle with a full history at the latest
+// time. Throws std::invalid_argument naming the bad value.
+SceneFeatures featurize_scene(const int64_t* vehicle_id, const double* t_s, const double* x_m,
+                              const double* y_m, const int64_t* lane, int64_t n,
+                              const FeatureSpec& spec, double tol_s = 1e-3);
+
+// Philox4x32-10 block for a counter and key.
+void philox4x32(const uint32_t ctr_in[4], const uint32_t key_in[2], uint32_t out[4]);
+
+// n float32 standard normals of (seed, stream): see runtime/philox.py.
+void standard_normal(uint64_t seed, uint32_t stream, int64_t n, float* out);
+
+// gauss [B, T, 5], z [B, K, T, 2] -> out [B, K, T, 2].
+void sample_bivariate(const float* gauss, const float* z, int64_t b, int64_t k, int64_t t, float* out);
+
+// In place: y <- a*y - b*eps (+ c*noise when noise != nullptr), float32 arithmetic.
+void reverse_step(float* y, const float* eps, int64_t n, float a, float b, float c, const float* noise);
+
+}  // namespace c2ftp

@@ -1,0 +1,125 @@
+"""The native C++ core against the numpy runtime: exact featurization, same samples."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from c2ftp_runtime import InputError, backend
+from c2ftp_runtime import featurize as npf
+from c2ftp_runtime import philox, sampling
+
+from .conftest import ROOT
+
+native = pytest.importorskip("c2ftp_runtime._native", reason="the native core was not built (no C++ compiler?)")
+
+
+def random_scene(seed, n_veh=100, secs=4.0):
+    rng = np.random.default_rng(seed)
+    rows = []
+    for v in range(n_veh):
+        t0 = rng.choice([-4.0, -3.0, -2.0, -1.0]) if rng.random() < 0.3 else -secs
+        t = np.round(np.arange(t0, 0.0 + 1e-9, 0.1), 1)
+        lane = rng.integers(1, 6)
+        y0 = rng.uniform(0, 300)
+        spd = rng.uniform(5, 20)
+        x = (lane - 0.5) * 3.66 + rng.normal(0, 0.2, t.size)
+        ln = np.full(t.size, lane)
+        if rng.random() < 0.2:
+            ln[t.size // 2:] += 1
+        rows.append((np.full(t.size, 1000 + v), t, x, y0 + spd * (t - t0), ln))
+    cols = [np.concatenate(c) for c in zip(*rows)]
+    perm = rng.permutation(cols[0].size)
+    # shuffle rows between vehicles but keep each vehicle's order (times increase)
+    order = np.lexsort((perm, cols[1]))  # by time, vehicles interleaved at random
+    return [c[order] for c in cols]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_featurization_exact_on_random_scenes(seed):
+    vid, t, x, y, lane = random_scene(seed)
+    ids_n, f_n = npf.featurize_scene(vid, t, x, y, lane)
+    ids_c, hist, nbrs, mask = native.featurize_scene(vid, t, x, y, lane, 0.2, 16, 13, 3, 4.572, 1e-3)
+    assert ids_n.size > 10 and np.array_equal(ids_n, ids_c)
+    assert np.array_equal(f_n.hist, hist) and np.array_equal(f_n.nbrs, nbrs)
+    assert np.array_equal(f_n.nbrs_mask, mask) and mask.sum() > 0
+
+
+def test_featurization_exact_on_real_scene():
+    from c2ftp.data.track_csv import read_track_csv
+    tr = read_track_csv(ROOT / "c2ftp" / "assets" / "ngsim_us101_sample.csv")
+    for now in (200.0, 400.0, 600.0):
+        sel = (tr.t_s <= now + 1e-6) & (tr.t_s > now - 3.5)
+        args = (tr.vehicle_id[sel], tr.t_s[sel], tr.x_m[sel], tr.y_m[sel], tr.lane[sel])
+        ids_n, f_n = npf.featurize_scene(*args)
+        ids_c, hist, nbrs, mask = native.featurize_scene(*args, 0.2, 16, 13, 3, 4.572, 1e-3)
+        assert np.array_equal(ids_n, ids_c) and np.array_equal(f_n.nbrs, nbrs) and np.array_equal(f_n.hist, hist)
+        assert np.array_equal(f_n.nbrs_mask, mask)
+
+
+def test_philox_known_answer_and_same_samples():
+    want = [0x6627E8D5, 0xE169C58D, 0xBC57AC4C, 0x9B00DBD8]  # Random123 KAT, ctr = key = 0
+    assert philox.philox4x32(np.zeros((1, 4), np.uint32), (0, 0))[0].tolist() == want
+    for seed, stream in ((0, 0), (12345, 0), (2 ** 40 + 7, 3)):
+        a = philox.standard_normal(seed, (1001,), stream)
+        b = native.standard_normal(seed, stream, 1001)
+        assert np.max(np.abs(a - b)) <= 1e-6
+        assert np.mean(a == b) > 0.999
+
+
+def test_sampling_and_reverse_step_within_1e6():
+    rng = np.random.default_rng(0)
+    g = np.concatenate([rng.normal(0, 5, (4, 25, 2)), rng.uniform(0.1, 3, (4, 25, 2)),
+                        rng.uniform(-0.99, 0.99, (4, 25, 1))], -1).astype(np.float32)
+    z = rng.normal(size=(4, 20, 25, 2)).astype(np.float32)
+    assert np.max(np.abs(sampling.sample_bivariate(g, z) - native.sample_bivariate(g, z))) <= 1e-6
+    y1 = rng.normal(size=(4, 20, 25, 2)).astype(np.float32)
+    eps = rng.normal(size=y1.shape).astype(np.float32)
+    nz = rng.normal(size=y1.shape).astype(np.float32)
+    y2 = y1.copy()
+    ref = (y1 * np.float32(1.01) - eps * np.float32(0.05)) + np.float32(0.1) * nz
+    native.reverse_step(y2, eps, 1.01, 0.05, 0.1, nz)
+    assert np.max(np.abs(ref - y2)) <= 1e-6
+
+
+@pytest.mark.parametrize("case,match", [("length", "expected a 1-D array"), ("unsorted", "does not increase"),
+                                        ("nan", "not finite"), ("empty", "empty")])
+def test_native_errors(case, match):
+    from c2ftp_runtime import backends as bk
+    if bk.backend() != "native":
+        pytest.skip("native backend disabled")
+    vid, t, x, y, lane = random_scene(0, n_veh=5)
+    if case == "length":
+        t = t[:-1]
+    elif case == "unsorted":
+        i = np.flatnonzero(vid == vid[0])[:2]
+        t = t.copy()
+        t[i[0]], t[i[1]] = t[i[1]], t[i[0]]
+    elif case == "nan":
+        x = x.copy()
+        x[3] = np.nan
+    elif case == "empty":
+        vid, t, x, y, lane = (a[:0] for a in (vid, t, x, y, lane))
+    with pytest.raises(InputError, match=match):
+        bk.featurize_scene(vid, t, x, y, lane)
+    with pytest.raises(InputError, match=match):  # and the numpy twin says the same
+        npf.featurize_scene(vid, t, x, y, lane)
+
+
+def test_predictor_native_equals_numpy(tiny_bundle, tmp_path):
+    _, bundle = tiny_bundle
+    code = f"""
+import numpy as np, c2ftp_runtime as r
+from tests.conftest import scene_inputs
+out = r.Predictor({str(bundle)!r}, steps=10).predict(*scene_inputs(3))
+np.save({str(tmp_path)!r} + '/' + r.backend() + '.npy', out.trajectories)
+"""
+    for be in ("native", "numpy"):
+        env = dict(os.environ, C2FTP_BACKEND=be if be == "numpy" else "")
+        subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=ROOT, timeout=120)
+    a, b = np.load(tmp_path / "native.npy"), np.load(tmp_path / "numpy.npy")
+    assert np.max(np.abs(a - b)) <= 1e-5
+    assert backend() == "native"
