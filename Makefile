@@ -25,3 +25,23 @@ test: $(STAMP)
 
 clean:
 	rm -rf $(VENV)
+
+# Reproduce the shipped edge model from ../shared (CPU, about 40 minutes on 2 cores).
+SHARED ?= ../shared/data/ngsim
+RUN ?= models/edge
+BUNDLE ?= c2ftp/assets/c2ftp-edge
+.PHONY: data train-edge ship-edge
+data: $(STAMP)
+	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/chenshimao_us101_partial --out data/metric
+	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/commonroad_us101 --out data/commonroad
+
+train-edge: data
+	for stage in denoiser vlstm; do $(BIN)/c2ftp train $$stage --data data/metric data/commonroad --preset edge --out $(RUN); done
+	$(BIN)/c2ftp train coarse --data data/metric data/commonroad --preset edge --out $(RUN) --max-train-samples 12000
+	$(BIN)/c2ftp train joint --data data/metric data/commonroad --preset edge --out $(RUN)
+
+ship-edge: $(STAMP)
+	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data data/metric/test.npz --json $(RUN)/eval_ngsim_metric.json --plot $(RUN)/cases_ngsim_metric.png
+	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data data/commonroad/test.npz --json $(RUN)/eval_commonroad.json --plot $(RUN)/cases_commonroad.png
+	$(BIN)/c2ftp export --checkpoint $(RUN) --out $(BUNDLE) --check --data data/metric/test.npz \
+		--metrics ngsim_metric=$(RUN)/eval_ngsim_metric.json,commonroad=$(RUN)/eval_commonroad.json

@@ -1,7 +1,6 @@
 """``c2ftp prepare``: source files -> train/val/test (or all) .npz + summary.json."""
 from __future__ import annotations
 
-import hashlib
 import time
 from pathlib import Path
 
@@ -9,6 +8,7 @@ import numpy as np
 
 from c2ftp.io import atomic_dir, atomic_write_json
 from c2ftp.progress import progress
+from c2ftp_runtime.manifest import sha256_file as sha256
 
 from .commonroad import read_commonroad
 from .highd import read_highd
@@ -54,14 +54,6 @@ def read_tracks(source: str, paths, show_progress: bool = True) -> TrackTable:
             tables.append(reader(f))
             bar.update(1)
     return TrackTable.concat(tables)
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def describe(s: SampleSet) -> dict:
