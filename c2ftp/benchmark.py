@@ -19,6 +19,7 @@ PAPER_MS = {3: 186, 10: 269, 15: 288}
 TAUS = (3, 10, 15)
 BATCHES = (1, 32)
 THREADS = (1, 2)
+MIN_CALLS_SLOW = 3  # configurations whose single call takes seconds get at least this many
 
 
 def percentiles(ts_ms):
@@ -157,12 +158,14 @@ def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool 
         for th in THREADS:
             for b in BATCHES:
                 for tau in TAUS:
-                    n = calls
-                    if not quick:  # keep the reference preset's 32-target configs within budget
+                    n, wu = calls, warmup
+                    if not quick:  # keep slow configurations (reference, 32 targets) within budget
                         probe = bench_config(bundle, run_dir, tau, b, th, inputs, 1, 1)
                         per_call_s = (probe["runtime_ms"]["p50"] + probe["torch_ms"]["p50"]) / 1e3
-                        n = int(max(10, min(calls, max_seconds_per_config / max(per_call_s, 1e-6))))
-                    r = bench_config(bundle, run_dir, tau, b, th, inputs, n, warmup)
+                        if per_call_s * calls > max_seconds_per_config:
+                            n = int(max(MIN_CALLS_SLOW, max_seconds_per_config / max(per_call_s, 1e-6)))
+                            wu = 1
+                    r = bench_config(bundle, run_dir, tau, b, th, inputs, n, wu)
                     r.update(preset=preset, trained_weights=trained,
                              compute_floor_ratio=r["runtime_gflops_per_s"] / floor[str(th)])
                     results.append(r)

@@ -50,6 +50,8 @@ class CoarseModule(nn.Module):
         onehots = torch.cat([nn.functional.one_hot(lat, cfg.num_lat),
                              nn.functional.one_hot(lon, cfg.num_lon)], dim=-1).float()
         self.register_buffer("mode_onehots", onehots, persistent=False)  # [M, 5]
+        self.register_buffer("pos_scale", torch.tensor(cfg.pos_scale_m, dtype=torch.float32),
+                             persistent=False)
 
     def social(self, nbrs, nbrs_mask):
         """Neighbour encodings scattered on the grid, Wave-MLP per step, centre cell read.
@@ -58,7 +60,7 @@ class CoarseModule(nn.Module):
         whatever their input values.
         """
         b, c, th, _ = nbrs.shape
-        flat = nbrs.reshape(b * c, th, 2)
+        flat = nbrs.reshape(b * c, th, 2) / self.pos_scale
         if self.dense_neighbours:
             # every cell through the encoder, absent ones zeroed (static shapes for export)
             enc = self.encoder(flat) * nbrs_mask.reshape(b * c, 1, 1).to(flat.dtype)
@@ -78,7 +80,7 @@ class CoarseModule(nn.Module):
     def forward(self, hist, nbrs, nbrs_mask):
         """hist [B,16,2], nbrs [B,39,16,2], nbrs_mask [B,39] bool ->
         (gauss [B,6,25,5], p_lat [B,3], p_lon [B,2])."""
-        h_self = self.encoder(hist)  # [B, T_h, D]
+        h_self = self.encoder(hist / self.pos_scale)  # [B, T_h, D]
         h_soc = self.social(nbrs, nbrs_mask)
         ctx = self.norm(self.glu(self.temporal(h_soc)) + h_self)  # C [B, T_h, D]
         last = ctx[:, -1]
@@ -90,7 +92,8 @@ class CoarseModule(nn.Module):
         oh = self.mode_onehots[None, :, None, :].expand(b, m, tf, -1)
         x = self.dec_in(torch.cat([mctx, oh], dim=-1)).reshape(b * m, tf, -1)
         out = self.dec_out(self.dec(x)[0]).view(b, m, tf, 5)
-        gauss = torch.cat([out[..., :2], torch.exp(out[..., 2:4]), torch.tanh(out[..., 4:5])], dim=-1)
+        sc = self.pos_scale
+        gauss = torch.cat([out[..., :2] * sc, torch.exp(out[..., 2:4]) * sc, torch.tanh(out[..., 4:5])], dim=-1)
         return gauss, p_lat, p_lon
 
     @staticmethod

@@ -6,15 +6,17 @@ from torch import nn
 
 
 class VanillaLSTM(nn.Module):
-    def __init__(self, embed_dim: int = 32, enc_dim: int = 64, num_fut_steps: int = 25):
+    def __init__(self, embed_dim: int = 32, enc_dim: int = 64, num_fut_steps: int = 25,
+                 pos_scale_m=(1.0, 20.0)):
         super().__init__()
         self.num_fut_steps = num_fut_steps
+        self.register_buffer("pos_scale", torch.tensor(pos_scale_m, dtype=torch.float32), persistent=False)
         self.embed = nn.Sequential(nn.Linear(2, embed_dim), nn.ELU())
         self.enc = nn.LSTM(embed_dim, enc_dim, batch_first=True)
         self.dec = nn.LSTM(enc_dim, enc_dim, batch_first=True)
         self.out = nn.Linear(enc_dim, 2)
 
     def forward(self, hist):  # [B, T_h, 2] -> [B, T_f, 2]
-        _, (h, _) = self.enc(self.embed(hist))
+        _, (h, _) = self.enc(self.embed(hist / self.pos_scale))
         x = h[-1][:, None].expand(-1, self.num_fut_steps, -1)
-        return self.out(self.dec(x)[0])
+        return self.out(self.dec(x)[0]) * self.pos_scale

@@ -39,7 +39,8 @@ def build_model(ck: dict):
     elif kind == "denoiser":
         m = Denoiser(preset.model, spec, scale=tuple(ck["scale"]))
     elif kind == "vlstm":
-        m = VanillaLSTM(preset.model.embed_dim, preset.model.enc_dim, spec.num_fut_steps)
+        m = VanillaLSTM(preset.model.embed_dim, preset.model.enc_dim, spec.num_fut_steps,
+                        preset.model.pos_scale_m)
     else:
         raise ValueError(f"model_kind {kind!r}; expected coarse, denoiser or vlstm")
     m.load_state_dict(ck["state_dict"])

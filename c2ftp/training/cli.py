@@ -122,7 +122,7 @@ def run_train(a) -> None:
             payload=dict(payload, denoiser_file=str(init / "denoiser.pt")), **common)
 
     elif a.stage == "vlstm":
-        model = VanillaLSTM(mc.embed_dim, mc.enc_dim, DEFAULT_SPEC.num_fut_steps)
+        model = VanillaLSTM(mc.embed_dim, mc.enc_dim, DEFAULT_SPEC.num_fut_steps, mc.pos_scale_m)
         obj = VlstmObjective(model)
 
         def validate(m):
