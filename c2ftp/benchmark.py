@@ -160,11 +160,11 @@ def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool 
                 for tau in TAUS:
                     n, wu = calls, warmup
                     if not quick:  # keep slow configurations (reference, 32 targets) within budget
-                        probe = bench_config(bundle, run_dir, tau, b, th, inputs, 1, 1)
+                        probe = bench_config(bundle, run_dir, tau, b, th, inputs, 1, 0)
                         per_call_s = (probe["runtime_ms"]["p50"] + probe["torch_ms"]["p50"]) / 1e3
                         if per_call_s * calls > max_seconds_per_config:
                             n = int(max(MIN_CALLS_SLOW, max_seconds_per_config / max(per_call_s, 1e-6)))
-                            wu = 1
+                            wu = 0  # seconds per call: the probe was the warm-up
                     r = bench_config(bundle, run_dir, tau, b, th, inputs, n, wu)
                     r.update(preset=preset, trained_weights=trained,
                              compute_floor_ratio=r["runtime_gflops_per_s"] / floor[str(th)])

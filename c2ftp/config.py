@@ -31,6 +31,10 @@ class ModelConfig:
     # decoders' means / standard deviations leave multiplied by it, so that the networks
     # work on O(1) numbers (futures reach ~100 m along travel)
     pos_scale_m: tuple = (1.0, 20.0)
+    # the decoder's means are residuals on the constant-velocity extrapolation of the last
+    # history step (not in the paper: with our small data the LSTM otherwise spends its
+    # capacity re-learning kinematics and loses to constant velocity at every horizon)
+    cv_residual: bool = True
     # refinement stage: context encoder
     ctx_dim: int = 256
     ctx_heads: int = 2
@@ -100,7 +104,7 @@ EDGE = Preset(
     name="edge",
     model=ModelConfig(ctx_dim=64, ctx_heads=2, ctx_ff_dim=128, eps_dim=64, eps_heads=2,
                       eps_ff_dim=128, eps_head_dims=(64, 32)),
-    train=TrainConfig(samples_per_epoch=20000, coarse_epochs=10, denoiser_epochs=20,
+    train=TrainConfig(samples_per_epoch=20000, coarse_epochs=9, denoiser_epochs=20,
                       joint_epochs=3, joint_samples_per_epoch=6000),
 )
 PRESETS = {"reference": REFERENCE, "edge": EDGE}

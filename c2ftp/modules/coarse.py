@@ -93,8 +93,17 @@ class CoarseModule(nn.Module):
         x = self.dec_in(torch.cat([mctx, oh], dim=-1)).reshape(b * m, tf, -1)
         out = self.dec_out(self.dec(x)[0]).view(b, m, tf, 5)
         sc = self.pos_scale
-        gauss = torch.cat([out[..., :2] * sc, torch.exp(out[..., 2:4]) * sc, torch.tanh(out[..., 4:5])], dim=-1)
+        mu = out[..., :2] * sc
+        if self.cfg.cv_residual:
+            mu = mu + self.constant_velocity(hist)[:, None]
+        gauss = torch.cat([mu, torch.exp(out[..., 2:4]) * sc, torch.tanh(out[..., 4:5])], dim=-1)
         return gauss, p_lat, p_lon
+
+    def constant_velocity(self, hist):
+        """[B, T_h, 2] -> [B, T_f, 2]: the last history displacement repeated (target frame)."""
+        v = hist[:, -1] - hist[:, -2]
+        k = torch.arange(1, self.spec.num_fut_steps + 1, dtype=hist.dtype, device=hist.device)
+        return hist[:, -1:, :] + k[None, :, None] * v[:, None, :]
 
     @staticmethod
     def mode_probs(p_lat, p_lon):
