@@ -69,14 +69,14 @@ class TorchPredictor:
 
     def predict(self, hist, nbrs, mask, seed=0):
         from c2ftp.losses.gaussian import sample_bivariate
-        from c2ftp_runtime.sampling import standard_normal
+        from c2ftp_runtime.sampling import trajectory_noise
         torch = self.torch
         with torch.inference_mode():
             h, nb, m = torch.from_numpy(hist), torch.from_numpy(nbrs), torch.from_numpy(mask)
             gauss, p_lat, p_lon = self.coarse(h, nb, m)
             mode = self.coarse.mode_probs(p_lat, p_lon).argmax(-1)
             g = gauss[torch.arange(gauss.shape[0]), mode]
-            z = torch.from_numpy(standard_normal(seed, (g.shape[0], self.k, g.shape[1], 2)))
+            z = torch.from_numpy(trajectory_noise(seed, g.shape[0], self.k, g.shape[1]))
             chi = self.denoiser.context(h, nb, m)
             return self.denoiser.refine(sample_bivariate(g, z), chi, self.steps)
 

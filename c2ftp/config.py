@@ -105,7 +105,7 @@ EDGE = Preset(
     model=ModelConfig(ctx_dim=64, ctx_heads=2, ctx_ff_dim=128, eps_dim=64, eps_heads=2,
                       eps_ff_dim=128, eps_head_dims=(64, 32)),
     train=TrainConfig(samples_per_epoch=20000, coarse_epochs=9, denoiser_epochs=20,
-                      joint_epochs=3, joint_samples_per_epoch=6000),
+                      joint_epochs=3, joint_samples_per_epoch=6000, vlstm_epochs=30),
 )
 PRESETS = {"reference": REFERENCE, "edge": EDGE}
 

@@ -10,7 +10,7 @@ import torch
 from c2ftp.losses.gaussian import sample_bivariate
 from c2ftp.training import checkpoint
 from c2ftp_runtime.predictor import Predictor
-from c2ftp_runtime.sampling import standard_normal
+from c2ftp_runtime.sampling import standard_normal, trajectory_noise
 
 REL_FLOOR = 1e-3  # relative error is |a - b| / max(|a|, REL_FLOOR)
 
@@ -55,7 +55,7 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
             out = Predictor(bundle_dir, steps=tau, k=k, seed=seed).predict(hist, nbrs, nbrs_mask)
             mode = probs.argmax(-1)
             g = gauss[torch.arange(gauss.shape[0]), mode]
-            z = torch.from_numpy(standard_normal(seed, (hist.shape[0], k, 25, 2)))
+            z = torch.from_numpy(trajectory_noise(seed, hist.shape[0], k, 25))
             ref = denoiser.refine(sample_bivariate(g, z), chi, tau).numpy()
             rep["loop"][str(tau)] = compare(ref, out.trajectories)
             rep["loop"][str(tau)]["modes_agree"] = bool(np.all(mode.numpy() == out.mode))

@@ -10,6 +10,7 @@ from .errors import InputError
 from . import backends as bk
 from .featurize import FeatureSpec
 from .manifest import load_manifest
+from .sampling import trajectory_noise
 from .scheduler import Scheduler
 from .session import Session
 
@@ -104,7 +105,7 @@ class Predictor:
         g = gauss[np.arange(b), mode]  # [B, 25, 5]
         rng_seed = self.seed if seed is None else int(seed)
         tf = self.spec.num_fut_steps
-        z = bk.standard_normal(rng_seed, (b, self.k, tf, 2))
+        z = trajectory_noise(rng_seed, b, self.k, tf, normal=bk.standard_normal)
         samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
         y = samples / self.scale  # y_tau in the diffusion space; updated in place below
         beta = np.empty(b, dtype=np.float32)

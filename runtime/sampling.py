@@ -21,3 +21,11 @@ def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:
     identical in the native core."""
     from .philox import standard_normal as philox_normal
     return philox_normal(seed, shape, stream)
+
+
+def trajectory_noise(seed: int, b: int, k: int, t: int, normal=None) -> np.ndarray:
+    """[B, K, T, 2] noise for K trajectory samples: one standard-normal pair per sample,
+    shared by its T steps, so that each sample is a smooth trajectory of the per-step
+    Gaussians (mu_t + L_t z) rather than independent draws that jitter from step to step."""
+    z = (normal or standard_normal)(seed, (b, k, 1, 2))
+    return np.ascontiguousarray(np.broadcast_to(z, (b, k, t, 2)))

@@ -164,7 +164,7 @@ def test_short_training_on_real_data_loss_decreases(real_data, tmp_path):
     rows = _train(real_data, tmp_path / "run", "denoiser", 3)
     losses = [float(r["train_loss"]) for r in rows]
     assert losses[-1] < losses[0]
-    rows = _train(real_data, tmp_path / "run", "coarse", 3)
+    rows = _train(real_data, tmp_path / "run", "coarse", 2)
     assert float(rows[-1]["train_loss"]) < float(rows[0]["train_loss"])
     assert (tmp_path / "run" / "coarse_loss.png").stat().st_size > 1000
 

@@ -22,7 +22,7 @@ def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, sho
 
     from c2ftp.losses.gaussian import sample_bivariate
     from c2ftp.training.checkpoint import load_run
-    from c2ftp_runtime.sampling import standard_normal
+    from c2ftp_runtime.sampling import trajectory_noise
     coarse, denoiser, _ = load_run(run_dir)
     refined, samples, means = [], [], []
     n = len(s)
@@ -32,7 +32,7 @@ def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, sho
             gauss, p_lat, p_lon = coarse(h, nb, m)
             mode = coarse.mode_probs(p_lat, p_lon).argmax(-1)
             g = gauss[torch.arange(gauss.shape[0]), mode]
-            z = torch.from_numpy(standard_normal(seed + i, (g.shape[0], k, g.shape[1], 2)))
+            z = torch.from_numpy(trajectory_noise(seed + i, g.shape[0], k, g.shape[1]))
             smp = sample_bivariate(g, z)
             refined.append(denoiser.refine(smp, denoiser.context(h, nb, m), steps).numpy())
             samples.append(smp.numpy())

@@ -104,7 +104,8 @@ def run_train(a) -> None:
         obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps)
         gen = torch.Generator().manual_seed(4321)
         vsub = val.index(slice(0, 1000))
-        z_val = torch.randn(len(vsub), tc.joint_k, DEFAULT_SPEC.num_fut_steps, 2, generator=gen)
+        z_val = torch.randn(len(vsub), tc.joint_k, 1, 2, generator=gen).expand(
+            -1, -1, DEFAULT_SPEC.num_fut_steps, -1)
 
         def validate(m):
             from c2ftp.losses.gaussian import min_of_k_ade

@@ -68,7 +68,8 @@ class JointObjective(nn.Module):
             mode = CoarseModule.mode_probs(p_lat, p_lon).argmax(-1)
         g = pick_mode(gauss, mode)
         if z is None:
-            z = torch.randn(g.shape[0], self.k, g.shape[1], 2, device=g.device)
+            # one draw per sample shared over its steps (c2ftp_runtime.sampling.trajectory_noise)
+            z = torch.randn(g.shape[0], self.k, 1, 2, device=g.device).expand(-1, -1, g.shape[1], -1)
         with torch.no_grad():
             chi = self.denoiser.context(hist, nbrs, nbrs_mask)
         return self.denoiser.refine(sample_bivariate(g, z), chi, self.steps), p_lat, p_lon
