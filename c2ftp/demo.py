@@ -31,10 +31,9 @@ def run_demo(a) -> None:
     s = build_samples(tracks)
     test = s.subset(split_masks(s, "vehicle")["test"])
     print(f"{len(s)} samples; evaluating the {len(test)} of the test-split vehicles (unseen in training)")
-    p = Predictor(bundle, steps=10, k=20, seed=0)
-    out = p.predict(test.hist, test.nbrs, test.nbrs_mask)
-    means = out.coarse[np.arange(len(test)), out.mode, :, :2]
-    rep = build_report(test.fut, out.trajectories, out.coarse_samples, means, test.hist, 10, 20)
+    from c2ftp.evaluation.cli import predict_bundle
+    refined, samples, means = predict_bundle(bundle, test, steps=10, k=20, seed=0, show=False)  # chunked
+    rep = build_report(test.fut, refined, samples, means, test.hist, 10, 20)
     print(markdown(rep))
 
     print("\nlatency of one prediction (1 target, K = 20, 1 thread; median of "
@@ -54,8 +53,9 @@ def run_demo(a) -> None:
         print(f"  tau = {tau:>2}: {lat[tau]:7.2f} ms   (paper: {PAPER_MS[tau]} ms)")
 
     # the integrator's path: raw tracks of one moment of the scene -> every vehicle
-    t_now = float(np.median(tracks.t_s))
+    t_now = float(np.round(np.median(tracks.t_s), 1))  # on the 10 Hz grid
     recent = (tracks.t_s <= t_now + 1e-6) & (tracks.t_s > t_now - 3.05)
+    p = Predictor(bundle, steps=10, k=20, seed=0)
     tp = p.predict_tracks(tracks.vehicle_id[recent], tracks.t_s[recent], tracks.x_m[recent],
                           tracks.y_m[recent], tracks.lane[recent])
     print(f"\npredict_tracks at t = {t_now:.1f} s: {tp.vehicle_ids.size} vehicles with a full "
@@ -67,7 +67,7 @@ def run_demo(a) -> None:
             from c2ftp.evaluation.plots import case_study, pick_cases
             idx = pick_cases(test.fut)
             case_study(tmp / "demo_predictions.png", test.hist[idx], test.fut[idx],
-                       out.trajectories[idx], means[idx], nbrs=test.nbrs[idx], nbrs_mask=test.nbrs_mask[idx],
+                       refined[idx], means[idx], nbrs=test.nbrs[idx], nbrs_mask=test.nbrs_mask[idx],
                        title="C2F-TP Edge on the embedded NGSIM sample (tau = 10, K = 20)")
         except ImportError:
             print("(no PNG: matplotlib is not installed; pip install 'c2ftp[train]' for plots)")
