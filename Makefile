@@ -30,6 +30,8 @@ clean:
 SHARED ?= ../shared/data/ngsim
 RUN ?= models/edge
 BUNDLE ?= c2ftp/assets/c2ftp-edge
+# the shipped NGSIM metrics used a seeded 3,000-sample subset of test.npz (see README)
+EVAL_NGSIM ?= data/metric/test.npz
 .PHONY: data train-edge ship-edge
 data: $(STAMP)
 	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/chenshimao_us101_partial --out data/metric
@@ -41,7 +43,7 @@ train-edge: data
 	$(BIN)/c2ftp train joint --data data/metric data/commonroad --preset edge --out $(RUN)
 
 ship-edge: $(STAMP)
-	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data data/metric/test.npz --json $(RUN)/eval_ngsim_metric.json --plot $(RUN)/cases_ngsim_metric.png
+	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data $(EVAL_NGSIM) --json $(RUN)/eval_ngsim_metric.json --plot $(RUN)/cases_ngsim_metric.png
 	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data data/commonroad/test.npz --json $(RUN)/eval_commonroad.json --plot $(RUN)/cases_commonroad.png
 	$(BIN)/c2ftp export --checkpoint $(RUN) --out $(BUNDLE) --check --data data/metric/test.npz \
 		--metrics ngsim_metric=$(RUN)/eval_ngsim_metric.json,commonroad=$(RUN)/eval_commonroad.json

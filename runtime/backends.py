@@ -64,5 +64,4 @@ def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec=_np_feat.DEFAULT_SPEC,
             spec.grid_rows, spec.grid_cols, spec.cell_m, tol_s)
     except ValueError as e:
         raise InputError(str(e)) from None
-    return ids, _np_feat.SceneFeatures(hist=hist, nbrs=nbrs, nbrs_mask=mask,
-                                       nbrs_vehicle_id=np.full(mask.shape, -1, np.int64))
+    return ids, _np_feat.SceneFeatures(hist=hist, nbrs=nbrs, nbrs_mask=mask)

@@ -139,7 +139,6 @@ class SceneFeatures:
     hist: np.ndarray  # [A, num_hist_steps, 2] float32, m, target frame
     nbrs: np.ndarray  # [A, num_cells, num_hist_steps, 2] float32, zero where absent
     nbrs_mask: np.ndarray  # [A, num_cells] bool
-    nbrs_vehicle_id: np.ndarray  # [A, num_cells] int64, -1 where absent
 
 
 def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
@@ -166,7 +165,6 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
 
     nbrs = np.zeros((a, spec.num_cells, th, 2), dtype=np.float32)
     mask = np.zeros((a, spec.num_cells), dtype=bool)
-    nvid = np.full((a, spec.num_cells), -1, dtype=np.int64)
 
     # Candidate neighbours: every (vehicle, step) with a full history, grouped by step.
     cand_v, cand_s = np.nonzero(has_hist)
@@ -204,9 +202,7 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
         nbrs[pa, cell, :, 0] = g.x[nrows] - ref_x[pa][:, None]
         nbrs[pa, cell, :, 1] = g.y[nrows] - ref_y[pa][:, None]
         mask[pa, cell] = True
-        nvid[pa, cell] = g.vehicle_ids[pv]
-    return SceneFeatures(hist=hist.astype(np.float32), nbrs=nbrs, nbrs_mask=mask,
-                         nbrs_vehicle_id=nvid)
+    return SceneFeatures(hist=hist.astype(np.float32), nbrs=nbrs, nbrs_mask=mask)
 
 
 def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec: FeatureSpec = DEFAULT_SPEC,

@@ -12,7 +12,7 @@ from c2ftp.io import atomic_write_json
 from c2ftp.progress import progress
 
 from .plots import case_study, pick_cases
-from .report import PAPER_NOTE, build_report, markdown
+from .report import PAPER_NOTE, build_report, markdown, summary_ok
 
 CHUNK = 256
 
@@ -115,6 +115,7 @@ def evaluate(a, show=True) -> dict:
 def run_evaluate(a) -> None:
     rep = evaluate(a)
     print(markdown(rep))
+    print("\nchecks at 5 s: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in summary_ok(rep).items()))
     print(f"\n{PAPER_NOTE}; the data differ (ours: a few hundred US-101 vehicles).")
     if a.json:
         atomic_write_json(Path(a.json), rep)

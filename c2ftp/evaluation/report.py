@@ -5,8 +5,6 @@ import numpy as np
 
 from c2ftp.metrics.trajectory import constant_velocity, deterministic_report, min_ade_fde, rmse_by_horizon
 
-PAPER_NGSIM = {"c2ftp_coarse": {"rmse": [0.32, 0.92, 1.62, 2.44, 3.45]},
-               "c2ftp": {"minADE_5s": 0.79, "minFDE_5s": 1.09}}
 PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0.32/0.92/1.62/2.44/3.45 m; "
               "refined minADE / minFDE (K = 20) averaged over the horizon 0.79 / 1.09 m, at 5 s 1.45 / 1.36 m")
 
