@@ -102,6 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="write the metrics JSON here")
     s.add_argument("--plot", help="write a PNG of a few test cases here")
     s.add_argument("--vlstm", help="vlstm.pt for the learned baseline (bundle mode; needs torch)")
+    s.add_argument("--threads", type=int, default=None, help="onnxruntime threads (bundle mode; default: all)")
     s.set_defaults(func=_evaluate)
 
     s = sub.add_parser("export", help="checkpoint -> ONNX bundle (needs the train extra)")
@@ -122,7 +123,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--threads", type=int, default=None)
     s.set_defaults(func=_predict)
 
-    s = sub.add_parser("bench", help="latency: runtime vs torch eager, tau 3/10/15 (needs the train extra)")
+    s = sub.add_parser("bench", help="latency at scene scale: runtime vs torch eager (and a baseline "
+                       "bundle), tau 3/10/15, 1-64 targets (needs the train extra)")
     s.add_argument("--bundle", default=None, help="edge bundle (default: the shipped one)")
     s.add_argument("--checkpoint", default=None, help="its run directory, for torch eager (default: shipped)")
     s.add_argument("--json", required=True)
@@ -132,6 +134,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-seconds", type=float, default=120.0,
                    help="cap per configuration: fewer calls (>= 10) when one call is slow")
     s.add_argument("--edge-only", action="store_true", help="skip the (untrained) reference preset")
+    s.add_argument("--baseline", default=None,
+                   help="another bundle timed beside it in the same run (e.g. benchmarks/baselines/c2ftp-edge-1.0); "
+                        "its run/ subdirectory, when present, gives its FLOPs")
+    s.add_argument("--batches", default=None, help="comma-separated targets per call (default 1,8,32,64)")
+    s.add_argument("--inputs", default=None,
+                   help="prepared split to draw the targets from (e.g. data/metric/test.npz; "
+                        "default: the embedded NGSIM sample)")
+    s.add_argument("--markdown", default=None, help="write the table to this file too")
     s.set_defaults(func=_bench)
 
     s = sub.add_parser("demo", help="the shipped bundle on the shipped NGSIM sample")

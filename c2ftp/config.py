@@ -27,6 +27,10 @@ class ModelConfig:
     dec_dim: int = 64
     num_lat: int = 3
     num_lon: int = 2
+    # social pooling: "dense" runs the Wave-MLP block (BatchNorm) on all 13 x 3 cells as the
+    # paper draws it; "sparse" is the same block with LayerNorm evaluated at the target's
+    # cell from the occupied cells only (exact, c2ftp/layers/wave_mlp.py), the edge choice
+    social: str = "dense"
     # positions enter the motion encoders divided by this (x, y) scale in metres and the
     # decoders' means / standard deviations leave multiplied by it, so that the networks
     # work on O(1) numbers (futures reach ~100 m along travel)
@@ -40,7 +44,12 @@ class ModelConfig:
     ctx_heads: int = 2
     ctx_ff_dim: int = 256
     ctx_layers: int = 2
-    # refinement stage: noise estimator
+    # refinement stage: noise estimator. "transformer": ConcatSquashLinear(2 -> eps_dim) per
+    # future step, a Transformer over the 25 steps, a ConcatSquashLinear head (the authors'
+    # code); "mlp": each noisy future as one 50-d vector through ConcatSquashLinear layers
+    # of widths eps_mlp_dims (the paper's "multi-layer perceptrons"), the edge choice
+    eps_kind: str = "transformer"
+    eps_mlp_dims: tuple = (128, 256, 128)
     eps_dim: int = 512
     eps_heads: int = 2
     eps_ff_dim: int = 512
@@ -102,12 +111,23 @@ class Preset:
 REFERENCE = Preset(name="reference")
 EDGE = Preset(
     name="edge",
-    model=ModelConfig(ctx_dim=64, ctx_heads=2, ctx_ff_dim=128, eps_dim=64, eps_heads=2,
-                      eps_ff_dim=128, eps_head_dims=(64, 32)),
+    model=ModelConfig(social="sparse", ctx_dim=64, ctx_heads=2, ctx_ff_dim=128, eps_kind="mlp",
+                      eps_mlp_dims=(128, 256, 128)),
     train=TrainConfig(samples_per_epoch=20000, coarse_epochs=9, denoiser_epochs=20,
                       joint_epochs=3, joint_samples_per_epoch=6000, vlstm_epochs=30),
 )
 PRESETS = {"reference": REFERENCE, "edge": EDGE}
+
+
+SOCIAL_KINDS = ("dense", "sparse")
+ESTIMATOR_KINDS = ("transformer", "mlp")
+
+
+def check_model_config(mc: ModelConfig) -> None:
+    if mc.social not in SOCIAL_KINDS:
+        raise ConfigError(f"social={mc.social!r}; expected one of {SOCIAL_KINDS}")
+    if mc.eps_kind not in ESTIMATOR_KINDS:
+        raise ConfigError(f"eps_kind={mc.eps_kind!r}; expected one of {ESTIMATOR_KINDS}")
 
 
 def get_preset(name: str) -> Preset:

@@ -21,33 +21,37 @@ from .model_card import model_card
 
 OPSET = 17
 TAUS = (3, 10, 15)
-# True: all 39 cells go through the LSTM, absent ones zeroed (static shapes). The gathered
-# path (NonZero + Gather + ScatterND, only present neighbours) gives the same numbers but
-# onnxruntime 1.32 aborts the process when no neighbour is present (LSTM on a batch of 0).
-DENSE_NEIGHBOURS = True
+# Neighbours enter the graphs as S slots (the occupied cells, S >= 1 by construction, see
+# c2ftp_runtime/slots.py); every slot goes through the LSTM and unused ones are zeroed, so no
+# graph holds a NonZero / ScatterND whose output can be empty (onnxruntime 1.32 aborted the
+# process on an LSTM batch of 0 in the earlier gathered path).
+NEIGHBOUR_ENCODING = "slots"
 
 
 def dummy_inputs(spec: FeatureSpec, b: int = 2, k: int = 3, ctx_dim: int = 64, seed: int = 0):
     g = torch.Generator().manual_seed(seed)
+    s = 3
     hist = torch.randn(b, spec.num_hist_steps, 2, generator=g)
-    nbrs = torch.randn(b, spec.num_cells, spec.num_hist_steps, 2, generator=g)
-    mask = torch.rand(b, spec.num_cells, generator=g) > 0.7
+    slot_nbrs = torch.randn(b, s, spec.num_hist_steps, 2, generator=g)
+    slot_cell = torch.stack([torch.randperm(spec.num_cells, generator=g)[:s] for _ in range(b)])
+    slot_mask = torch.rand(b, s, generator=g) > 0.3
     y = torch.randn(b, k, spec.num_fut_steps, 2, generator=g)
     ctx = torch.randn(b, ctx_dim, generator=g)
     beta = torch.full((b,), 0.01)
-    return (hist, nbrs, mask), (y, ctx, beta)
+    return (hist, slot_nbrs, slot_cell, slot_mask), (y, ctx, beta)
 
 
 def _io_spec(spec: FeatureSpec, ctx_dim: int) -> dict:
-    th, tf, c = spec.num_hist_steps, spec.num_fut_steps, spec.num_cells
-    scene_in = [{"name": "hist", "shape": ["B", th, 2], "dtype": "float32"},
-                {"name": "nbrs", "shape": ["B", c, th, 2], "dtype": "float32"},
-                {"name": "nbrs_mask", "shape": ["B", c], "dtype": "bool"}]
+    th, tf = spec.num_hist_steps, spec.num_fut_steps
+    hist = {"name": "hist", "shape": ["B", th, 2], "dtype": "float32"}
+    slot_nbrs = {"name": "slot_nbrs", "shape": ["B", "S", th, 2], "dtype": "float32"}
+    slot_cell = {"name": "slot_cell", "shape": ["B", "S"], "dtype": "int64"}
+    slot_mask = {"name": "slot_mask", "shape": ["B", "S"], "dtype": "bool"}
     return {
-        "coarse": {"inputs": scene_in,
+        "coarse": {"inputs": [hist, slot_nbrs, slot_cell, slot_mask],
                    "outputs": [{"name": "gauss", "shape": ["B", 6, tf, 5], "dtype": "float32"},
                                {"name": "mode_probs", "shape": ["B", 6], "dtype": "float32"}]},
-        "context": {"inputs": scene_in,
+        "context": {"inputs": [hist, slot_nbrs, slot_mask],
                     "outputs": [{"name": "context", "shape": ["B", ctx_dim], "dtype": "float32"}]},
         "estimator": {"inputs": [{"name": "y", "shape": ["B", "K", tf, 2], "dtype": "float32"},
                                  {"name": "context", "shape": ["B", ctx_dim], "dtype": "float32"},
@@ -81,14 +85,14 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None) -> dict
     cck = checkpoint.load(run_dir / cfile)
     spec = FeatureSpec.from_dict(cck["feature_spec"])
     mc = preset.model
-    coarse.dense_neighbours = DENSE_NEIGHBOURS
+    coarse.encode_all_slots = True
     io = _io_spec(spec, mc.ctx_dim)
     scene, step = dummy_inputs(spec, ctx_dim=mc.ctx_dim)
     sched = denoiser.scheduler
     with atomic_dir(Path(out)) as tmp:
         with torch.no_grad():
             _export_one(CoarseGraph(coarse).eval(), scene, tmp / GRAPH_FILES["coarse"], io["coarse"])
-            _export_one(ContextGraph(denoiser).eval(), scene, tmp / GRAPH_FILES["context"], io["context"])
+            _export_one(ContextGraph(denoiser).eval(), (scene[0], scene[1], scene[3]), tmp / GRAPH_FILES["context"], io["context"])
             _export_one(EstimatorGraph(denoiser).eval(), step, tmp / GRAPH_FILES["estimator"], io["estimator"])
         graphs = {role: dict(io[role], file=fname, sha256=sha256_file(tmp / fname),
                              bytes=(tmp / fname).stat().st_size)
@@ -99,6 +103,12 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None) -> dict
             "format_version": FORMAT_VERSION,
             "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
             "preset": {"name": preset.name, "model": preset.to_dict()["model"], "parameters": n_params},
+            "estimator_kind": mc.eps_kind,
+            "social_pooling": mc.social,
+            "neighbour_encoding": {
+                "kind": NEIGHBOUR_ENCODING,
+                "rule": "the occupied grid cells in ascending cell index, padded with zeros, cell 0 and "
+                        "mask False to S = max(1, most occupied cells of a target in the call)"},
             "units": {"position": "m", "time": "s",
                       "frame": "target frame: origin at the target's position at the prediction "
                                "time; x lateral (right of travel positive), y longitudinal (along travel)"},

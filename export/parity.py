@@ -32,7 +32,8 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
            k: int = 20, seed: int = 0) -> dict:
     """Report for each graph and for the whole loop at every tau in ``steps``."""
     coarse, denoiser, _ = checkpoint.load_run(run_dir)
-    coarse.dense_neighbours = False  # the training path, to check it matches the exported one
+    # the training path (dense grid in, only occupied slots encoded), to check that it matches
+    # the exported one (packed slots, every slot encoded)
     th = {n: torch.from_numpy(a) for n, a in (("hist", hist), ("nbrs", nbrs), ("mask", nbrs_mask))}
     rep = {"n_samples": int(hist.shape[0]), "k": k, "graphs": {}, "loop": {}}
     with torch.no_grad():
@@ -40,9 +41,9 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
         probs = coarse.mode_probs(p_lat, p_lon)
         chi = denoiser.context(th["hist"], th["nbrs"], th["mask"])
         pred = Predictor(bundle_dir, steps=steps[0], k=k, seed=seed)
-        feeds = {"hist": hist, "nbrs": nbrs, "nbrs_mask": nbrs_mask}
+        feeds, ctx_feeds = pred.graph_feeds(hist, nbrs, nbrs_mask)
         o_gauss, o_probs = pred.coarse.run(feeds)
-        (o_chi,) = pred.context.run(feeds)
+        (o_chi,) = pred.context.run(ctx_feeds)
         rep["graphs"]["coarse.gauss"] = compare(gauss.numpy(), o_gauss)
         rep["graphs"]["coarse.mode_probs"] = compare(probs.numpy(), o_probs)
         rep["graphs"]["context"] = compare(chi.numpy(), o_chi)

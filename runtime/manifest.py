@@ -7,7 +7,10 @@ from pathlib import Path
 
 from .errors import BundleError
 
-FORMAT_VERSION = "1.0"
+# 1.1: neighbours enter the coarse and context graphs as slots (slot_nbrs, slot_cell,
+# slot_mask) and the manifest names the estimator kind; 1.0 bundles (dense 39-cell inputs)
+# still load.
+FORMAT_VERSION = "1.1"
 MANIFEST_FILE = "manifest.json"
 GRAPH_FILES = {"coarse": "coarse.onnx", "context": "context.onnx", "estimator": "estimator.onnx"}
 REQUIRED_KEYS = ("format_version", "preset", "graphs", "feature_spec", "diffusion", "scale", "units")

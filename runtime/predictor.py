@@ -6,13 +6,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import BundleError, InputError
 from . import backends as bk
 from .featurize import FeatureSpec
 from .manifest import load_manifest
 from .sampling import trajectory_noise
 from .scheduler import Scheduler
 from .session import Session
+from .slots import dense_to_slots
 
 
 @dataclass
@@ -64,6 +65,12 @@ class Predictor:
         self._b = [np.float32(v) for v in tab["b"]]
         self._c = [np.float32(v) for v in tab["c"]]
         g = m["graphs"]
+        # 1.0 bundles take the dense 39-cell grid; 1.1 bundles the packed slots (slots.py)
+        self.neighbour_encoding = m.get("neighbour_encoding", {"kind": "dense"})["kind"]
+        if self.neighbour_encoding not in ("dense", "slots"):
+            raise BundleError(f"neighbour_encoding {self.neighbour_encoding!r}; this runtime reads "
+                              "'dense' (format 1.0) or 'slots' (1.1)")
+        self.estimator_kind = m.get("estimator_kind", "transformer")
         self.coarse = Session(self.bundle_dir / g["coarse"]["file"], g["coarse"], threads)
         self.context = Session(self.bundle_dir / g["context"]["file"], g["context"], threads)
         self.estimator = Session(self.bundle_dir / g["estimator"]["file"], g["estimator"], threads)
@@ -92,14 +99,24 @@ class Predictor:
         if b == 0:
             raise InputError("empty batch: expected at least one target (B >= 1)")
 
+    def graph_feeds(self, hist, nbrs, nbrs_mask) -> tuple[dict, dict]:
+        """The coarse and context graphs' feeds for validated dense inputs: the dense grid
+        (format 1.0) or the packed slots (1.1, slots.py)."""
+        if self.neighbour_encoding == "slots":
+            sl = dense_to_slots(nbrs, nbrs_mask)
+            return ({"hist": hist, "slot_nbrs": sl.nbrs, "slot_cell": sl.cell, "slot_mask": sl.mask},
+                    {"hist": hist, "slot_nbrs": sl.nbrs, "slot_mask": sl.mask})
+        feeds = {"hist": hist, "nbrs": nbrs, "nbrs_mask": nbrs_mask}
+        return feeds, feeds
+
     def predict(self, hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray,
                 seed: int | None = None) -> Prediction:
         """hist [B,16,2] f32, nbrs [B,39,16,2] f32, nbrs_mask [B,39] bool (metres, target
         frame) -> Prediction with trajectories [B,K,25,2]."""
         self._validate(hist, nbrs, nbrs_mask)
-        feeds = {"hist": hist, "nbrs": nbrs, "nbrs_mask": nbrs_mask}
+        feeds, ctx_feeds = self.graph_feeds(hist, nbrs, nbrs_mask)
         gauss, probs = self.coarse.run(feeds, check=False)
-        (chi,) = self.context.run(feeds, check=False)  # once per prediction
+        (chi,) = self.context.run(ctx_feeds, check=False)  # once per prediction
         b = hist.shape[0]
         mode = probs.argmax(axis=1)
         g = gauss[np.arange(b), mode]  # [B, 25, 5]

@@ -40,11 +40,11 @@ def test_shapes():
     assert eps.shape == (3, 5, 25, 2)
 
 
-@pytest.mark.parametrize("dense", [False, True])
-def test_absent_neighbour_changes_nothing(dense):
+@pytest.mark.parametrize("all_slots", [False, True])
+def test_absent_neighbour_changes_nothing(all_slots):
     torch.manual_seed(0)
     c, d = CoarseModule(EDGE.model).eval(), Denoiser(EDGE.model).eval()
-    c.dense_neighbours = dense
+    c.encode_all_slots = all_slots
     h, nb, m = tensors(4, seed=1)
     nb2 = nb.clone()
     nb2[~m] = torch.randn_like(nb2[~m]) * 100  # garbage wherever the mask is False
@@ -58,13 +58,13 @@ def test_absent_neighbour_changes_nothing(dense):
         assert not torch.equal(c(h, nb2, m2)[0][0], c(h, nb2, m)[0][0])
 
 
-def test_dense_and_gathered_neighbour_paths_agree():
+def test_gathered_and_all_slots_paths_agree():
     torch.manual_seed(0)
     c = CoarseModule(EDGE.model).eval()
     h, nb, m = tensors(4, seed=2)
     with torch.no_grad():
         a = c(h, nb, m)[0]
-        c.dense_neighbours = True
+        c.encode_all_slots = True
         b = c(h, nb, m)[0]
     assert torch.allclose(a, b, atol=1e-5)
 

@@ -37,7 +37,10 @@ def test_parity_torch_vs_onnxruntime_within_1e4(tiny_bundle, metric_samples):
 def test_manifest_contents(tiny_bundle):
     _, bundle = tiny_bundle
     m = load_manifest(bundle)
-    assert m["format_version"] == "1.0"
+    assert m["format_version"] == "1.1"
+    assert m["estimator_kind"] == "mlp" and m["social_pooling"] == "sparse"
+    assert m["neighbour_encoding"]["kind"] == "slots"
+    assert [i["name"] for i in m["graphs"]["coarse"]["inputs"]] == ["hist", "slot_nbrs", "slot_cell", "slot_mask"]
     assert set(m["diffusion"]["schedules"]) == {"3", "10", "15"}
     assert len(m["diffusion"]["betas"]) == 100
     assert m["feature_spec"]["num_hist_steps"] == 16 and len(m["scale"]) == 2
@@ -56,12 +59,37 @@ def test_prediction_shapes_and_same_seed_bitwise(tiny_bundle):
     assert not np.array_equal(a.trajectories, c.trajectories)
 
 
-def test_no_neighbours_at_all(tiny_bundle):
+@pytest.mark.parametrize("b", [1, 64])
+def test_no_neighbours_at_all(tiny_bundle, b):
+    """onnxruntime once aborted the process on an empty neighbour batch: run in a child."""
     _, bundle = tiny_bundle
-    h, nb, m = scene_inputs(2, present=0.0)
-    assert not m.any()
-    out = Predictor(bundle, steps=3).predict(h, nb, m)
-    assert np.all(np.isfinite(out.trajectories))
+    code = f"""
+import numpy as np
+from c2ftp_runtime import Predictor
+h = np.cumsum(np.ones(({b}, 16, 2), np.float32), axis=1); h -= h[:, -1:]
+out = Predictor({str(bundle)!r}, steps=3).predict(h, np.zeros(({b}, 39, 16, 2), np.float32), np.zeros(({b}, 39), bool))
+assert out.trajectories.shape == ({b}, 20, 25, 2) and np.all(np.isfinite(out.trajectories))
+print("ok")
+"""
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
+
+
+BASELINE_1_0 = ROOT / "benchmarks" / "baselines" / "c2ftp-edge-1.0"
+
+
+def test_format_1_0_bundle_still_loads_and_matches_its_checkpoints(metric_samples):
+    """The bundle shipped at 76a3565 (dense 39-cell inputs, transformer estimator): the
+    runtime reads it and reproduces torch eager of its own checkpoints."""
+    pytest.importorskip("torch")
+    from c2ftp_export.parity import parity
+    p = Predictor(BASELINE_1_0, steps=3)
+    assert p.manifest["format_version"] == "1.0" and p.neighbour_encoding == "dense"
+    assert p.estimator_kind == "transformer"
+    s = metric_samples
+    idx = np.random.default_rng(1).choice(len(s), 8, replace=False)
+    rep = parity(BASELINE_1_0 / "run", BASELINE_1_0, s.hist[idx], s.nbrs[idx], s.nbrs_mask[idx], steps=(3,))
+    assert rep["max_abs_loop_m"] < 1e-3 and all(g["max_abs"] < 1e-3 for g in rep["graphs"].values())
 
 
 def test_one_vs_two_threads_equal(tiny_bundle):
@@ -131,7 +159,7 @@ def test_bundle_errors(tiny_bundle, tmp_path):
     m = json.loads((b / "manifest.json").read_text())
     m["format_version"] = "2.0"
     (b / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(BundleError, match=r"2\.0.*1\.0"):
+    with pytest.raises(BundleError, match=r"2\.0.*1\.1"):
         Predictor(b)
     b = copy_bundle(bundle, tmp_path / "missing")
     (b / "estimator.onnx").unlink()

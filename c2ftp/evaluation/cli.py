@@ -94,7 +94,8 @@ def evaluate(a, show=True) -> dict:
         else:
             note = f"skipped: {vpath} not found"
     else:
-        refined, samples, means = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show)
+        refined, samples, means = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show,
+                                                  threads=getattr(a, "threads", None))
         if a.vlstm:
             try:
                 vlstm = predict_vlstm(a.vlstm, s)

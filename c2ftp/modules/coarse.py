@@ -1,5 +1,10 @@
 """Coarse stage: the spatial-temporal interaction module (DESIGN.md §2).
 
+Neighbours enter as slots (``c2ftp.modules.slots``): only occupied cells are encoded, and
+with ``social="sparse"`` the Wave-MLP block is evaluated at the target's cell only, from the
+occupied cells (the one cell the model reads). ``forward`` takes the dense grid of the data
+pipeline and packs it; ``forward_slots`` is what the exported graph runs.
+
 Outputs for every one of the 6 maneuver modes (m = lat * num_lon + lon) a bivariate
 Gaussian per future step, ``[B, 6, 25, 5]`` = (mu_x, mu_y, sigma_x, sigma_y, rho), with
 sigma a standard deviation, plus P(lat) [B, 3] and P(lon) [B, 2].
@@ -9,9 +14,10 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from c2ftp.config import ModelConfig
+from c2ftp.config import ModelConfig, check_model_config
 from c2ftp.layers.attention import MultiHeadSelfAttention
 from c2ftp.layers.wave_mlp import WaveBlock
+from c2ftp.modules.slots import dense_to_slots, slots_to_dense
 from c2ftp_runtime.featurize import DEFAULT_SPEC, FeatureSpec
 
 
@@ -30,11 +36,15 @@ class MotionEncoder(nn.Module):
 class CoarseModule(nn.Module):
     def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
         super().__init__()
+        check_model_config(cfg)
         self.cfg, self.spec = cfg, spec
-        self.dense_neighbours = False  # True for ONNX export: same result, static shapes
+        # True for ONNX export: every slot through the encoder (static shapes, same result);
+        # False: only the occupied slots (gathered), cheaper in training
+        self.encode_all_slots = False
         d = cfg.enc_dim
         self.encoder = MotionEncoder(cfg.embed_dim, d)
-        self.wave = WaveBlock(d, spec.grid_rows, spec.grid_cols, cfg.wave_mlp_ratio)
+        norm = "layer" if cfg.social == "sparse" else "batch"
+        self.wave = WaveBlock(d, spec.grid_rows, spec.grid_cols, cfg.wave_mlp_ratio, norm=norm)
         self.temporal = MultiHeadSelfAttention(d, cfg.attn_heads, cfg.attn_head_dim, out_dim=d)
         self.glu = nn.Sequential(nn.Linear(d, 2 * d), nn.GLU(dim=-1))
         self.norm = nn.LayerNorm(d)
@@ -53,35 +63,43 @@ class CoarseModule(nn.Module):
         self.register_buffer("pos_scale", torch.tensor(cfg.pos_scale_m, dtype=torch.float32),
                              persistent=False)
 
-    def social(self, nbrs, nbrs_mask):
-        """Neighbour encodings scattered on the grid, Wave-MLP per step, centre cell read.
-
-        nbrs [B, 39, T_h, 2], nbrs_mask [B, 39] -> [B, T_h, enc]. Absent cells are zero
-        whatever their input values.
-        """
-        b, c, th, _ = nbrs.shape
-        flat = nbrs.reshape(b * c, th, 2) / self.pos_scale
-        if self.dense_neighbours:
-            # every cell through the encoder, absent ones zeroed (static shapes for export)
-            enc = self.encoder(flat) * nbrs_mask.reshape(b * c, 1, 1).to(flat.dtype)
+    def encode_slots(self, slot_nbrs, slot_mask):
+        """[B, S, T_h, 2] -> [B, S, T_h, enc], zero at unused slots whatever their input."""
+        b, n, th, _ = slot_nbrs.shape
+        flat = slot_nbrs.reshape(b * n, th, 2) / self.pos_scale
+        keep = slot_mask.reshape(b * n)
+        if self.encode_all_slots:
+            enc = self.encoder(flat) * keep[:, None, None].to(flat.dtype)
         else:
-            # only present neighbours through the encoder (training: ~1 of 39 cells is full)
-            idx = nbrs_mask.reshape(-1).nonzero().squeeze(1)
+            idx = keep.nonzero().squeeze(1)
             enc_p = self.encoder(flat.index_select(0, idx))
-            enc = enc_p.new_zeros(b * c, th, enc_p.shape[-1]).index_copy(0, idx, enc_p)
-        enc = enc.view(b, c, th, -1)
+            enc = enc_p.new_zeros(b * n, th, enc_p.shape[-1]).index_copy(0, idx, enc_p)
+        return enc.view(b, n, th, -1)
+
+    def social(self, slot_nbrs, slot_cell, slot_mask):
+        """Social encoding h^t: the Wave-MLP block's output at the target's cell per history
+        step. slot_* as ``dense_to_slots`` returns them -> [B, T_h, enc]."""
+        enc = self.encode_slots(slot_nbrs, slot_mask)  # [B, S, T_h, D]
+        b, _, th, d = enc.shape
+        if self.cfg.social == "sparse":
+            return self.wave.centre(enc.transpose(1, 2), slot_cell[:, None], slot_mask[:, None])
         s = self.spec
+        dense = slots_to_dense(enc, slot_cell, slot_mask, s.num_cells)  # [B, 39, T_h, D]
         # cell = col * rows + row -> grid [B, T_h, rows, cols, D]
-        grid = enc.view(b, s.grid_cols, s.grid_rows, th, -1).permute(0, 3, 2, 1, 4)
-        grid = self.wave(grid.reshape(b * th, s.grid_rows, s.grid_cols, -1))
-        centre = grid[:, s.grid_rows // 2, s.grid_cols // 2]
-        return centre.view(b, th, -1)
+        grid = dense.view(b, s.grid_cols, s.grid_rows, th, d).permute(0, 3, 2, 1, 4)
+        grid = self.wave(grid.reshape(b * th, s.grid_rows, s.grid_cols, d))
+        return grid[:, s.grid_rows // 2, s.grid_cols // 2].view(b, th, d)
 
     def forward(self, hist, nbrs, nbrs_mask):
         """hist [B,16,2], nbrs [B,39,16,2], nbrs_mask [B,39] bool ->
         (gauss [B,6,25,5], p_lat [B,3], p_lon [B,2])."""
+        return self.forward_slots(hist, *dense_to_slots(nbrs, nbrs_mask))
+
+    def forward_slots(self, hist, slot_nbrs, slot_cell, slot_mask):
+        """hist [B,16,2], slot_nbrs [B,S,16,2], slot_cell [B,S] int64, slot_mask [B,S] bool
+        -> (gauss [B,6,25,5], p_lat [B,3], p_lon [B,2])."""
         h_self = self.encoder(hist / self.pos_scale)  # [B, T_h, D]
-        h_soc = self.social(nbrs, nbrs_mask)
+        h_soc = self.social(slot_nbrs, slot_cell, slot_mask)
         ctx = self.norm(self.glu(self.temporal(h_soc)) + h_self)  # C [B, T_h, D]
         last = ctx[:, -1]
         p_lat = self.lat_head(last).softmax(-1)

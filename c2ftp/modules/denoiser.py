@@ -5,7 +5,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from c2ftp.config import ModelConfig
+from c2ftp.config import ModelConfig, check_model_config
 from c2ftp.layers.attention import TransformerLayer
 from c2ftp.layers.conditioning import ConcatSquashLinear, sinusoidal_positions, time_embedding
 from c2ftp_runtime.featurize import DEFAULT_SPEC, FeatureSpec
@@ -23,7 +23,9 @@ def agent_features(hist, nbrs):
 
 class ContextEncoder(nn.Module):
     """One token per agent, Transformer with a padding mask over absent neighbours; the
-    target's token plus its input embedding (residual) is the context chi [B, ctx_dim]."""
+    target's token plus its input embedding (residual) is the context chi [B, ctx_dim].
+    The neighbours may be the 39 grid cells or the packed slots (``dense_to_slots``): with
+    the padding mask both give the same chi."""
 
     def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
         super().__init__()
@@ -43,7 +45,8 @@ class ContextEncoder(nn.Module):
 
 
 class NoiseEstimator(nn.Module):
-    """eps_hat(y_t, chi, beta_t): [B, K, 25, 2], [B, ctx], [B] -> [B, K, 25, 2]."""
+    """eps_hat(y_t, chi, beta_t): [B, K, 25, 2], [B, ctx], [B] -> [B, K, 25, 2]; a Transformer
+    over the 25 future steps of every sample (the authors' code, ``eps_kind="transformer"``)."""
 
     def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
         super().__init__()
@@ -72,6 +75,36 @@ class NoiseEstimator(nn.Module):
         return x
 
 
+class MlpNoiseEstimator(nn.Module):
+    """eps_hat(y_t, chi, beta_t) with each noisy future as one vector (25 x 2 -> 50) through
+    ConcatSquashLinear layers of widths ``eps_mlp_dims`` and SiLU (``eps_kind="mlp"``). The
+    gates sigma(W_g c) and biases W_b c depend on the condition c = [chi, beta embedding]
+    only, so they are computed once per target and step and broadcast over the K samples."""
+
+    def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
+        super().__init__()
+        cond = cfg.ctx_dim + 3
+        flat = spec.num_fut_steps * 2
+        dims = (flat,) + tuple(cfg.eps_mlp_dims) + (flat,)
+        self.layers = nn.ModuleList(ConcatSquashLinear(a, b, cond) for a, b in zip(dims[:-1], dims[1:]))
+        self.act = nn.SiLU()
+
+    def forward(self, y, ctx, beta):
+        b, k, tf, _ = y.shape
+        c = torch.cat([ctx, time_embedding(beta)], dim=-1)  # [B, ctx+3]
+        x = y.reshape(b, k, tf * 2)
+        for i, lin in enumerate(self.layers):
+            x = lin(x, c)
+            if i < len(self.layers) - 1:
+                x = self.act(x)
+        return x.view(b, k, tf, 2)
+
+
+def build_estimator(cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC) -> nn.Module:
+    check_model_config(cfg)
+    return MlpNoiseEstimator(cfg, spec) if cfg.eps_kind == "mlp" else NoiseEstimator(cfg, spec)
+
+
 class Denoiser(nn.Module):
     """Context encoder + noise estimator + schedule tables; futures live in y / scale."""
 
@@ -79,7 +112,7 @@ class Denoiser(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.context = ContextEncoder(cfg, spec)
-        self.estimator = NoiseEstimator(cfg, spec)
+        self.estimator = build_estimator(cfg, spec)
         self.scheduler = Scheduler(linear_betas(cfg.num_diffusion_steps, cfg.beta_start, cfg.beta_end),
                                    eta=cfg.eta)
         self.register_buffer("scale", torch.tensor(scale, dtype=torch.float32))
