@@ -26,7 +26,8 @@ test: $(STAMP)
 clean:
 	rm -rf $(VENV)
 
-# Reproduce the shipped edge model from ../shared (CPU, about 40 minutes on 2 cores).
+# Reproduce the shipped edge model from ../shared (CPU: about 25 minutes on 2 cores; the
+# vanilla-LSTM baseline is unchanged since bundle 1.0 and takes 2 more minutes).
 SHARED ?= ../shared/data/ngsim
 RUN ?= models/edge
 BUNDLE ?= c2ftp/assets/c2ftp-edge
@@ -38,9 +39,8 @@ data: $(STAMP)
 	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/commonroad_us101 --out data/commonroad
 
 train-edge: data
-	for stage in denoiser vlstm; do $(BIN)/c2ftp train $$stage --data data/metric data/commonroad --preset edge --out $(RUN); done
-	$(BIN)/c2ftp train coarse --data data/metric data/commonroad --preset edge --out $(RUN) --max-train-samples 12000
-	$(BIN)/c2ftp train joint --data data/metric data/commonroad --preset edge --out $(RUN)
+	for stage in denoiser vlstm coarse joint; do \
+		$(BIN)/c2ftp train $$stage --data data/metric data/commonroad --preset edge --out $(RUN) --resume || exit 1; done
 
 ship-edge: $(STAMP)
 	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data $(EVAL_NGSIM) --json $(RUN)/eval_ngsim_metric.json --plot $(RUN)/cases_ngsim_metric.png

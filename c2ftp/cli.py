@@ -7,16 +7,7 @@ import sys
 from pathlib import Path
 
 
-class MissingExtra(SystemExit):
-    pass
-
-
-def need_torch(what: str) -> None:
-    try:
-        import torch  # noqa: F401
-    except ImportError:
-        raise MissingExtra(f"c2ftp {what} needs PyTorch, which the base (runtime-only) install "
-                           "does not include: pip install 'c2ftp[train]'") from None
+from c2ftp.extras import MissingExtra, need_torch  # noqa: F401  (MissingExtra: re-exported)
 
 
 def _prepare(a):
@@ -87,6 +78,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--resume", action="store_true", help="continue from RUN_DIR/<stage>.last.pt")
     s.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
     s.add_argument("--quiet", action="store_true")
+    s.add_argument("--model-set", action="append", metavar="KEY=VALUE",
+                   help="override a model size of the preset, e.g. eps_mlp_dims=256,512,256 (repeatable; "
+                        "saved in the checkpoint)")
     s.set_defaults(func=_train)
 
     s = sub.add_parser("evaluate", help="metrics on a test split (checkpoint or bundle)")

@@ -139,3 +139,30 @@ def get_preset(name: str) -> Preset:
 def with_overrides(p: Preset, **train_overrides) -> Preset:
     kw = {k: v for k, v in train_overrides.items() if v is not None}
     return replace(p, train=replace(p.train, **kw)) if kw else p
+
+
+def parse_model_overrides(items) -> dict:
+    """["eps_mlp_dims=256,512,256", "ctx_dim=96"] -> typed ModelConfig overrides; unknown keys
+    and values of the wrong type are errors naming the allowed keys / the expected type."""
+    known = {f.name: f for f in fields(ModelConfig)}
+    defaults = ModelConfig()
+    out = {}
+    for item in items or ():
+        key, sep, text = item.partition("=")
+        if not sep or key not in known:
+            raise ConfigError(f"model override {item!r}; expected KEY=VALUE with KEY one of {sorted(known)}")
+        cur = getattr(defaults, key)
+        try:
+            if isinstance(cur, tuple):
+                val = tuple(type(cur[0])(v) for v in text.split(",")) if cur else tuple(int(v) for v in text.split(","))
+            elif isinstance(cur, bool):
+                if text not in ("true", "false"):
+                    raise ValueError(text)
+                val = text == "true"
+            else:
+                val = type(cur)(text)
+        except ValueError:
+            raise ConfigError(f"model override {item!r}: {text!r} is not a {type(cur).__name__} "
+                              f"(default {cur!r})") from None
+        out[key] = val
+    return out

@@ -28,10 +28,30 @@ def compare(ref: np.ndarray, got: np.ndarray) -> dict:
             "got_at_worst": float(got[worst])}
 
 
+def closed_form_refine(denoiser, samples_m, chi, tau: int, beta_start: float, beta_end: float,
+                       num_steps: int):
+    """The reverse loop in torch with its schedule from the closed forms alone (linear beta,
+    alpha = 1 - beta, alpha_bar = cumprod alpha; eta = 0), independent of the runtime's
+    Scheduler and of the tables in the manifest, so that a schedule bug fails parity."""
+    betas = torch.linspace(beta_start, beta_end, num_steps, dtype=torch.float64)
+    alphas = 1.0 - betas
+    alpha_bars = torch.cumprod(alphas, 0)
+    y = samples_m / denoiser.scale
+    for t in range(tau - 1, -1, -1):
+        eps = denoiser.estimator(y, chi, betas[t].float().expand(y.shape[0]))
+        a = float(1.0 / alphas[t].sqrt())
+        b = float((1.0 - alphas[t]) / ((1.0 - alpha_bars[t]).sqrt() * alphas[t].sqrt()))
+        y = a * y - b * eps
+    return y * denoiser.scale
+
+
 def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10, 15),
            k: int = 20, seed: int = 0) -> dict:
     """Report for each graph and for the whole loop at every tau in ``steps``."""
-    coarse, denoiser, _ = checkpoint.load_run(run_dir)
+    coarse, denoiser, preset = checkpoint.load_run(run_dir)
+    mc = preset.model
+    if mc.eta != 0.0:
+        raise ValueError(f"parity compares the deterministic loop; the preset has eta={mc.eta}")
     # the training path (dense grid in, only occupied slots encoded), to check that it matches
     # the exported one (packed slots, every slot encoded)
     th = {n: torch.from_numpy(a) for n, a in (("hist", hist), ("nbrs", nbrs), ("mask", nbrs_mask))}
@@ -57,7 +77,8 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
             mode = probs.argmax(-1)
             g = gauss[torch.arange(gauss.shape[0]), mode]
             z = torch.from_numpy(trajectory_noise(seed, hist.shape[0], k, 25))
-            ref = denoiser.refine(sample_bivariate(g, z), chi, tau).numpy()
+            ref = closed_form_refine(denoiser, sample_bivariate(g, z), chi, tau, mc.beta_start,
+                                     mc.beta_end, mc.num_diffusion_steps).numpy()
             rep["loop"][str(tau)] = compare(ref, out.trajectories)
             rep["loop"][str(tau)]["modes_agree"] = bool(np.all(mode.numpy() == out.mode))
     rep["max_abs_loop_m"] = max(v["max_abs"] for v in rep["loop"].values())

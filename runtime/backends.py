@@ -12,6 +12,7 @@ import numpy as np
 from . import featurize as _np_feat
 from . import philox as _np_philox
 from . import sampling as _np_sampling
+from . import slots as _np_slots
 from .errors import InputError
 
 _native = None
@@ -51,6 +52,14 @@ def reverse_step(y: np.ndarray, eps: np.ndarray, a, b, c, noise=None) -> None:
     if y.dtype != np.float32 or not y.flags.c_contiguous or not y.flags.writeable:
         raise InputError("reverse_step: y must be a writeable C-contiguous float32 array (updated in place)")
     _native.reverse_step(y, eps, float(a), float(b), float(c), noise)
+
+
+def dense_to_slots(nbrs: np.ndarray, nbrs_mask: np.ndarray):
+    """The packed neighbour slots of slots.py (the same arrays from either implementation)."""
+    if _native is None:
+        return _np_slots.dense_to_slots(nbrs, nbrs_mask)
+    out, cell, mask = _native.pack_slots(nbrs, nbrs_mask)
+    return _np_slots.Slots(nbrs=out, cell=cell, mask=mask)
 
 
 def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec=_np_feat.DEFAULT_SPEC, tol_s: float = 1e-3):

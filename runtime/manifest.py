@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import re
 from pathlib import Path
 
 from .errors import BundleError
@@ -25,14 +26,30 @@ def sha256_file(path: Path) -> str:
 
 
 def check_version(found: str, expected: str = FORMAT_VERSION) -> None:
-    try:
-        f_major = int(str(found).split(".")[0])
-    except ValueError:
-        raise BundleError(f"manifest format_version {found!r} is not major.minor; "
-                          f"this runtime reads {expected}") from None
+    if not isinstance(found, str) or not re.fullmatch(r"\d+\.\d+", found):
+        raise BundleError(f"manifest format_version {found!r} is not 'major.minor' text; "
+                          f"this runtime reads {expected}")
+    f_major = int(found.split(".")[0])
     if f_major != int(expected.split(".")[0]):
         raise BundleError(f"bundle format version {found} is not compatible with this runtime's "
                           f"format version {expected} (major versions differ)")
+
+
+def graph_path(bundle_dir: Path, name, role: str) -> Path:
+    """The graph file ``name`` of a manifest as a path confined to the bundle directory: a
+    plain relative file name, no '..', no absolute path, no symlink leading out."""
+    if not isinstance(name, str) or not name:
+        raise BundleError(f"graph {role!r}: file {name!r}; expected a file name inside the bundle")
+    rel = Path(name)
+    if rel.is_absolute() or ".." in rel.parts:
+        raise BundleError(f"graph {role!r}: file {name!r} leaves the bundle directory; expected a "
+                          "relative name inside it")
+    p = bundle_dir / rel
+    root = bundle_dir.resolve()
+    if p.is_symlink() or root not in p.resolve().parents:
+        raise BundleError(f"graph {role!r}: file {name!r} is a symlink or resolves outside "
+                          f"{bundle_dir}; expected a plain file inside the bundle")
+    return p
 
 
 def load_manifest(bundle_dir, verify_hashes: bool = True) -> dict:
@@ -53,7 +70,7 @@ def load_manifest(bundle_dir, verify_hashes: bool = True) -> dict:
         g = m["graphs"].get(role)
         if g is None:
             raise BundleError(f"{mpath}: no graph entry {role!r}; expected {sorted(GRAPH_FILES)}")
-        p = bundle_dir / g["file"]
+        p = graph_path(bundle_dir, g.get("file"), role)
         if not p.is_file():
             raise BundleError(f"{p}: graph {role!r} missing from the bundle")
         if verify_hashes:

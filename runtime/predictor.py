@@ -13,7 +13,15 @@ from .manifest import load_manifest
 from .sampling import trajectory_noise
 from .scheduler import Scheduler
 from .session import Session
-from .slots import dense_to_slots
+
+
+SEED_MAX = 2 ** 64 - 1  # Philox4x32 keys are 64 bits
+
+
+def check_seed(seed) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= SEED_MAX:
+        raise InputError(f"seed={seed!r}; expected an integer in 0..2**64-1")
+    return int(seed)
 
 
 @dataclass
@@ -47,11 +55,15 @@ class Predictor:
         d = m["diffusion"]
         self.scheduler = Scheduler(np.asarray(d["betas"], dtype=np.float64), eta=float(d["eta"]))
         allowed = sorted(int(s) for s in d["schedules"])
-        if not isinstance(steps, (int, np.integer)) or not 1 <= steps <= self.scheduler.num_steps:
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= self.scheduler.num_steps:
             raise InputError(f"steps={steps!r}; expected an integer in 1..{self.scheduler.num_steps} "
                              f"(tabulated in the bundle: {allowed})")
-        if not isinstance(k, (int, np.integer)) or k < 1:
+        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
             raise InputError(f"k={k!r}; expected a positive integer (bundle default {d['k']})")
+        check_seed(seed)
+        if threads is not None and (not isinstance(threads, (int, np.integer)) or isinstance(threads, bool)
+                                    or threads < 1):
+            raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
         self.steps, self.k, self.seed = int(steps), int(k), int(seed)
         self.spec = FeatureSpec.from_dict(m["feature_spec"])
         self.scale = np.asarray(m["scale"], dtype=np.float32)
@@ -103,7 +115,7 @@ class Predictor:
         """The coarse and context graphs' feeds for validated dense inputs: the dense grid
         (format 1.0) or the packed slots (1.1, slots.py)."""
         if self.neighbour_encoding == "slots":
-            sl = dense_to_slots(nbrs, nbrs_mask)
+            sl = bk.dense_to_slots(nbrs, nbrs_mask)
             return ({"hist": hist, "slot_nbrs": sl.nbrs, "slot_cell": sl.cell, "slot_mask": sl.mask},
                     {"hist": hist, "slot_nbrs": sl.nbrs, "slot_mask": sl.mask})
         feeds = {"hist": hist, "nbrs": nbrs, "nbrs_mask": nbrs_mask}
@@ -120,7 +132,7 @@ class Predictor:
         b = hist.shape[0]
         mode = probs.argmax(axis=1)
         g = gauss[np.arange(b), mode]  # [B, 25, 5]
-        rng_seed = self.seed if seed is None else int(seed)
+        rng_seed = self.seed if seed is None else check_seed(seed)
         tf = self.spec.num_fut_steps
         z = trajectory_noise(rng_seed, b, self.k, tf, normal=bk.standard_normal)
         samples = bk.sample_bivariate(np.ascontiguousarray(g), z)

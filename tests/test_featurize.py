@@ -135,3 +135,48 @@ def test_featurize_scene_rejects_bad_input():
     dup = [np.concatenate([a, a[-1:]]) for a in args]
     with pytest.raises(InputError, match="does not increase|two rows"):
         featurize_scene(*dup)
+
+
+def boundary_scene():
+    """Target 1 in lane 2 at y = 0 now; every other vehicle at a fixed offset dy (all move at
+    5 m/s). Grid of 4 m cells (exact in binary): half range 24 m."""
+    t = np.round(np.arange(-3.0, 1e-9, 0.2), 1)
+    rows = [(1, 2, 0.0),
+            (11, 2, 2.0),    # (2 + 24) / 4 = 6.5: round half up -> row 7 (half-to-even: 6, the target's)
+            (12, 2, 10.0),   # 8.5 -> row 9 (half-to-even: 8)
+            (13, 2, -6.0),   # 4.5 -> row 5 (half-to-even: 4)
+            (21, 3, 24.0),   # |dy| == half range: outside (|dy| < half range)
+            (22, 3, -24.0),  # likewise behind
+            (23, 3, 23.5),   # just inside: row 12
+            (30, 1, 9.0),    # two in one cell, both 0.25 cell from its centre:
+            (31, 1, 7.0)]    # the lower id (30) is kept
+    cols = {"vehicle_id": [], "t_s": [], "x_m": [], "y_m": [], "lane": []}
+    for vid, lane, dy in rows:
+        cols["vehicle_id"].append(np.full(t.size, vid))
+        cols["t_s"].append(t)
+        cols["x_m"].append(np.full(t.size, (lane - 0.5) * 3.66))
+        cols["y_m"].append(dy + 5.0 * (t + 3.0))
+        cols["lane"].append(np.full(t.size, lane))
+    return {k: np.concatenate(v) for k, v in cols.items()}
+
+
+@pytest.mark.parametrize("impl", ["numpy", "native"])
+def test_featurizer_boundaries_half_cell_range_edge_and_tie_break(impl):
+    from dataclasses import replace
+
+    from c2ftp_runtime import backends
+    spec = replace(DEFAULT_SPEC, cell_m=4.0)
+    assert spec.half_range_m == 24.0
+    sc = boundary_scene()
+    if impl == "native":
+        if backends.backend() != "native":
+            pytest.skip("the native core was not built")
+        ids, f = backends.featurize_scene(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"], sc["lane"], spec)
+    else:
+        ids, f = featurize_scene(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"], sc["lane"], spec)
+    i = int(np.flatnonzero(ids == 1)[0])
+    own, right, left = 13, 26, 0
+    want = {own + 7: 2.0, own + 9: 10.0, own + 5: -6.0, right + 12: 23.5, left + 8: 9.0}
+    assert sorted(np.flatnonzero(f.nbrs_mask[i]).tolist()) == sorted(want)
+    for cell, dy in want.items():
+        assert f.nbrs[i, cell, -1, 1] == pytest.approx(dy, abs=1e-5), cell

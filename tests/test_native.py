@@ -123,3 +123,18 @@ np.save({str(tmp_path)!r} + '/' + r.backend() + '.npy', out.trajectories)
     a, b = np.load(tmp_path / "native.npy"), np.load(tmp_path / "numpy.npy")
     assert np.max(np.abs(a - b)) <= 1e-5
     assert backend() == "native"
+
+
+def test_native_slots_equal_numpy():
+    from c2ftp_runtime import slots as np_slots
+    rng = np.random.default_rng(3)
+    for b, p in ((1, 0.0), (64, 0.0), (50, 0.1), (7, 0.9)):
+        nb = rng.normal(0, 5, (b, 39, 16, 2)).astype(np.float32)
+        m = rng.random((b, 39)) < p
+        got = native.pack_slots(nb, m)
+        want = np_slots.dense_to_slots(nb, m)
+        assert got[0].shape == want.nbrs.shape and got[0].shape[1] == max(1, int(m.sum(1).max()))
+        assert np.array_equal(got[0], want.nbrs) and np.array_equal(got[1], want.cell)
+        assert np.array_equal(got[2], want.mask)
+    with pytest.raises(ValueError, match="nbrs_mask: expected shape"):
+        native.pack_slots(nb, m[:, :5])

@@ -222,3 +222,50 @@ print('ok')
 """
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
+
+
+@pytest.mark.parametrize("name,why", [("../estimator.onnx", "leaves the bundle"),
+                                      ("/etc/passwd", "leaves the bundle"),
+                                      ("link.onnx", "symlink"), ("", "expected a file name")])
+def test_manifest_graph_files_confined_to_the_bundle(tiny_bundle, tmp_path, name, why):
+    _, bundle = tiny_bundle
+    b = copy_bundle(bundle, tmp_path / "b")
+    shutil.copy(b / "estimator.onnx", tmp_path / "estimator.onnx")  # a valid graph just outside
+    (b / "link.onnx").symlink_to(tmp_path / "estimator.onnx")
+    m = json.loads((b / "manifest.json").read_text())
+    m["graphs"]["estimator"]["file"] = name
+    (b / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(BundleError, match=why):
+        Predictor(b, verify_hashes=False)
+
+
+@pytest.mark.parametrize("version", ["1.x", "1", 1.1, "v1.1", "1.1.0"])
+def test_format_version_must_be_major_minor_text(tiny_bundle, tmp_path, version):
+    _, bundle = tiny_bundle
+    b = copy_bundle(bundle, tmp_path / "v")
+    m = json.loads((b / "manifest.json").read_text())
+    m["format_version"] = version
+    (b / "manifest.json").write_text(json.dumps(m))
+    with pytest.raises(BundleError, match="major.minor"):
+        Predictor(b)
+
+
+@pytest.mark.parametrize("kw,match", [({"seed": -1}, "seed=-1"), ({"seed": 2 ** 64}, "seed="),
+                                      ({"seed": 1.5}, "seed=1.5"), ({"threads": 0}, "threads=0"),
+                                      ({"threads": True}, "threads=True"), ({"k": True}, "k=True"),
+                                      ({"steps": 2.0}, "steps=2.0"), ({"steps": True}, "steps=True")])
+def test_arguments_refused_at_construction(tiny_bundle, kw, match):
+    _, bundle = tiny_bundle
+    with pytest.raises(InputError, match=match):
+        Predictor(bundle, **kw)
+
+
+def test_per_call_seed_validated_and_honoured(tiny_bundle):
+    _, bundle = tiny_bundle
+    p = Predictor(bundle, steps=3, seed=0)
+    h, nb, m = scene_inputs(2)
+    with pytest.raises(InputError, match="seed=-3"):
+        p.predict(h, nb, m, seed=-3)
+    a = p.predict(h, nb, m, seed=9).trajectories
+    assert np.array_equal(a, Predictor(bundle, steps=3, seed=9).predict(h, nb, m).trajectories)
+    assert not np.array_equal(a, p.predict(h, nb, m).trajectories)

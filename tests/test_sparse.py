@@ -154,3 +154,28 @@ def test_mlp_estimator_treats_samples_independently():
         y2[:, 1:] = 50.0  # other samples change; sample 0's estimate must not
         assert torch.allclose(est(y2, chi, beta)[:, 0], a[:, 0], atol=1e-6)
         assert not torch.allclose(est(y, chi, beta * 3)[:, 0], a[:, 0])  # beta matters
+
+
+def test_attention_with_key_mask_equals_attention_over_present_tokens_alone():
+    from c2ftp.layers.attention import MultiHeadSelfAttention, TransformerLayer
+    torch.manual_seed(0)
+    x = torch.randn(3, 7, 16)
+    keep = torch.tensor([[1, 1, 0, 1, 0, 0, 1], [1, 0, 0, 0, 0, 0, 0], [1, 1, 1, 1, 1, 1, 0]], dtype=torch.bool)
+    for mod in (MultiHeadSelfAttention(16, 2).eval(), TransformerLayer(16, 2, 32).eval()):
+        with torch.no_grad():
+            full = mod(x, keep)
+            for i in range(3):
+                alone = mod(x[i:i + 1, keep[i]])  # the absent tokens removed, no mask at all
+                assert torch.allclose(full[i, keep[i]], alone[0], atol=1e-5)
+
+
+def test_context_equals_a_run_on_the_present_neighbours_alone():
+    torch.manual_seed(0)
+    d = Denoiser(EDGE.model).eval()
+    h, nb, m = (torch.from_numpy(a) for a in scene_inputs(4, seed=7, present=0.1))
+    with torch.no_grad():
+        chi = d.context(h, nb, m)
+        for i in range(4):
+            cells = torch.nonzero(m[i]).squeeze(1)
+            alone = d.context(h[i:i + 1], nb[i:i + 1, cells], torch.ones(1, cells.numel(), dtype=torch.bool))
+            assert torch.allclose(chi[i], alone[0], atol=1e-5)

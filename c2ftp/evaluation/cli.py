@@ -85,7 +85,7 @@ def evaluate(a, show=True) -> dict:
         raise DataFormatError("no samples to evaluate")
     vlstm, note = None, None
     if a.checkpoint:
-        from c2ftp.cli import need_torch
+        from c2ftp.extras import need_torch
         need_torch("evaluate --checkpoint")
         refined, samples, means = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show)
         vpath = Path(a.checkpoint) / "vlstm.pt"

@@ -7,7 +7,9 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from c2ftp.config import get_preset, with_overrides
+from dataclasses import replace
+
+from c2ftp.config import check_model_config, get_preset, parse_model_overrides, with_overrides
 from c2ftp.data.batches import Batch, load_split
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
@@ -43,6 +45,10 @@ def provenance(dirs) -> list[dict]:
 def run_train(a) -> None:
     preset = with_overrides(get_preset(a.preset), batch_size=a.batch_size,
                             samples_per_epoch=a.max_train_samples)
+    model_overrides = parse_model_overrides(getattr(a, "model_set", None))
+    if model_overrides:
+        preset = replace(preset, model=replace(preset.model, **model_overrides))
+        check_model_config(preset.model)
     device = torch.device(a.device or ("cuda" if torch.cuda.is_available() else "cpu"))
     torch.manual_seed(a.seed)
     train_set = load_split(a.data, "train")

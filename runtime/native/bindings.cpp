@@ -46,6 +46,21 @@ PYBIND11_MODULE(_native, m) {
           std::copy(f.nbrs_mask.begin(), f.nbrs_mask.end(), mask.mutable_data());
           return py::make_tuple(ids, hist, nbrs, mask);
         });
+  m.def("pack_slots", [](Arr<float> nbrs, py::array_t<bool, py::array::c_style | py::array::forcecast> mask) {
+    if (nbrs.ndim() != 4 || nbrs.shape(3) != 2) throw std::invalid_argument("nbrs: expected shape [B, C, T, 2]");
+    if (mask.ndim() != 2 || mask.shape(0) != nbrs.shape(0) || mask.shape(1) != nbrs.shape(1))
+      throw std::invalid_argument("nbrs_mask: expected shape [B, C] matching nbrs [B, C, T, 2]");
+    const py::ssize_t b = nbrs.shape(0), c = nbrs.shape(1), t = nbrs.shape(2);
+    const py::ssize_t s = max_occupied(mask.data(), b, c);
+    Arr<float> out({b, s, t, py::ssize_t(2)});
+    Arr<int64_t> cell({b, s});
+    py::array_t<bool> smask({b, s});
+    {
+      py::gil_scoped_release release;
+      pack_slots(nbrs.data(), mask.data(), b, c, t, s, out.mutable_data(), cell.mutable_data(), smask.mutable_data());
+    }
+    return py::make_tuple(out, cell, smask);
+  });
   m.def("standard_normal", [](uint64_t seed, uint32_t stream, int64_t n) {
     Arr<float> out(n);
     {

@@ -195,4 +195,37 @@ void reverse_step(float* y, const float* eps, int64_t n, float a, float b, float
   }
 }
 
+int64_t max_occupied(const bool* mask, int64_t b, int64_t cells) {
+  int64_t most = 1;
+  for (int64_t i = 0; i < b; ++i) {
+    int64_t n = 0;
+    for (int64_t c = 0; c < cells; ++c) n += mask[i * cells + c] ? 1 : 0;
+    most = std::max(most, n);
+  }
+  return most;
+}
+
+void pack_slots(const float* nbrs, const bool* mask, int64_t b, int64_t cells, int64_t t, int64_t s,
+                float* slot_nbrs, int64_t* slot_cell, bool* slot_mask) {
+  const int64_t track = t * 2;
+  std::fill(slot_nbrs, slot_nbrs + b * s * track, 0.0f);
+  std::fill(slot_cell, slot_cell + b * s, int64_t(0));
+  std::fill(slot_mask, slot_mask + b * s, false);
+  for (int64_t i = 0; i < b; ++i) {
+    int64_t j = 0;
+    for (int64_t c = 0; c < cells; ++c) {
+      if (!mask[i * cells + c]) continue;
+      if (j == s) {
+        throw std::invalid_argument("pack_slots: target " + std::to_string(i) + " has more than " +
+                                    std::to_string(s) + " occupied cells; expected at most s");
+      }
+      const float* src = nbrs + (i * cells + c) * track;
+      std::copy(src, src + track, slot_nbrs + (i * s + j) * track);
+      slot_cell[i * s + j] = c;
+      slot_mask[i * s + j] = true;
+      ++j;
+    }
+  }
+}
+
 }  // namespace c2ftp

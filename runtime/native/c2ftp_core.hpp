@@ -46,4 +46,13 @@ void sample_bivariate(const float* gauss, const float* z, int64_t b, int64_t k, 
 // In place: y <- a*y - b*eps (+ c*noise when noise != nullptr), float32 arithmetic.
 void reverse_step(float* y, const float* eps, int64_t n, float a, float b, float c, const float* noise);
 
+// Neighbour slots (runtime/slots.py): per target its occupied cells in ascending cell index,
+// padded with zeros / cell 0 / false up to s slots. max_occupied gives the s a call needs:
+// max(1, the most occupied cells of any target), never 0.
+int64_t max_occupied(const bool* mask, int64_t b, int64_t cells);
+// nbrs [B, cells, T, 2], mask [B, cells] -> slot_nbrs [B, s, T, 2], slot_cell [B, s],
+// slot_mask [B, s]. Throws std::invalid_argument when a target has more than s occupied cells.
+void pack_slots(const float* nbrs, const bool* mask, int64_t b, int64_t cells, int64_t t, int64_t s,
+                float* slot_nbrs, int64_t* slot_cell, bool* slot_mask);
+
 }  // namespace c2ftp

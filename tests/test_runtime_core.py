@@ -1,0 +1,160 @@
+"""Runtime behaviour checked without torch (a runtime-only install runs this module):
+the reverse loop against an independent reimplementation (eta = 0 and eta > 0), the noise
+shared over a sample's steps, the per-call seed, origin_xy, and every manifest failure.
+Uses the shipped bundle, whatever its weights."""
+from __future__ import annotations
+
+import json
+import shutil
+
+import numpy as np
+import onnxruntime as ort
+import pytest
+
+from c2ftp_runtime import BundleError, InputError, Predictor
+from c2ftp_runtime.philox import standard_normal
+
+from .conftest import ROOT, scene_inputs
+
+SHIPPED = ROOT / "c2ftp" / "assets" / "c2ftp-edge"
+
+
+def bundle_copy(tmp_path, name="b"):
+    return shutil.copytree(SHIPPED, tmp_path / name)
+
+
+def edit_manifest(b, fn):
+    m = json.loads((b / "manifest.json").read_text())
+    fn(m)
+    (b / "manifest.json").write_text(json.dumps(m))
+
+
+def independent_loop(bundle, pred, start_m, chi, tau, eta, seed):
+    """Paper Algorithm 1 written out from the beta table alone:
+    y <- (y - (1 - alpha_t) / sqrt(1 - alpha_bar_t) eps) / sqrt(alpha_t) + eta sqrt(beta_t) z."""
+    m = json.loads((bundle / "manifest.json").read_text())
+    betas = np.asarray(m["diffusion"]["betas"], np.float64)
+    alphas = 1.0 - betas
+    alpha_bars = np.cumprod(alphas)
+    scale = np.asarray(m["scale"], np.float32)
+    est = ort.InferenceSession(str(bundle / m["graphs"]["estimator"]["file"]), providers=["CPUExecutionProvider"])
+    y = (start_m / scale).astype(np.float64)
+    for i, t in enumerate(range(tau - 1, -1, -1)):
+        beta = np.full(y.shape[0], betas[t], np.float32)
+        (eps,) = est.run(None, {"y": y.astype(np.float32), "context": chi, "beta": beta})
+        y = (y - (1 - alphas[t]) / np.sqrt(1 - alpha_bars[t]) * eps) / np.sqrt(alphas[t])
+        if eta:
+            y = y + eta * np.sqrt(betas[t]) * standard_normal(seed, y.shape, stream=1 + i)
+    return (y * scale).astype(np.float32)
+
+
+def context_of(pred, h, nb, m):
+    _, ctx_feeds = pred.graph_feeds(h, nb, m)
+    return pred.context.run(ctx_feeds)[0]
+
+
+@pytest.mark.parametrize("tau", [3, 10])
+def test_deterministic_loop_equals_independent_reimplementation(tau):
+    h, nb, m = scene_inputs(3, seed=1)
+    p = Predictor(SHIPPED, steps=tau, seed=4)
+    out = p.predict(h, nb, m)
+    ref = independent_loop(SHIPPED, p, out.coarse_samples, context_of(p, h, nb, m), tau, 0.0, 4)
+    assert np.max(np.abs(out.trajectories - ref)) < 1e-4
+
+
+def test_eta_positive_loop_equals_independent_reimplementation(tmp_path):
+    eta = 0.5
+    b = bundle_copy(tmp_path)
+
+    def set_eta(m):
+        d = m["diffusion"]
+        d["eta"] = eta
+        for tau, tab in d["schedules"].items():
+            tab["c"] = [eta * float(np.sqrt(d["betas"][t])) for t in tab["t"]]
+    edit_manifest(b, set_eta)
+    h, nb, m = scene_inputs(2, seed=2)
+    p = Predictor(b, steps=10, seed=7)
+    out = p.predict(h, nb, m)
+    ref = independent_loop(b, p, out.coarse_samples, context_of(p, h, nb, m), 10, eta, 7)
+    assert np.max(np.abs(out.trajectories - ref)) < 1e-4
+    det = Predictor(SHIPPED, steps=10, seed=7).predict(h, nb, m)
+    assert np.max(np.abs(out.trajectories - det.trajectories)) > 1e-3  # the noise did enter
+
+
+def test_sample_noise_shared_over_the_25_steps():
+    """Each coarse sample is mu_t + L_t z with one z per sample: recover z at every step."""
+    h, nb, m = scene_inputs(3, seed=3)
+    out = Predictor(SHIPPED, steps=3, seed=2).predict(h, nb, m)
+    g = out.coarse[np.arange(3), out.mode][:, None]  # [B, 1, 25, 5]
+    s = out.coarse_samples
+    z1 = (s[..., 0] - g[..., 0]) / g[..., 2]
+    z2 = ((s[..., 1] - g[..., 1]) / g[..., 3] - g[..., 4] * z1) / np.sqrt(1 - g[..., 4] ** 2)
+    for z in (z1, z2):
+        assert np.max(np.abs(z - z[..., :1])) < 1e-3  # the same z at all 25 steps
+    assert np.std(z1[..., 0]) > 0.3  # and different between samples
+
+
+def test_predict_tracks_origin_is_each_vehicles_position_now():
+    # three vehicles 1 m/step along y, lanes 1, 2, 3, x = 3.66 * lane - 1.83 + vehicle offset
+    t = np.round(np.arange(-3.0, 1e-9, 0.2), 1)
+    ids, ts, xs, ys, lanes = [], [], [], [], []
+    for v, lane in ((7, 1), (8, 2), (9, 3)):
+        ids += [v] * t.size
+        ts += list(t)
+        xs += list(3.66 * lane - 1.83 + 0.1 * v + 0 * t)
+        ys += list(100.0 + 10 * v + 5.0 * (t + 3.0))
+        lanes += [lane] * t.size
+    tp = Predictor(SHIPPED, steps=3).predict_tracks(np.array(ids), np.array(ts), np.array(xs),
+                                                    np.array(ys), np.array(lanes))
+    assert list(tp.vehicle_ids) == [7, 8, 9]
+    for i, (v, lane) in enumerate(((7, 1), (8, 2), (9, 3))):
+        assert tp.origin_xy[i] == pytest.approx([3.66 * lane - 1.83 + 0.1 * v, 100.0 + 10 * v + 15.0])
+
+
+@pytest.mark.parametrize("key", ["format_version", "preset", "graphs", "feature_spec", "diffusion",
+                                 "scale", "units"])
+def test_each_required_manifest_key(tmp_path, key):
+    b = bundle_copy(tmp_path)
+    edit_manifest(b, lambda m: m.pop(key))
+    with pytest.raises(BundleError, match=f"missing keys \\['{key}'\\]"):
+        Predictor(b)
+
+
+def test_manifest_not_json(tmp_path):
+    b = bundle_copy(tmp_path)
+    (b / "manifest.json").write_text('{"format_version": "1.1",')
+    with pytest.raises(BundleError, match="not valid JSON"):
+        Predictor(b)
+
+
+@pytest.mark.parametrize("role", ["coarse", "context", "estimator"])
+def test_each_graphs_sha256_is_verified(tmp_path, role):
+    b = bundle_copy(tmp_path)
+    with open(b / f"{role}.onnx", "ab") as f:
+        f.write(b"\0")
+    with pytest.raises(BundleError, match=f"{role}.onnx: sha256"):
+        Predictor(b)
+    with pytest.raises(BundleError, match="cannot load the graph"):  # without the hash check
+        Predictor(b, verify_hashes=False)
+
+
+@pytest.mark.parametrize("role", ["coarse", "context", "estimator"])
+def test_graph_input_names_must_match_the_manifest(tmp_path, role):
+    b = bundle_copy(tmp_path)
+    edit_manifest(b, lambda m: m["graphs"][role]["inputs"][0].update(name="renamed"))
+    with pytest.raises(BundleError, match="differ from the manifest"):
+        Predictor(b)
+
+
+def test_unreadable_graph_is_a_bundle_error(tmp_path):
+    b = bundle_copy(tmp_path)
+    (b / "coarse.onnx").write_bytes(b"not an onnx graph")
+    with pytest.raises(BundleError, match="cannot load the graph"):
+        Predictor(b, verify_hashes=False)
+
+
+def test_predict_refuses_non_arrays():
+    p = Predictor(SHIPPED, steps=3)
+    h, nb, m = scene_inputs(1)
+    with pytest.raises(InputError, match="hist: expected a numpy array"):
+        p.predict(h.tolist(), nb, m)
