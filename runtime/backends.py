@@ -34,6 +34,13 @@ def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:
     return _native.standard_normal(int(seed), int(stream), int(np.prod(shape))).reshape(shape)
 
 
+def target_normal(seed: int, first_target: int, n_targets: int, per_target: int, stream: int = 0) -> np.ndarray:
+    """[n_targets, per_target] normals of targets first_target.. (philox.target_normal)."""
+    if _native is None:
+        return _np_philox.target_normal(seed, first_target, n_targets, per_target, stream)
+    return _native.target_normal(int(seed), int(stream), int(first_target), int(n_targets), int(per_target))
+
+
 def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:
     if _native is None:
         return _np_sampling.sample_bivariate(gauss, z)

@@ -15,6 +15,8 @@ from .scheduler import Scheduler
 from .session import Session
 
 
+# targets per internal chunk of a call: bounds the memory of big calls (see README, memory)
+DEFAULT_MAX_BATCH = 128
 SEED_MAX = 2 ** 64 - 1  # Philox4x32 keys are 64 bits
 
 
@@ -45,11 +47,13 @@ class Predictor:
     """Torch-free C2F-TP inference over the three ONNX graphs of a bundle.
 
     Thread-safe: a call keeps its buffers and its generator to itself. ``seed`` fixes the
-    noise of every call (override per call with ``predict(..., seed=...)``).
+    noise of every call (override per call with ``predict(..., seed=...)``); target i of a
+    call draws its noise from (seed, i) alone. ``max_batch`` bounds the targets per internal
+    chunk of a call.
     """
 
     def __init__(self, bundle_dir, steps: int = 10, k: int = 20, threads: int | None = None,
-                 seed: int = 0, verify_hashes: bool = True):
+                 seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m["diffusion"]
@@ -61,6 +65,9 @@ class Predictor:
         if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
             raise InputError(f"k={k!r}; expected a positive integer (bundle default {d['k']})")
         check_seed(seed)
+        if isinstance(max_batch, bool) or not isinstance(max_batch, (int, np.integer)) or max_batch < 1:
+            raise InputError(f"max_batch={max_batch!r}; expected a positive integer (targets per internal chunk)")
+        self.max_batch = int(max_batch)
         if threads is not None and (not isinstance(threads, (int, np.integer)) or isinstance(threads, bool)
                                     or threads < 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
@@ -124,17 +131,31 @@ class Predictor:
     def predict(self, hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray,
                 seed: int | None = None) -> Prediction:
         """hist [B,16,2] f32, nbrs [B,39,16,2] f32, nbrs_mask [B,39] bool (metres, target
-        frame) -> Prediction with trajectories [B,K,25,2]."""
+        frame) -> Prediction with trajectories [B,K,25,2].
+
+        Calls of more than ``max_batch`` targets run in chunks (bounded memory); target i's
+        noise comes from (seed, i) alone, so a target's prediction does not depend on the
+        batch it is in or on the chunking."""
         self._validate(hist, nbrs, nbrs_mask)
+        rng_seed = self.seed if seed is None else check_seed(seed)
+        b = hist.shape[0]
+        if b <= self.max_batch:
+            return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, 0)
+        parts = [self._predict_chunk(hist[a:a + self.max_batch], nbrs[a:a + self.max_batch],
+                                     nbrs_mask[a:a + self.max_batch], rng_seed, a)
+                 for a in range(0, b, self.max_batch)]
+        return Prediction(**{f: np.concatenate([getattr(p, f) for p in parts])
+                             for f in ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples")})
+
+    def _predict_chunk(self, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int) -> Prediction:
         feeds, ctx_feeds = self.graph_feeds(hist, nbrs, nbrs_mask)
         gauss, probs = self.coarse.run(feeds, check=False)
         (chi,) = self.context.run(ctx_feeds, check=False)  # once per prediction
         b = hist.shape[0]
         mode = probs.argmax(axis=1)
         g = gauss[np.arange(b), mode]  # [B, 25, 5]
-        rng_seed = self.seed if seed is None else check_seed(seed)
         tf = self.spec.num_fut_steps
-        z = trajectory_noise(rng_seed, b, self.k, tf, normal=bk.standard_normal)
+        z = trajectory_noise(rng_seed, b, self.k, tf, first_target, normal=bk.target_normal)
         samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
         y = samples / self.scale  # y_tau in the diffusion space; updated in place below
         beta = np.empty(b, dtype=np.float32)
@@ -142,7 +163,9 @@ class Predictor:
             beta.fill(self._beta[i])
             (eps,) = self.estimator.run({"y": y, "context": chi, "beta": beta}, check=False)
             # y <- a_t y - b_t eps (+ c_t z), scheduler.py (5), in place
-            noise = bk.standard_normal(rng_seed, y.shape, stream=1 + i) if self._c[i] != 0.0 else None
+            noise = None
+            if self._c[i] != 0.0:
+                noise = bk.target_normal(rng_seed, first_target, b, y[0].size, stream=1 + i).reshape(y.shape)
             bk.reverse_step(y, eps, self._a[i], self._b[i], self._c[i], noise)
         y *= self.scale
         return Prediction(trajectories=y, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),

@@ -23,9 +23,11 @@ def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:
     return philox_normal(seed, shape, stream)
 
 
-def trajectory_noise(seed: int, b: int, k: int, t: int, normal=None) -> np.ndarray:
-    """[B, K, T, 2] noise for K trajectory samples: one standard-normal pair per sample,
-    shared by its T steps, so that each sample is a smooth trajectory of the per-step
-    Gaussians (mu_t + L_t z) rather than independent draws that jitter from step to step."""
-    z = (normal or standard_normal)(seed, (b, k, 1, 2))
-    return np.ascontiguousarray(np.broadcast_to(z, (b, k, t, 2)))
+def trajectory_noise(seed: int, b: int, k: int, t: int, first_target: int = 0, normal=None) -> np.ndarray:
+    """[B, K, T, 2] noise for K trajectory samples of targets first_target .. + B - 1: one
+    standard-normal pair per sample, shared by its T steps, so that each sample is a smooth
+    trajectory of the per-step Gaussians (mu_t + L_t z) rather than independent draws that
+    jitter from step to step. Target g's pairs depend on (seed, g) alone (batch-invariant)."""
+    from .philox import target_normal
+    z = (normal or target_normal)(seed, first_target, b, k * 2)
+    return np.ascontiguousarray(np.broadcast_to(z.reshape(b, k, 1, 2), (b, k, t, 2)))

@@ -138,3 +138,13 @@ def test_native_slots_equal_numpy():
         assert np.array_equal(got[2], want.mask)
     with pytest.raises(ValueError, match="nbrs_mask: expected shape"):
         native.pack_slots(nb, m[:, :5])
+
+
+def test_native_target_normal_equals_numpy_and_is_per_target():
+    for seed, stream, first, n, per in ((0, 0, 0, 3, 40), (2 ** 63 + 5, 7, 2 ** 32 + 3, 2, 1001), (9, 1, 5, 1, 3)):
+        a = philox.target_normal(seed, first, n, per, stream)
+        b = native.target_normal(seed, stream, first, n, per)
+        assert a.shape == (n, per) and np.array_equal(a, b)
+    whole = philox.target_normal(4, 0, 6, 40, 0)
+    assert np.array_equal(whole[2:5], philox.target_normal(4, 2, 3, 40, 0))
+    assert not np.allclose(whole[0], whole[1])

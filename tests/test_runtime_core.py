@@ -12,7 +12,7 @@ import onnxruntime as ort
 import pytest
 
 from c2ftp_runtime import BundleError, InputError, Predictor
-from c2ftp_runtime.philox import standard_normal
+from c2ftp_runtime.philox import target_normal
 
 from .conftest import ROOT, scene_inputs
 
@@ -44,7 +44,8 @@ def independent_loop(bundle, pred, start_m, chi, tau, eta, seed):
         (eps,) = est.run(None, {"y": y.astype(np.float32), "context": chi, "beta": beta})
         y = (y - (1 - alphas[t]) / np.sqrt(1 - alpha_bars[t]) * eps) / np.sqrt(alphas[t])
         if eta:
-            y = y + eta * np.sqrt(betas[t]) * standard_normal(seed, y.shape, stream=1 + i)
+            z = target_normal(seed, 0, y.shape[0], int(np.prod(y.shape[1:])), stream=1 + i).reshape(y.shape)
+            y = y + eta * np.sqrt(betas[t]) * z
     return (y * scale).astype(np.float32)
 
 
@@ -158,3 +159,31 @@ def test_predict_refuses_non_arrays():
     h, nb, m = scene_inputs(1)
     with pytest.raises(InputError, match="hist: expected a numpy array"):
         p.predict(h.tolist(), nb, m)
+
+
+@pytest.mark.parametrize("eta", [0.0, 0.5])
+def test_batch_invariant_and_chunking_invariant(tmp_path, eta):
+    b = bundle_copy(tmp_path)
+    if eta:
+        def set_eta(m):
+            d = m["diffusion"]
+            d["eta"] = eta
+            for tab in d["schedules"].values():
+                tab["c"] = [eta * float(np.sqrt(d["betas"][t])) for t in tab["t"]]
+        edit_manifest(b, set_eta)
+    h, nb, m = scene_inputs(23, seed=8, present=0.1)
+    whole = Predictor(b, steps=3, seed=3).predict(h, nb, m)
+    head = Predictor(b, steps=3, seed=3).predict(h[:10], nb[:10], m[:10])
+    chunked = Predictor(b, steps=3, seed=3, max_batch=4).predict(h, nb, m)
+    assert np.max(np.abs(whole.trajectories[:10] - head.trajectories)) < 1e-5
+    assert np.max(np.abs(whole.trajectories - chunked.trajectories)) < 1e-5
+    assert np.array_equal(whole.mode, chunked.mode)
+    assert np.array_equal(whole.coarse_samples[:10], head.coarse_samples)
+    # a target's noise is its own: the same target at another index draws other noise
+    moved = Predictor(b, steps=3, seed=3).predict(h[1:2], nb[1:2], m[1:2])
+    assert not np.allclose(moved.coarse_samples[0], whole.coarse_samples[1])
+
+
+def test_max_batch_refused():
+    with pytest.raises(InputError, match="max_batch=0"):
+        Predictor(SHIPPED, max_batch=0)

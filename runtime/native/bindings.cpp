@@ -69,6 +69,15 @@ PYBIND11_MODULE(_native, m) {
     }
     return out;
   });
+  m.def("target_normal", [](uint64_t seed, uint32_t stream, uint64_t first_target, int64_t n_targets,
+                            int64_t per_target) {
+    Arr<float> out({static_cast<py::ssize_t>(n_targets), static_cast<py::ssize_t>(per_target)});
+    {
+      py::gil_scoped_release release;
+      target_normal(seed, stream, first_target, n_targets, per_target, out.mutable_data());
+    }
+    return out;
+  });
   m.def("sample_bivariate", [](Arr<float> gauss, Arr<float> z) {
     if (gauss.ndim() != 3 || gauss.shape(2) != 5) throw std::invalid_argument("gauss: expected shape [B, T, 5]");
     if (z.ndim() != 4 || z.shape(0) != gauss.shape(0) || z.shape(2) != gauss.shape(1) || z.shape(3) != 2)

@@ -151,22 +151,39 @@ void philox4x32(const uint32_t ctr_in[4], const uint32_t key_in[2], uint32_t out
   out[0] = c0; out[1] = c1; out[2] = c2; out[3] = c3;
 }
 
+static void box_muller_block(const uint32_t ctr[4], const uint32_t key[2], float* out, int64_t i, int64_t n) {
+  const double two32 = 4294967296.0, two_pi = 2.0 * 3.141592653589793;
+  uint32_t w[4];
+  philox4x32(ctr, key, w);
+  for (int p = 0; p < 2; ++p) {
+    const double u1 = (static_cast<double>(w[2 * p]) + 1.0) / two32;
+    const double u2 = static_cast<double>(w[2 * p + 1]) / two32;
+    const double r = std::sqrt(-2.0 * std::log(u1));
+    const double ang = two_pi * u2;
+    const int64_t at = i + 2 * p;
+    if (at < n) out[at] = static_cast<float>(r * std::cos(ang));
+    if (at + 1 < n) out[at + 1] = static_cast<float>(r * std::sin(ang));
+  }
+}
+
 void standard_normal(uint64_t seed, uint32_t stream, int64_t n, float* out) {
   const uint32_t key[2] = {static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32)};
-  const double two32 = 4294967296.0, two_pi = 2.0 * 3.141592653589793;
   for (int64_t blk = 0; blk * 4 < n; ++blk) {
     const uint64_t b = static_cast<uint64_t>(blk);
     const uint32_t ctr[4] = {static_cast<uint32_t>(b), static_cast<uint32_t>(b >> 32), stream, 0};
-    uint32_t w[4];
-    philox4x32(ctr, key, w);
-    for (int p = 0; p < 2; ++p) {
-      const double u1 = (static_cast<double>(w[2 * p]) + 1.0) / two32;
-      const double u2 = static_cast<double>(w[2 * p + 1]) / two32;
-      const double r = std::sqrt(-2.0 * std::log(u1));
-      const double ang = two_pi * u2;
-      const int64_t i = blk * 4 + 2 * p;
-      if (i < n) out[i] = static_cast<float>(r * std::cos(ang));
-      if (i + 1 < n) out[i + 1] = static_cast<float>(r * std::sin(ang));
+    box_muller_block(ctr, key, out, blk * 4, n);
+  }
+}
+
+void target_normal(uint64_t seed, uint32_t stream, uint64_t first_target, int64_t n_targets,
+                   int64_t per_target, float* out) {
+  const uint32_t key[2] = {static_cast<uint32_t>(seed), static_cast<uint32_t>(seed >> 32)};
+  for (int64_t r = 0; r < n_targets; ++r) {
+    const uint64_t g = first_target + static_cast<uint64_t>(r);
+    for (int64_t blk = 0; blk * 4 < per_target; ++blk) {
+      const uint32_t ctr[4] = {static_cast<uint32_t>(blk), static_cast<uint32_t>(g), stream,
+                               static_cast<uint32_t>(g >> 32) | 0x80000000u};
+      box_muller_block(ctr, key, out + r * per_target, blk * 4, per_target);
     }
   }
 }

@@ -40,6 +40,10 @@ void philox4x32(const uint32_t ctr_in[4], const uint32_t key_in[2], uint32_t out
 // n float32 standard normals of (seed, stream): see runtime/philox.py.
 void standard_normal(uint64_t seed, uint32_t stream, int64_t n, float* out);
 
+// [n_targets, per_target] normals; row r is target first_target + r: see runtime/philox.py.
+void target_normal(uint64_t seed, uint32_t stream, uint64_t first_target, int64_t n_targets,
+                   int64_t per_target, float* out);
+
 // gauss [B, T, 5], z [B, K, T, 2] -> out [B, K, T, 2].
 void sample_bivariate(const float* gauss, const float* z, int64_t b, int64_t k, int64_t t, float* out);
 
