@@ -12,6 +12,7 @@ from .featurize import FeatureSpec
 from .manifest import load_manifest
 from .sampling import trajectory_noise
 from .scheduler import Scheduler
+from .plausibility import check_inputs, check_tracks
 from .session import Session
 
 
@@ -53,7 +54,8 @@ class Predictor:
     """
 
     def __init__(self, bundle_dir, steps: int = 10, k: int = 20, threads: int | None = None,
-                 seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH):
+                 seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
+                 plausibility: bool = True):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m["diffusion"]
@@ -68,6 +70,7 @@ class Predictor:
         if isinstance(max_batch, bool) or not isinstance(max_batch, (int, np.integer)) or max_batch < 1:
             raise InputError(f"max_batch={max_batch!r}; expected a positive integer (targets per internal chunk)")
         self.max_batch = int(max_batch)
+        self.plausibility = bool(plausibility)
         if threads is not None and (not isinstance(threads, (int, np.integer)) or isinstance(threads, bool)
                                     or threads < 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
@@ -137,6 +140,8 @@ class Predictor:
         noise comes from (seed, i) alone, so a target's prediction does not depend on the
         batch it is in or on the chunking."""
         self._validate(hist, nbrs, nbrs_mask)
+        if self.plausibility:
+            check_inputs(hist, nbrs, nbrs_mask, self.spec)
         rng_seed = self.seed if seed is None else check_seed(seed)
         b = hist.shape[0]
         if b <= self.max_batch:
@@ -176,9 +181,18 @@ class Predictor:
         at least the last 3 s) -> predictions for every vehicle with a full history at the
         latest time, by the data pipeline's featurizer rules."""
         ids, f = bk.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, self.spec)
+        if self.plausibility:
+            check_tracks(*(np.asarray(a, dtype=np.float64 if k in "txy" else np.int64)
+                           for k, a in zip("vtxyl", (vehicle_id, t_s, x_m, y_m, lane))))
         if ids.size == 0:
+            vid = np.asarray(vehicle_id, dtype=np.int64)
+            t = np.asarray(t_s, dtype=np.float64)
+            order = np.lexsort((t, vid))
+            gaps = np.diff(t[order])[vid[order][1:] == vid[order][:-1]]
+            typical = f"; the rows are a median {float(np.median(gaps)):.3g} s apart" if gaps.size else ""
             raise InputError(f"no vehicle has the full {self.spec.num_hist_steps}-step history "
-                             f"at dt {self.spec.dt_s} s ending at the latest time")
+                             f"at dt {self.spec.dt_s} s ending at the latest time{typical} (expected "
+                             f"{self.spec.dt_s} s or finer, t_s in seconds)")
         vid = np.asarray(vehicle_id)
         t = np.asarray(t_s, dtype=np.float64)
         now = t.max()

@@ -212,6 +212,7 @@ import c2ftp_runtime
 from c2ftp_runtime import Predictor
 rng = np.random.default_rng(0)
 h = rng.normal(size=(2, 16, 2)).astype(np.float32)
+h -= h[:, -1:]
 nb = np.zeros((2, 39, 16, 2), np.float32)
 m = np.zeros((2, 39), bool)
 out = Predictor({str(bundle)!r}, steps=3).predict(h, nb, m)

@@ -187,3 +187,52 @@ def test_batch_invariant_and_chunking_invariant(tmp_path, eta):
 def test_max_batch_refused():
     with pytest.raises(InputError, match="max_batch=0"):
         Predictor(SHIPPED, max_batch=0)
+
+
+def sample_tracks():
+    import csv
+    rows = list(csv.DictReader(open(ROOT / "c2ftp" / "assets" / "ngsim_us101_sample.csv")))
+    cols = {k: np.array([float(r[k]) for r in rows]) for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane")}
+    now = 300.0
+    sel = (cols["t_s"] <= now + 1e-6) & (cols["t_s"] > now - 3.5)
+    return {k: (v[sel].astype(np.int64) if k in ("vehicle_id", "lane") else v[sel]) for k, v in cols.items()}
+
+
+def test_tracks_in_feet_refused_and_accepted_when_checks_are_off():
+    tr = sample_tracks()
+    p = Predictor(SHIPPED, steps=3)
+    ok = p.predict_tracks(tr["vehicle_id"], tr["t_s"], tr["x_m"], tr["y_m"], tr["lane"])
+    assert ok.vehicle_ids.size >= 2
+    ft = 1 / 0.3048
+    with pytest.raises(InputError, match="feet instead of metres"):
+        p.predict_tracks(tr["vehicle_id"], tr["t_s"], tr["x_m"] * ft, tr["y_m"] * ft, tr["lane"])
+    Predictor(SHIPPED, steps=3, plausibility=False).predict_tracks(
+        tr["vehicle_id"], tr["t_s"], tr["x_m"] * ft, tr["y_m"] * ft, tr["lane"])
+
+
+def test_tracks_with_frames_as_seconds_say_the_row_spacing():
+    tr = sample_tracks()
+    with pytest.raises(InputError, match="median 1 s apart"):
+        Predictor(SHIPPED, steps=3, plausibility=False).predict_tracks(
+            tr["vehicle_id"], np.round(tr["t_s"] * 10), tr["x_m"], tr["y_m"], tr["lane"])
+
+
+@pytest.mark.parametrize("case,match", [("world", "world or road frame"), ("feet_speed", "feet instead"),
+                                        ("jump", "step 3 -> 4"), ("nbr_far", "not in the target's frame")])
+def test_implausible_model_inputs_name_the_cause(case, match):
+    h, nb, m = scene_inputs(4, seed=9, present=0.0)
+    h = np.repeat(np.linspace(-30.0, 0.0, 16, dtype=np.float32)[None, :, None], 4, 0) * np.float32([0, 1])
+    h = np.ascontiguousarray(h, dtype=np.float32)  # 10 m/s straight along y, a plausible target
+    Predictor(SHIPPED, steps=3).predict(h, nb, m)
+    if case == "world":
+        h = h + np.float32([500.0, 1200.0])
+    elif case == "feet_speed":
+        h = h * np.float32(10.0)  # 100 m/s
+    elif case == "jump":
+        h[2, :4, 1] -= 30.0
+    elif case == "nbr_far":
+        m[1, 5] = True
+        nb[1, 5] = h[1] + np.float32([2.0, 300.0])
+    with pytest.raises(InputError, match=match):
+        Predictor(SHIPPED, steps=3).predict(h, nb, m)
+    Predictor(SHIPPED, steps=3, plausibility=False).predict(h, nb, m)

@@ -1,0 +1,114 @@
+"""Unit and frame sanity of model inputs: refuse what is almost surely feet, a world frame
+or a wrong sample rate, naming the likely cause (``Predictor(..., plausibility=False)`` or
+``--no-plausibility`` turn it off).
+
+Bounds, in the target frame at dt = 0.2 s (the bundle's feature spec):
+- the target's last history step is its position now, (0, 0): otherwise the history is not
+  relative to the target (a world / road frame);
+- no history step longer than MAX_STEP_M (20 m per 0.2 s = 100 m/s): feet, or samples
+  further apart than dt;
+- the speed over the last second at most MAX_SPEED_MPS (90 m/s): the same causes;
+- an occupied cell's neighbour must be near its cell now (|dy| within the grid's range plus
+  a cell, |dx| at most MAX_NBR_DX_M): neighbours not in the target's frame, or feet;
+- over a call with at least MIN_ADJACENT neighbours in the adjacent lanes, their median
+  |dx| at most MAX_MEDIAN_ADJACENT_DX_M (a lane is ~3.7 m; 12 ft reads as 12): feet.
+Raw tracks (``check_tracks``): no vehicle faster than MAX_SPEED_MPS between its rows, and the
+lane width implied by x and the lane ids at most MAX_LANE_WIDTH_M.
+Real NGSIM and CommonRoad histories pass (tests run them on the shared data).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+from .featurize import FeatureSpec
+
+MAX_STEP_M = 20.0
+MAX_SPEED_MPS = 90.0
+ORIGIN_TOL_M = 1e-3
+MAX_NBR_DX_M = 40.0  # CommonRoad lane assignment puts real neighbours up to ~20 m aside
+MAX_MEDIAN_ADJACENT_DX_M = 8.0  # real batches of 64: at most 5.6 m (NGSIM), 4.3 m (CommonRoad)
+MIN_ADJACENT = 8
+MAX_LANE_WIDTH_M = 7.0
+
+
+def _first(bad: np.ndarray) -> tuple[int, ...]:
+    return tuple(int(i) for i in np.argwhere(bad)[0])
+
+
+def check_inputs(hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray, spec: FeatureSpec) -> None:
+    """Raise InputError for the first implausible target (hist [B,T,2], nbrs [B,C,T,2])."""
+    dt = spec.dt_s
+    off = np.abs(hist[:, -1]).max(axis=1)
+    if np.any(off > ORIGIN_TOL_M):
+        (i,) = _first(off > ORIGIN_TOL_M)
+        x, y = (float(v) for v in hist[i, -1])
+        raise InputError(f"hist of target {i}: last step at ({x:.3f}, {y:.3f}) m; expected (0, 0), the target's "
+                         "position now (the target frame); likely cause: positions in a world or road frame "
+                         "(use predict_tracks for raw tracks), or plausibility=False to skip this check")
+    step = np.linalg.norm(np.diff(hist, axis=1), axis=-1)  # [B, T-1]
+    if np.any(step > MAX_STEP_M):
+        i, j = _first(step > MAX_STEP_M)
+        raise InputError(f"hist of target {i}: step {j} -> {j + 1} is {float(step[i, j]):.1f} m in {dt} s; expected "
+                         f"at most {MAX_STEP_M:.0f} m; likely cause: feet instead of metres, or samples further "
+                         f"apart than {dt} s (plausibility=False skips this check)")
+    n_last = max(1, int(round(1.0 / dt)))
+    speed = np.linalg.norm(hist[:, -1] - hist[:, -1 - n_last], axis=-1) / (n_last * dt)
+    if np.any(speed > MAX_SPEED_MPS):
+        (i,) = _first(speed > MAX_SPEED_MPS)
+        raise InputError(f"hist of target {i}: {float(speed[i]):.1f} m/s over the last second; expected at most "
+                         f"{MAX_SPEED_MPS:.0f} m/s; likely cause: feet instead of metres, or samples further apart "
+                         f"than {dt} s (plausibility=False skips this check)")
+    if not nbrs_mask.any():
+        return
+    nstep = np.linalg.norm(np.diff(nbrs, axis=2), axis=-1).max(axis=2)  # [B, C]
+    bad = nbrs_mask & (nstep > MAX_STEP_M)
+    if bad.any():
+        i, c = _first(bad)
+        raise InputError(f"nbrs of target {i}, cell {c}: a step of {float(nstep[i, c]):.1f} m in {dt} s; expected at "
+                         f"most {MAX_STEP_M:.0f} m; likely cause: feet instead of metres, or samples further apart "
+                         f"than {dt} s (plausibility=False skips this check)")
+    now = nbrs[:, :, -1]  # [B, C, 2]
+    reach = spec.half_range_m + spec.cell_m
+    bad = nbrs_mask & ((np.abs(now[..., 1]) > reach) | (np.abs(now[..., 0]) > MAX_NBR_DX_M))
+    if bad.any():
+        i, c = _first(bad)
+        x, y = (float(v) for v in now[i, c])
+        raise InputError(f"nbrs of target {i}, cell {c}: the neighbour is now at ({x:.1f}, {y:.1f}) m from the "
+                         f"target; expected |y| <= {reach:.1f} m and |x| <= {MAX_NBR_DX_M:.0f} m; likely cause: "
+                         "neighbours not in the target's frame, or feet instead of metres "
+                         "(plausibility=False skips this check)")
+    col = np.arange(spec.num_cells) // spec.grid_rows - spec.grid_cols // 2  # -1 left, 0 own, +1 right
+    adjacent = nbrs_mask & (col != 0)[None, :]
+    if adjacent.sum() >= MIN_ADJACENT:
+        med = float(np.median(np.abs(now[..., 0][adjacent])))
+        if med > MAX_MEDIAN_ADJACENT_DX_M:
+            raise InputError(f"nbrs: the {int(adjacent.sum())} neighbours in the adjacent lanes are a median "
+                             f"{med:.1f} m aside; expected about one lane width (~3.7 m, at most "
+                             f"{MAX_MEDIAN_ADJACENT_DX_M:.0f} m); likely cause: feet instead of metres "
+                             "(plausibility=False skips this check)")
+
+
+def check_tracks(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray,
+                 lane: np.ndarray) -> None:
+    """Raw tracks (1-D arrays, validated): speed between a vehicle's rows and lane width."""
+    order = np.lexsort((t_s, vehicle_id))
+    v, t, x, y = vehicle_id[order], t_s[order], x_m[order], y_m[order]
+    same = (v[1:] == v[:-1]) & (t[1:] > t[:-1])
+    if same.any():
+        speed = np.hypot(np.diff(x), np.diff(y))[same] / np.diff(t)[same]
+        if np.any(speed > MAX_SPEED_MPS):
+            j = int(np.flatnonzero(same)[np.argmax(speed > MAX_SPEED_MPS)])
+            raise InputError(f"vehicle {int(v[j])}: {float(speed[np.argmax(speed > MAX_SPEED_MPS)]):.1f} m/s between "
+                             f"t = {float(t[j]):.2f} s and {float(t[j + 1]):.2f} s; expected at most "
+                             f"{MAX_SPEED_MPS:.0f} m/s; likely cause: feet instead of metres, or t_s not in "
+                             "seconds (plausibility=False skips this check)")
+    now = np.abs(t_s - t_s.max()) < 1e-3
+    lanes = np.unique(lane[now])
+    if lanes.size >= 2:
+        centre = np.array([np.median(x_m[now & (lane == ln)]) for ln in lanes])
+        width = float(np.median(np.abs(np.diff(centre)) / np.diff(lanes)))
+        if width > MAX_LANE_WIDTH_M:
+            raise InputError(f"tracks: x and the lane ids imply lanes {width:.1f} m wide; expected about 3.7 m (at "
+                             f"most {MAX_LANE_WIDTH_M:.0f} m); likely cause: feet instead of metres "
+                             "(plausibility=False skips this check)")
