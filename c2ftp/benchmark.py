@@ -115,9 +115,12 @@ class TorchPredictor:
         return float(fc.get_total_flops() + lstm_flops[0])
 
 
+PROVIDERS = None  # set by --providers (None: onnxruntime's CPU provider)
+
+
 def _timed_predictor(bundle, tau, threads):
     from c2ftp_runtime import Predictor
-    p = Predictor(bundle, steps=tau, k=K, threads=threads, seed=0)
+    p = Predictor(bundle, steps=tau, k=K, threads=threads, seed=0, providers=PROVIDERS)
     clock = [0.0]
     p.coarse, p.context, p.estimator = (TimedSession(s, clock) for s in (p.coarse, p.context, p.estimator))
     return p, clock
@@ -228,7 +231,7 @@ def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool 
                             "slot encoded, as exported) + LSTM gates analytically",
             "inputs": str(inputs_npz) if inputs_npz else "embedded NGSIM sample",
             "baseline": str(baseline[0]) if baseline else None,
-            "k": K, "quick": quick, "results": results}
+            "providers": PROVIDERS or ["CPUExecutionProvider"], "k": K, "quick": quick, "results": results}
 
 
 def machine_info() -> dict:
@@ -265,6 +268,8 @@ def run_bench_cli(a) -> None:
         base_run = Path(a.baseline) / "run"
         baseline = (Path(a.baseline), base_run if (base_run / "denoiser.pt").exists() else None)
     batches = tuple(int(b) for b in a.batches.split(",")) if a.batches else BATCHES
+    global PROVIDERS
+    PROVIDERS = a.providers.split(",") if a.providers else None
     with tempfile.TemporaryDirectory() as tmp:
         bundles = {"edge": (bundle, run_dir, True)}
         if not a.edge_only:

@@ -39,6 +39,14 @@ def _predict(a):
     run_predict(a)
 
 
+def _inspect(a):
+    from c2ftp_runtime.inspect_bundle import format_inspection, inspect_bundle
+    r = inspect_bundle(a.bundle)
+    print(json.dumps(r, indent=1) if a.json else format_inspection(r))
+    if not r["ok"]:
+        raise SystemExit(3)
+
+
 def _demo(a):
     from c2ftp.demo import run_demo
     run_demo(a)
@@ -97,6 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--plot", help="write a PNG of a few test cases here")
     s.add_argument("--vlstm", help="vlstm.pt for the learned baseline (bundle mode; needs torch)")
     s.add_argument("--threads", type=int, default=None, help="onnxruntime threads (bundle mode; default: all)")
+    s.add_argument("--split", default="test", choices=["test", "all", "train", "val"],
+                   help="with --source: which split of the files' samples (default test)")
+    s.add_argument("--no-plausibility", action="store_true", help="skip the unit / frame sanity checks")
     s.set_defaults(func=_evaluate)
 
     s = sub.add_parser("export", help="checkpoint -> ONNX bundle (needs the train extra)")
@@ -115,6 +126,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--k", type=int, default=20)
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--threads", type=int, default=None)
+    s.add_argument("--format", default=None, choices=["npz", "json", "csv"],
+                   help="output format (default: from the --out suffix, else npz)")
+    s.add_argument("--providers", default=None,
+                   help="comma-separated onnxruntime execution providers (default CPUExecutionProvider)")
+    s.add_argument("--no-plausibility", action="store_true", help="skip the unit / frame sanity checks")
     s.set_defaults(func=_predict)
 
     s = sub.add_parser("bench", help="latency at scene scale: runtime vs torch eager (and a baseline "
@@ -136,7 +152,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="prepared split to draw the targets from (e.g. data/metric/test.npz; "
                         "default: the embedded NGSIM sample)")
     s.add_argument("--markdown", default=None, help="write the table to this file too")
+    s.add_argument("--providers", default=None,
+                   help="comma-separated onnxruntime execution providers for the runtime (default CPU)")
     s.set_defaults(func=_bench)
+
+    s = sub.add_parser("inspect", help="what a bundle holds (version, graphs, shapes, tau, metrics) and "
+                       "whether it is sound; exit 3 when broken")
+    s.add_argument("bundle")
+    s.add_argument("--json", action="store_true")
+    s.set_defaults(func=_inspect)
 
     s = sub.add_parser("demo", help="the shipped bundle on the shipped NGSIM sample")
     s.add_argument("--bundle", default=None)

@@ -77,10 +77,11 @@ def run_demo(a) -> None:
 
 def run_predict(a) -> None:
     from c2ftp.data.track_csv import read_track_csv
-    from c2ftp.io import atomic_write_bytes
     from c2ftp_runtime import InputError, Predictor
-    import io
-    p = Predictor(_bundle(a.bundle), steps=a.steps, k=a.k, seed=a.seed, threads=a.threads)
+    fmt = a.format or {".json": "json", ".csv": "csv"}.get(Path(a.out).suffix, "npz")
+    providers = a.providers.split(",") if getattr(a, "providers", None) else None
+    p = Predictor(_bundle(a.bundle), steps=a.steps, k=a.k, seed=a.seed, threads=a.threads,
+                  plausibility=not getattr(a, "no_plausibility", False), providers=providers)
     path = Path(a.input)
     if not path.exists():
         raise FileNotFoundError(f"{path}: input not found")
@@ -99,8 +100,44 @@ def run_predict(a) -> None:
     else:
         raise InputError(f"{path}: suffix {path.suffix!r}; expected .npz (prepared samples) "
                          "or .csv (tracks: vehicle_id,t_s,x_m,y_m,lane)")
-    buf = io.BytesIO()
-    np.savez(buf, trajectories=out.trajectories, mode_probs=out.mode_probs, coarse=out.coarse,
-             mode=out.mode, **extra)
-    atomic_write_bytes(Path(a.out), buf.getvalue())
-    print(f"wrote {a.out}: trajectories {list(out.trajectories.shape)} (m, target frame)", file=sys.stderr)
+    write_prediction(Path(a.out), fmt, out, extra, p.spec.dt_s)
+    print(f"wrote {a.out} ({fmt}): trajectories {list(out.trajectories.shape)} (m, target frame)", file=sys.stderr)
+
+
+def write_prediction(path: Path, fmt: str, out, extra: dict, dt_s: float) -> None:
+    """npz: every array; json: one object per target; csv: one row per (target, sample, step).
+    Written atomically."""
+    import io
+    import json
+
+    from c2ftp.io import atomic_write_bytes
+    b, k, tf, _ = out.trajectories.shape
+    ids = extra.get("vehicle_id", np.arange(b))
+    if fmt == "npz":
+        buf = io.BytesIO()
+        np.savez(buf, trajectories=out.trajectories, mode_probs=out.mode_probs, coarse=out.coarse,
+                 mode=out.mode, **extra)
+        data = buf.getvalue()
+    elif fmt == "json":
+        targets = []
+        for i in range(b):
+            t = {"target": int(ids[i]) if "vehicle_id" in extra else i, "mode": int(out.mode[i]),
+                 "mode_probs": [round(float(v), 6) for v in out.mode_probs[i]],
+                 "trajectories_m": np.round(out.trajectories[i].astype(np.float64), 4).tolist()}
+            if "origin_xy" in extra:
+                t["origin_xy_m"] = [float(v) for v in extra["origin_xy"][i]]
+            targets.append(t)
+        data = json.dumps({"frame": "target frame: x right of travel, y along travel, metres",
+                           "dt_s": dt_s, "shape": "[targets][K][25 steps][x, y]", "targets": targets}).encode()
+    elif fmt == "csv":
+        key = "vehicle_id" if "vehicle_id" in extra else "target"
+        lines = [f"{key},sample,step,t_s,x_m,y_m"]
+        for i in range(b):
+            for s_ in range(k):
+                for j in range(tf):
+                    x, y = out.trajectories[i, s_, j]
+                    lines.append(f"{int(ids[i])},{s_},{j + 1},{dt_s * (j + 1):.2f},{x:.4f},{y:.4f}")
+        data = ("\n".join(lines) + "\n").encode()
+    else:
+        raise ValueError(f"format {fmt!r}; expected npz, json or csv")
+    atomic_write_bytes(path, data)

@@ -9,11 +9,11 @@ import numpy as np
 from .errors import BundleError, InputError
 from . import backends as bk
 from .featurize import FeatureSpec
-from .manifest import load_manifest
+from .manifest import graph_path, load_manifest
 from .sampling import trajectory_noise
 from .scheduler import Scheduler
 from .plausibility import check_inputs, check_tracks
-from .session import Session
+from .session import Session, check_providers
 
 
 # targets per internal chunk of a call: bounds the memory of big calls (see README, memory)
@@ -55,7 +55,7 @@ class Predictor:
 
     def __init__(self, bundle_dir, steps: int = 10, k: int = 20, threads: int | None = None,
                  seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
-                 plausibility: bool = True):
+                 plausibility: bool = True, providers=None):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m["diffusion"]
@@ -93,9 +93,10 @@ class Predictor:
             raise BundleError(f"neighbour_encoding {self.neighbour_encoding!r}; this runtime reads "
                               "'dense' (format 1.0) or 'slots' (1.1)")
         self.estimator_kind = m.get("estimator_kind", "transformer")
-        self.coarse = Session(self.bundle_dir / g["coarse"]["file"], g["coarse"], threads)
-        self.context = Session(self.bundle_dir / g["context"]["file"], g["context"], threads)
-        self.estimator = Session(self.bundle_dir / g["estimator"]["file"], g["estimator"], threads)
+        self.providers = check_providers(providers)
+        self.coarse, self.context, self.estimator = (
+            Session(graph_path(self.bundle_dir, g[role]["file"], role), g[role], threads, self.providers)
+            for role in ("coarse", "context", "estimator"))
 
     def _validate(self, hist, nbrs, nbrs_mask):
         s = self.spec
@@ -115,8 +116,8 @@ class Predictor:
             elif a.shape[0] != b:
                 raise InputError(f"{name}: batch {a.shape[0]}; expected {b} like hist")
             if dt == np.float32 and not np.all(np.isfinite(a)):
-                idx = np.unravel_index(int(np.flatnonzero(~np.isfinite(a))[0]), a.shape)
-                raise InputError(f"{name}{list(idx)} = {a[idx]}: expected finite values "
+                idx = tuple(int(i) for i in np.unravel_index(int(np.flatnonzero(~np.isfinite(a))[0]), a.shape))
+                raise InputError(f"{name}{list(idx)} = {float(a[idx])}: expected finite values "
                                  "(absent neighbours: zeros with nbrs_mask False)")
         if b == 0:
             raise InputError("empty batch: expected at least one target (B >= 1)")

@@ -23,15 +23,34 @@ def session_options(threads: int | None) -> ort.SessionOptions:
     return so
 
 
+DEFAULT_PROVIDERS = ("CPUExecutionProvider",)
+
+
+def check_providers(providers) -> list[str]:
+    """Execution-provider names, refused unless this onnxruntime build has them."""
+    if providers is None:
+        return list(DEFAULT_PROVIDERS)
+    if isinstance(providers, str) or not all(isinstance(p, str) for p in providers) or not providers:
+        raise InputError(f"providers={providers!r}; expected a non-empty list of names such as "
+                         f"{list(DEFAULT_PROVIDERS)}")
+    have = ort.get_available_providers()
+    unknown = [p for p in providers if p not in have]
+    if unknown:
+        raise InputError(f"execution providers {unknown} are not in this onnxruntime build; "
+                         f"available: {have}")
+    return list(providers)
+
+
 class Session:
     """One graph. ``spec`` is the manifest's {"inputs": [...], "outputs": [...]} with
     name / shape (ints or axis names for dynamic axes) / dtype for each tensor."""
 
-    def __init__(self, path: Path, spec: dict, threads: int | None = None):
+    def __init__(self, path: Path, spec: dict, threads: int | None = None, providers=None):
         self.path = Path(path)
+        providers = check_providers(providers)
+        options = session_options(threads)
         try:
-            self.sess = ort.InferenceSession(str(path), sess_options=session_options(threads),
-                                             providers=["CPUExecutionProvider"])
+            self.sess = ort.InferenceSession(str(path), sess_options=options, providers=providers)
         except Exception as e:  # onnxruntime raises its own exception types
             raise BundleError(f"{path}: onnxruntime cannot load the graph: {e}") from e
         self.inputs = spec["inputs"]

@@ -83,3 +83,71 @@ def test_export_check_cli(tiny_bundle, test_npz, tmp_path, capsys):
     assert "parity ok" in out and "loop tau=10" in out
     rep = json.loads((tmp_path / "b" / "parity.json").read_text())
     assert rep["max_abs_loop_m"] < 1e-4
+
+
+def test_predict_json_and_csv_formats_agree_with_npz(tiny_bundle, test_npz, tmp_path):
+    _, bundle = tiny_bundle
+    base = ["predict", "--bundle", str(bundle), "--input", str(test_npz), "--steps", "3"]
+    assert main(base + ["--out", str(tmp_path / "p.npz")]) == 0
+    assert main(base + ["--out", str(tmp_path / "p.json")]) == 0
+    assert main(base + ["--out", str(tmp_path / "p.txt"), "--format", "csv"]) == 0
+    with np.load(tmp_path / "p.npz") as z:
+        traj = z["trajectories"]
+    js = json.loads((tmp_path / "p.json").read_text())
+    assert len(js["targets"]) == 60 and js["dt_s"] == 0.2
+    assert np.allclose(np.array(js["targets"][7]["trajectories_m"]), traj[7], atol=1e-4)
+    rows = (tmp_path / "p.txt").read_text().splitlines()
+    assert rows[0] == "target,sample,step,t_s,x_m,y_m" and len(rows) == 1 + 60 * 20 * 25
+    tgt, smp, step, t, x, y = rows[1 + (3 * 20 + 5) * 25 + 24].split(",")
+    assert (int(tgt), int(smp), int(step), float(t)) == (3, 5, 25, 5.0)
+    assert np.allclose([float(x), float(y)], traj[3, 5, 24], atol=1e-4)
+
+
+def test_predict_unknown_provider_refused(tiny_bundle, test_npz, tmp_path, capsys):
+    _, bundle = tiny_bundle
+    assert main(["predict", "--bundle", str(bundle), "--input", str(test_npz), "--out", str(tmp_path / "o.npz"),
+                 "--providers", "NoSuchExecutionProvider"]) == 2
+    err = capsys.readouterr().err
+    assert "NoSuchExecutionProvider" in err and "CPUExecutionProvider" in err
+    assert not (tmp_path / "o.npz").exists()
+
+
+def test_evaluate_source_split_all_says_what_it_evaluated(tiny_bundle, tmp_path, capsys):
+    from .conftest import METRIC_DIR, need
+    _, bundle = tiny_bundle
+    files = sorted(need(METRIC_DIR).glob("*.csv"))[:12]
+    counts = {}
+    for split in ("test", "all"):
+        assert main(["evaluate", "--bundle", str(bundle), "--source", "ngsim-metric", *map(str, files),
+                     "--split", split, "--steps", "3", "--json", str(tmp_path / f"{split}.json")]) == 0
+        rep = json.loads((tmp_path / f"{split}.json").read_text())
+        assert rep["evaluated"]["split"] == split and rep["evaluated"]["samples"] == rep["n_samples"]
+        counts[split] = rep["n_samples"]
+        assert f"evaluated {rep['n_samples']} samples (split: {split})" in capsys.readouterr().out
+    assert counts["all"] > counts["test"] > 0
+
+
+def test_inspect_ok_and_broken(tiny_bundle, tmp_path, capsys):
+    import shutil
+    _, bundle = tiny_bundle
+    assert main(["inspect", str(bundle)]) == 0
+    out = capsys.readouterr().out
+    assert "OK" in out and "estimator mlp" in out and "slot_cell int64" in out and "tau tabulated [3, 10, 15]" in out
+    assert main(["inspect", str(bundle), "--json"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["ok"] and all(g["sha256_ok"] for g in rep["graphs"].values())
+    b = shutil.copytree(bundle, tmp_path / "b")
+    with open(b / "estimator.onnx", "ab") as f:
+        f.write(b"\0")
+    with pytest.raises(SystemExit) as e:
+        main(["inspect", str(b)])
+    assert e.value.code == 3
+    assert "estimator.onnx: sha256 does not match" in capsys.readouterr().out
+
+
+def test_evaluation_cli_does_not_import_the_top_level_cli():
+    import subprocess
+    import sys
+    code = "import sys, c2ftp.evaluation.cli; print('c2ftp.cli' in sys.modules)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr

@@ -41,9 +41,11 @@ def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, sho
     return np.concatenate(refined), np.concatenate(samples), np.concatenate(means)
 
 
-def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=True, threads=None):
+def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=True, threads=None,
+                   plausibility=True, providers=None):
     from c2ftp_runtime import Predictor
-    p = Predictor(bundle, steps=steps, k=k, seed=seed, threads=threads)
+    p = Predictor(bundle, steps=steps, k=k, seed=seed, threads=threads, plausibility=plausibility,
+                  providers=providers)
     refined, samples, means = [], [], []
     n = len(s)
     with progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
@@ -75,7 +77,10 @@ def load_eval_samples(a) -> SampleSet:
         from c2ftp.data.prepare import SPLIT_BY, read_tracks
         from c2ftp.data.samples import build_samples, split_masks
         s = build_samples(read_tracks(a.source, a.paths))
-        return s.subset(split_masks(s, SPLIT_BY[a.source])["test"])
+        split = getattr(a, "split", "test")
+        if split == "all":
+            return s
+        return s.subset(split_masks(s, SPLIT_BY[a.source])[split])
     raise DataFormatError("give --data FILE.npz or --source NAME PATH...")
 
 
@@ -95,7 +100,8 @@ def evaluate(a, show=True) -> dict:
             note = f"skipped: {vpath} not found"
     else:
         refined, samples, means = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show,
-                                                  threads=getattr(a, "threads", None))
+                                                  threads=getattr(a, "threads", None),
+                                                  plausibility=not getattr(a, "no_plausibility", False))
         if a.vlstm:
             try:
                 vlstm = predict_vlstm(a.vlstm, s)
@@ -106,6 +112,8 @@ def evaluate(a, show=True) -> dict:
         if note:
             print(f"vlstm baseline {note}", file=sys.stderr)
     rep = build_report(s.fut, refined, samples, means, s.hist, a.steps, a.k, vlstm, note)
+    rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
+                        "inputs": [str(p) for p in (a.data or a.paths)]}
     if getattr(a, "plot", None):
         idx = pick_cases(s.fut)
         case_study(a.plot, s.hist[idx], s.fut[idx], refined[idx], means[idx],
@@ -115,6 +123,8 @@ def evaluate(a, show=True) -> dict:
 
 def run_evaluate(a) -> None:
     rep = evaluate(a)
+    ev = rep["evaluated"]
+    print(f"evaluated {ev['samples']} samples (split: {ev['split']}) of {', '.join(ev['inputs'])}")
     print(markdown(rep))
     print("\nchecks at 5 s: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in summary_ok(rep).items()))
     print(f"\n{PAPER_NOTE}; the data differ (ours: a few hundred US-101 vehicles).")

@@ -1,0 +1,108 @@
+"""What a bundle holds, at a glance, and whether it is sound (``c2ftp inspect``).
+
+``inspect_bundle`` never raises for a broken bundle: it returns the facts it could read and
+a list of problems (an empty list: the bundle loads). torch-free.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from .errors import BundleError
+from .manifest import GRAPH_FILES, MANIFEST_FILE, REQUIRED_KEYS, check_version, graph_path, sha256_file
+
+
+def inspect_bundle(bundle_dir) -> dict:
+    bundle_dir = Path(bundle_dir)
+    out: dict = {"bundle": str(bundle_dir), "problems": []}
+    mpath = bundle_dir / MANIFEST_FILE
+    try:
+        m = json.loads(mpath.read_text())
+    except FileNotFoundError:
+        out["problems"].append(f"{mpath}: not found")
+        return out
+    except json.JSONDecodeError as e:
+        out["problems"].append(f"{mpath}: not valid JSON: {e}")
+        return out
+    missing = [k for k in REQUIRED_KEYS if k not in m]
+    if missing:
+        out["problems"].append(f"missing manifest keys {missing}")
+    out["format_version"] = m.get("format_version")
+    try:
+        check_version(m.get("format_version"))
+    except BundleError as e:
+        out["problems"].append(str(e))
+    preset = m.get("preset", {})
+    model = preset.get("model", {})
+    out["preset"] = {"name": preset.get("name"), "parameters": preset.get("parameters", {}),
+                     "estimator_kind": m.get("estimator_kind", "transformer"),
+                     "social_pooling": m.get("social_pooling", "dense"),
+                     "neighbour_encoding": m.get("neighbour_encoding", {"kind": "dense"}).get("kind")}
+    d = m.get("diffusion", {})
+    out["diffusion"] = {"num_steps": d.get("num_steps"), "tau_tabulated": sorted(int(t) for t in d.get("schedules", {})),
+                        "default_steps": d.get("default_steps"), "k": d.get("k", model.get("k")),
+                        "eta": d.get("eta")}
+    out["scale"] = m.get("scale")
+    out["metrics"] = m.get("metrics", {})
+    out["graphs"] = {}
+    for role in GRAPH_FILES:
+        g = m.get("graphs", {}).get(role)
+        if g is None:
+            out["problems"].append(f"no graph entry {role!r}")
+            continue
+        entry = {"file": g.get("file"), "bytes": g.get("bytes"), "inputs": g.get("inputs", []),
+                 "outputs": g.get("outputs", []), "sha256": g.get("sha256")}
+        try:
+            p = graph_path(bundle_dir, g.get("file"), role)
+        except BundleError as e:
+            out["problems"].append(str(e))
+            entry["sha256_ok"] = False
+        else:
+            if not p.is_file():
+                out["problems"].append(f"{p}: graph {role!r} missing from the bundle")
+                entry["sha256_ok"] = False
+            else:
+                entry["sha256_ok"] = sha256_file(p) == g.get("sha256")
+                if not entry["sha256_ok"]:
+                    out["problems"].append(f"{p}: sha256 does not match the manifest's")
+        out["graphs"][role] = entry
+    if not out["problems"]:
+        try:  # the graphs themselves: onnxruntime loads them and their inputs match the manifest
+            from .predictor import Predictor
+            Predictor(bundle_dir, steps=min(out["diffusion"]["tau_tabulated"] or [1]), threads=1)
+        except Exception as e:  # noqa: BLE001 - any failure to load is the finding
+            out["problems"].append(str(e))
+    out["ok"] = not out["problems"]
+    return out
+
+
+def _tensors(ts) -> str:
+    return ", ".join(f"{t['name']} {t['dtype']} {t['shape']}" for t in ts)
+
+
+def format_inspection(r: dict) -> str:
+    lines = [f"bundle {r['bundle']}: {'OK' if r['ok'] else 'BROKEN'}"]
+    if "format_version" in r:
+        p = r.get("preset", {})
+        params = ", ".join(f"{k} {v:,}" for k, v in p.get("parameters", {}).items())
+        lines += [f"format version {r['format_version']}; preset {p.get('name')} ({params} parameters)",
+                  f"estimator {p.get('estimator_kind')}, social pooling {p.get('social_pooling')}, "
+                  f"neighbours as {p.get('neighbour_encoding')}"]
+        d = r.get("diffusion", {})
+        lines.append(f"diffusion: T = {d.get('num_steps')}, tau tabulated {d.get('tau_tabulated')} "
+                     f"(default {d.get('default_steps')}), K = {d.get('k')}, eta = {d.get('eta')}; scale {r.get('scale')}")
+        for role, g in r.get("graphs", {}).items():
+            sha = "sha256 ok" if g.get("sha256_ok") else "sha256 MISMATCH"
+            lines.append(f"  {role}: {g['file']} ({g.get('bytes') or 0:,} bytes, {sha})")
+            lines.append(f"    in:  {_tensors(g['inputs'])}")
+            lines.append(f"    out: {_tensors(g['outputs'])}")
+        for dom, met in r.get("metrics", {}).items():
+            try:
+                c = met["models"]["c2ftp"]
+                lines.append(f"  metrics at export, {dom}: n = {met.get('n_samples')}, minADE@5s "
+                             f"{c['minADE'][-1]:.3f} m, minFDE@5s {c['minFDE'][-1]:.3f} m")
+            except (KeyError, TypeError, IndexError):
+                lines.append(f"  metrics at export, {dom}: (unreadable)")
+    for pr in r["problems"]:
+        lines.append(f"problem: {pr}")
+    return "\n".join(lines)
