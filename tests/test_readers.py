@@ -160,3 +160,29 @@ def test_real_commonroad_along_road(tmp_path):
     assert rc == 0
     summ = json.loads((tmp_path / "c" / "summary.json").read_text())
     assert summ["split"] == "by-recording" and summ["splits"]["train"]["mean_neighbours"] > 1
+
+
+@pytest.mark.parametrize("source,path,pattern", [("ngsim-metric", METRIC_DIR, "*.csv"),
+                                                 ("commonroad", COMMONROAD_DIR, "*.xml")])
+def test_every_real_sample_passes_the_runtime_plausibility_checks(source, path, pattern):
+    """The unit / frame checks must never refuse real data (all shared files, batches of 1
+    and 64); the same samples in feet are refused for most batches."""
+    from c2ftp.data.prepare import read_tracks
+    from c2ftp.data.samples import build_samples
+    from c2ftp_runtime import DEFAULT_SPEC, InputError
+    from c2ftp_runtime.plausibility import check_inputs
+    s = build_samples(read_tracks(source, sorted(need(path).glob(pattern)), show_progress=False))
+    assert len(s) > 1000
+    for bs in (1, 64):
+        for a in range(0, len(s), bs):
+            check_inputs(s.hist[a:a + bs], s.nbrs[a:a + bs], s.nbrs_mask[a:a + bs], DEFAULT_SPEC)
+    refused = 0
+    batches = range(0, len(s), 256)
+    for a in batches:
+        try:
+            ft = np.float32(1 / 0.3048)
+            check_inputs(s.hist[a:a + 256] * ft, s.nbrs[a:a + 256] * ft, s.nbrs_mask[a:a + 256], DEFAULT_SPEC)
+        except InputError as e:
+            assert "feet" in str(e)
+            refused += 1
+    assert refused >= 0.7 * len(batches)
