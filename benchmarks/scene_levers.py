@@ -88,7 +88,8 @@ def main() -> None:
                 fn()
                 t[key].append((time.perf_counter() - t0) * 1e3)
         med = {k: statistics.median(v) for k, v in t.items()}
-        med["other"] = med["predict"] - med["coarse"] - med["context"] - med["estimator_loop"]
+        # Predictor.predict runs the estimator loop with IOBinding
+        med["other"] = med["predict"] - med["coarse"] - med["context"] - med["estimator_loop_iobinding"]
         out["scenes"][str(n)] = med
         print(f"{n:>3} targets: " + ", ".join(f"{k} {v:.2f} ms" for k, v in med.items()), flush=True)
     if a.json:

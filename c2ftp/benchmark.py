@@ -57,6 +57,14 @@ class TimedSession:
         self.clock[0] += time.perf_counter() - t0
         return out
 
+    def bind(self, inputs, outputs):
+        return self.inner.bind(inputs, outputs)
+
+    def run_binding(self, io):
+        t0 = time.perf_counter()
+        self.inner.run_binding(io)
+        self.clock[0] += time.perf_counter() - t0
+
 
 class TorchPredictor:
     """The eager torch model doing what Predictor.predict does, for comparison.

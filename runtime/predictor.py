@@ -165,9 +165,13 @@ class Predictor:
         samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
         y = samples / self.scale  # y_tau in the diffusion space; updated in place below
         beta = np.empty(b, dtype=np.float32)
+        eps = np.empty_like(y)
+        # y, chi and beta bound once; each step writes eps into its buffer (IOBinding: 8-12 %
+        # faster than session.run at 1-64 targets, benchmarks/scene_levers.py)
+        io = self.estimator.bind({"y": y, "context": np.ascontiguousarray(chi), "beta": beta}, {"eps": eps})
         for i in range(len(self._t)):
             beta.fill(self._beta[i])
-            (eps,) = self.estimator.run({"y": y, "context": chi, "beta": beta}, check=False)
+            self.estimator.run_binding(io)
             # y <- a_t y - b_t eps (+ c_t z), scheduler.py (5), in place
             noise = None
             if self._c[i] != 0.0:

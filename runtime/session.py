@@ -87,6 +87,24 @@ class Session:
                     raise InputError(f"{name}: shape {list(a.shape)}; expected {shape}")
         return axes
 
+    def bind(self, inputs: dict, outputs: dict):
+        """An IOBinding over caller-owned C-contiguous arrays: the graph reads ``inputs`` and
+        writes ``outputs`` in place at every ``run_binding`` (no per-call allocation or copy
+        on the CPU provider). The arrays must outlive the binding."""
+        io = self.sess.io_binding()
+        for name, a in inputs.items():  # by pointer: later in-place updates are what the graph reads
+            if not a.flags.c_contiguous:
+                raise InputError(f"input {name}: expected a C-contiguous array to bind")
+            io.bind_input(name, "cpu", 0, a.dtype, list(a.shape), a.ctypes.data)
+        for name, a in outputs.items():
+            if not (a.flags.c_contiguous and a.flags.writeable):
+                raise InputError(f"output {name}: expected a writeable C-contiguous array")
+            io.bind_output(name, "cpu", 0, a.dtype, list(a.shape), a.ctypes.data)
+        return io
+
+    def run_binding(self, io) -> None:
+        self.sess.run_with_iobinding(io)
+
     def run(self, feeds: dict, check: bool = True) -> list[np.ndarray]:
         if check:
             self.check(feeds)
