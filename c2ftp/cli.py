@@ -108,6 +108,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--split", default="test", choices=["test", "all", "train", "val"],
                    help="with --source: which split of the files' samples (default test)")
     s.add_argument("--no-plausibility", action="store_true", help="skip the unit / frame sanity checks")
+    s.add_argument("--seeds", default=None,
+                   help="comma-separated sampling seeds (e.g. 0,1,2): mean and spread over them")
     s.set_defaults(func=_evaluate)
 
     s = sub.add_parser("export", help="checkpoint -> ONNX bundle (needs the train extra)")

@@ -151,3 +151,22 @@ def test_evaluation_cli_does_not_import_the_top_level_cli():
     code = "import sys, c2ftp.evaluation.cli; print('c2ftp.cli' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0 and r.stdout.strip() == "False", r.stderr
+
+
+def test_evaluate_over_seeds_reports_mean_and_spread(tiny_bundle, test_npz, tmp_path):
+    _, bundle = tiny_bundle
+    one = {}
+    for s in (0, 1):
+        assert main(["evaluate", "--bundle", str(bundle), "--data", str(test_npz), "--steps", "3", "--seed", str(s),
+                     "--json", str(tmp_path / f"s{s}.json")]) == 0
+        one[s] = json.loads((tmp_path / f"s{s}.json").read_text())
+    assert main(["evaluate", "--bundle", str(bundle), "--data", str(test_npz), "--steps", "3", "--seeds", "0,1",
+                 "--json", str(tmp_path / "both.json")]) == 0
+    both = json.loads((tmp_path / "both.json").read_text())
+    assert both["seeds"] == [0, 1]
+    for met in ("minADE", "minFDE"):
+        want = (np.array(one[0]["models"]["c2ftp"][met]) + np.array(one[1]["models"]["c2ftp"][met])) / 2
+        assert np.allclose(both["models"]["c2ftp"][met], want, atol=1e-9)
+        assert np.allclose(both["spread"]["c2ftp"][met]["per_seed"][1], one[1]["models"]["c2ftp"][met])
+    assert one[0]["models"]["c2ftp"]["minADE"] != one[1]["models"]["c2ftp"]["minADE"]  # the seed matters
+    assert np.allclose(both["spread"]["cv"]["minADE"]["std"], 0.0)  # deterministic baseline

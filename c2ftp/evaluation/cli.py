@@ -122,8 +122,21 @@ def evaluate(a, show=True) -> dict:
 
 
 def run_evaluate(a) -> None:
-    rep = evaluate(a)
+    import copy
+
+    from .report import aggregate_seeds
+    seeds = [int(v) for v in a.seeds.split(",")] if getattr(a, "seeds", None) else [a.seed]
+    reports = []
+    for i, seed in enumerate(seeds):
+        b = copy.copy(a)
+        b.seed = seed
+        if i:
+            b.plot = None  # the case figure of the first seed only
+        reports.append(evaluate(b))
+    rep = reports[0] if len(seeds) == 1 else aggregate_seeds(reports, seeds)
     ev = rep["evaluated"]
+    if len(seeds) > 1:
+        print(f"sampling seeds {seeds}: the table shows their mean; the JSON has the spread")
     print(f"evaluated {ev['samples']} samples (split: {ev['split']}) of {', '.join(ev['inputs'])}")
     print(markdown(rep))
     print("\nchecks at 5 s: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in summary_ok(rep).items()))

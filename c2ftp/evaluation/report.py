@@ -42,3 +42,21 @@ def summary_ok(report: dict) -> dict:
             "c2ftp_minADE_below_cv": m["c2ftp"]["minADE"][-1] < m["cv"]["minADE"][-1],
             "c2ftp_minFDE_below_cv": m["c2ftp"]["minFDE"][-1] < m["cv"]["minFDE"][-1],
             "coarse_rmse_below_cv": m["c2ftp_coarse"]["rmse"][-1] < m["cv"]["rmse"][-1]}
+
+
+def aggregate_seeds(reports: list[dict], seeds: list[int]) -> dict:
+    """One report per sampling seed (same samples) -> their mean per metric and horizon,
+    with the per-seed values, std, min and max under "spread" (the deterministic baselines
+    have zero spread)."""
+    out = dict(reports[0])
+    out["seeds"] = list(seeds)
+    models, spread = {}, {}
+    for name, mets in reports[0]["models"].items():
+        models[name], spread[name] = {}, {}
+        for met in mets:
+            vals = np.array([r["models"][name][met] for r in reports])  # [seeds, 5]
+            models[name][met] = vals.mean(0).tolist()
+            spread[name][met] = {"per_seed": vals.tolist(), "std": vals.std(0).tolist(),
+                                 "min": vals.min(0).tolist(), "max": vals.max(0).tolist()}
+    out["models"], out["spread"] = models, spread
+    return out

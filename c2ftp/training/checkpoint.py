@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import io
+from dataclasses import replace
 from pathlib import Path
 
 import torch
@@ -47,13 +48,22 @@ def build_model(ck: dict):
     return m.eval(), preset
 
 
+# ModelConfig fields that belong to the refinement stage: a run's preset takes them from its
+# denoiser checkpoint, the rest from its coarse checkpoint (the stages train separately)
+DENOISER_FIELDS = ("ctx_dim", "ctx_heads", "ctx_ff_dim", "ctx_layers", "eps_kind", "eps_mlp_dims", "eps_dim",
+                   "eps_heads", "eps_ff_dim", "eps_layers", "eps_head_dims", "num_diffusion_steps",
+                   "beta_start", "beta_end", "k", "eta")
+
+
 def load_run(run_dir: Path):
-    """(coarse, denoiser, preset) of a run: joint.pt's coarse weights when present."""
+    """(coarse, denoiser, preset) of a run: joint.pt's coarse weights when present; the
+    preset's model config is the coarse checkpoint's with the denoiser's refinement fields."""
     run_dir = Path(run_dir)
     cfile = run_dir / ("joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt")
     coarse, preset = build_model(load(cfile))
-    denoiser, _ = build_model(load(run_dir / "denoiser.pt"))
-    return coarse, denoiser, preset
+    denoiser, d_preset = build_model(load(run_dir / "denoiser.pt"))
+    model = replace(preset.model, **{f: getattr(d_preset.model, f) for f in DENOISER_FIELDS})
+    return coarse, denoiser, replace(preset, model=model)
 
 
 def save_untrained_run(run_dir: Path, preset: Preset, scale=(1.0, 20.0), seed: int = 0) -> Path:
