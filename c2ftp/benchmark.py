@@ -124,6 +124,11 @@ class TorchPredictor:
 
 
 PROVIDERS = None  # set by --providers (None: onnxruntime's CPU provider)
+# calls per block of the interleaving (set by --block): the runtime, torch and the baseline
+# take turns in blocks, so that each is measured warm while drift hits all alike; 1 = call by
+# call, where each call follows the others' (cold caches, and on this VM the heavy baseline
+# leaves the core slower for the next ~ms)
+BLOCK = 10
 
 
 def _timed_predictor(bundle, tau, threads):
@@ -149,21 +154,28 @@ def bench_config(bundle, run_dir, tau, batch, threads, inputs, calls, warmup, ba
             tp.predict(h, nb, m)
         if bp:
             bp.predict(h, nb, m)
-    rt, tt, bt, inside = [], [], [], 0.0
-    for _ in range(calls):  # interleaved
+    rt, tt, bt, inside = [], [], [], [0.0]
+
+    def timed(fn, out, track_inside=False):
         clock[0] = 0.0
         t0 = time.perf_counter()
-        p.predict(h, nb, m)
-        rt.append((time.perf_counter() - t0) * 1e3)
-        inside += clock[0] * 1e3
+        fn(h, nb, m)
+        out.append((time.perf_counter() - t0) * 1e3)
+        if track_inside:
+            inside[0] += clock[0] * 1e3
+    done = 0
+    while done < calls:  # interleaved in blocks of BLOCK calls each (BLOCK = 1: call by call)
+        n = min(BLOCK, calls - done)
+        for _ in range(n):
+            timed(p.predict, rt, True)
         if tp:
-            t0 = time.perf_counter()
-            tp.predict(h, nb, m)
-            tt.append((time.perf_counter() - t0) * 1e3)
+            for _ in range(n):
+                timed(tp.predict, tt)
         if bp:
-            t0 = time.perf_counter()
-            bp.predict(h, nb, m)
-            bt.append((time.perf_counter() - t0) * 1e3)
+            for _ in range(n):
+                timed(bp.predict, bt)
+        done += n
+    inside = inside[0]
     flops = (tp or TorchPredictor(run_dir, tau, K)).flops(h, nb, m)
     r = percentiles(rt)
     out = {"tau": tau, "batch": batch, "threads": threads, "runtime_ms": r,
@@ -239,7 +251,7 @@ def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool 
                             "slot encoded, as exported) + LSTM gates analytically",
             "inputs": str(inputs_npz) if inputs_npz else "embedded NGSIM sample",
             "baseline": str(baseline[0]) if baseline else None,
-            "providers": PROVIDERS or ["CPUExecutionProvider"], "k": K, "quick": quick, "results": results}
+            "providers": PROVIDERS or ["CPUExecutionProvider"], "interleave_block": BLOCK, "k": K, "quick": quick, "results": results}
 
 
 def machine_info() -> dict:
@@ -276,8 +288,9 @@ def run_bench_cli(a) -> None:
         base_run = Path(a.baseline) / "run"
         baseline = (Path(a.baseline), base_run if (base_run / "denoiser.pt").exists() else None)
     batches = tuple(int(b) for b in a.batches.split(",")) if a.batches else BATCHES
-    global PROVIDERS
+    global PROVIDERS, BLOCK
     PROVIDERS = a.providers.split(",") if a.providers else None
+    BLOCK = max(1, int(a.block))
     with tempfile.TemporaryDirectory() as tmp:
         bundles = {"edge": (bundle, run_dir, True)}
         if not a.edge_only:

@@ -111,10 +111,11 @@ class Preset:
 REFERENCE = Preset(name="reference")
 EDGE = Preset(
     name="edge",
-    # estimator widths chosen on the validation splits among 128-256-128 and 192-384-192
-    # (README, "Choosing the edge sizes"); both fit the 32-target budget
+    # estimator widths: 192-384-192 was more accurate on the NGSIM validation split but
+    # misses the latency budget (1 target 3.0 ms, 32 targets 52 ms); 128-256-128 meets it
+    # (README, "Choosing the edge sizes")
     model=ModelConfig(social="sparse", ctx_dim=64, ctx_heads=2, ctx_ff_dim=128, eps_kind="mlp",
-                      eps_mlp_dims=(192, 384, 192)),
+                      eps_mlp_dims=(128, 256, 128)),
     train=TrainConfig(samples_per_epoch=20000, coarse_epochs=9, denoiser_epochs=60,
                       joint_epochs=3, joint_samples_per_epoch=6000, vlstm_epochs=30),
 )

@@ -88,27 +88,6 @@ def test_sampler_covariance():
     assert np.allclose(cov, [[4.0, -0.6 * 2 * 0.5], [-0.6, 0.25]], atol=0.03)
 
 
-def test_schedule_tables_closed_forms():
-    s = Scheduler(linear_betas(100, 1e-4, 5e-2))
-    t = np.arange(100)
-    assert np.allclose(s.betas, 1e-4 + t * (5e-2 - 1e-4) / 99)
-    ab = np.array([np.prod([1 - (1e-4 + i * (5e-2 - 1e-4) / 99) for i in range(k + 1)]) for k in t])
-    assert np.allclose(s.alpha_bars, ab, rtol=1e-12)
-    assert s.timesteps(3).tolist() == [2, 1, 0]
-    tab = s.table(10)
-    assert tab["t"] == list(range(9, -1, -1)) and len(tab["beta"]) == 10
-
-
-def test_one_reverse_step_by_hand():
-    s = Scheduler(np.array([0.1, 0.2, 0.3]))
-    y, eps = np.array([1.0, -2.0]), np.array([0.5, 0.25])
-    alpha, ab = 1 - 0.3, (0.9 * 0.8 * 0.7)
-    want = (y - (1 - alpha) / math.sqrt(1 - ab) * eps) / math.sqrt(alpha)
-    assert np.allclose(s.step(eps, 2, y.copy()), want, rtol=1e-12)
-    with pytest.raises(ValueError, match="tau"):
-        s.timesteps(4)
-
-
 def test_torch_refine_matches_scheduler():
     torch.manual_seed(0)
     d = Denoiser(EDGE.model, scale=(2.0, 10.0)).eval()

@@ -18,8 +18,10 @@ class ConcatSquashLinear(nn.Module):
 
     def forward(self, x, c):
         """x [B, ..., in_dim]; c [B, cond_dim]."""
-        shape = (c.shape[0],) + (1,) * (x.dim() - 2) + (-1,)
-        return self.layer(x) * torch.sigmoid(self.gate(c)).view(shape) + self.bias(c).view(shape)
+        gate, bias = torch.sigmoid(self.gate(c)), self.bias(c)
+        for _ in range(x.dim() - 2):  # static unsqueezes: no shape arithmetic in the graph
+            gate, bias = gate.unsqueeze(1), bias.unsqueeze(1)
+        return self.layer(x) * gate + bias
 
 
 def sinusoidal_positions(length: int, dim: int) -> torch.Tensor:

@@ -105,10 +105,15 @@ class PhaseAwareTokenMixing(nn.Module):
         self.proj = nn.Linear(dim, dim)
 
     def waves(self, x):
-        """Per-cell values [..., C] x5: rows-branch cos/sin, cols-branch cos/sin, channel FC."""
-        zr, th_r = self.amp_r(x), self.phase_r(x)
-        zc, th_c = self.amp_c(x), self.phase_c(x)
-        return zr * torch.cos(th_r), zr * torch.sin(th_r), zc * torch.cos(th_c), zc * torch.sin(th_c), self.fc_c(x)
+        """Per-cell values [..., C] x5: rows-branch cos/sin, cols-branch cos/sin, channel FC.
+        The five channel FCs on x run as one matmul (their weights stacked)."""
+        fcs = (self.amp_r, self.phase_r[0], self.amp_c, self.phase_c[0], self.fc_c)
+        w = torch.cat([f.weight for f in fcs], dim=0)
+        b = torch.cat([f.bias for f in fcs], dim=0)
+        zr, pr, zc, pc, f = F.linear(x, w, b).chunk(5, dim=-1)
+        th_r = self.phase_r[2](self.phase_r[1](pr))
+        th_c = self.phase_c[2](self.phase_c[1](pc))
+        return zr * torch.cos(th_r), zr * torch.sin(th_r), zc * torch.cos(th_c), zc * torch.sin(th_c), f
 
     def combine(self, r, k, f, mean):
         """The re-weighted branches at some cells; ``mean`` [..., C] of r + k + f over all
@@ -169,16 +174,16 @@ class WaveBlock(nn.Module):
         tables = self.centre_tables().to(x.dtype)  # [8, cells, C]
         w = tables[:, cell.clamp(0, n_cells - 1)] * keep  # [8, ..., S, C]; unused slots weigh 0
         tot = tables.sum(1)  # [8, C]: all cells empty
-        q = []
+        q = []  # the (all cells empty) value + the occupied cells' departures from empty
         for i, (vs, ve) in enumerate(zip(v_slot[:4] * 2, v_empty[:4] * 2)):
-            q.append(tot[i] * ve + (w[i] * (vs - ve)).sum(-2))  # [N, C]
+            q.append(tot[i] * ve + (w[i] * (vs - ve)).sum(-2))  # [..., C]
         r_c = m.mix_r.bias + q[0] + q[1]
         k_c = m.mix_c.bias + q[2] + q[3]
         centre_cell = (m.cols // 2) * m.rows + m.rows // 2
         at_centre = (cell == centre_cell).to(x.dtype)[..., None] * keep  # [..., S, 1]
         f_c = v_empty[4] + (at_centre * (v_slot[4] - v_empty[4])).sum(-2)
         f_sum = n_cells * v_empty[4] + (keep * (v_slot[4] - v_empty[4])).sum(-2)
-        mean = (n_cells * (m.mix_r.bias + m.mix_c.bias) + q[4] + q[5] + q[6] + q[7] + f_sum) / n_cells
+        mean = m.mix_r.bias + m.mix_c.bias + (q[4] + q[5] + q[6] + q[7] + f_sum) / n_cells
         x_c = (at_centre * x).sum(-2)
         x_c = x_c + m.combine(r_c, k_c, f_c, mean)
         return x_c + self.mlp(self.norm2(x_c))

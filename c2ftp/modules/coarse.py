@@ -79,7 +79,10 @@ class CoarseModule(nn.Module):
     def social(self, slot_nbrs, slot_cell, slot_mask):
         """Social encoding h^t: the Wave-MLP block's output at the target's cell per history
         step. slot_* as ``dense_to_slots`` returns them -> [B, T_h, enc]."""
-        enc = self.encode_slots(slot_nbrs, slot_mask)  # [B, S, T_h, D]
+        return self.pool(self.encode_slots(slot_nbrs, slot_mask), slot_cell, slot_mask)
+
+    def pool(self, enc, slot_cell, slot_mask):
+        """Encoded slots [B, S, T_h, D] (zero where unused) -> social encoding [B, T_h, D]."""
         b, _, th, d = enc.shape
         if self.cfg.social == "sparse":
             return self.wave.centre(enc.transpose(1, 2), slot_cell[:, None], slot_mask[:, None])

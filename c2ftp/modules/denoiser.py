@@ -90,14 +90,13 @@ class MlpNoiseEstimator(nn.Module):
         self.act = nn.SiLU()
 
     def forward(self, y, ctx, beta):
-        b, k, tf, _ = y.shape
         c = torch.cat([ctx, time_embedding(beta)], dim=-1)  # [B, ctx+3]
-        x = y.reshape(b, k, tf * 2)
+        x = y.flatten(2)  # [B, K, 50]
         for i, lin in enumerate(self.layers):
             x = lin(x, c)
             if i < len(self.layers) - 1:
                 x = self.act(x)
-        return x.view(b, k, tf, 2)
+        return x.view(y.shape)
 
 
 def build_estimator(cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC) -> nn.Module:
