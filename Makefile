@@ -31,7 +31,6 @@ clean:
 SHARED ?= ../shared/data/ngsim
 RUN ?= models/edge
 BUNDLE ?= c2ftp/assets/c2ftp-edge
-# the shipped NGSIM metrics used a seeded 3,000-sample subset of test.npz (see README)
 EVAL_NGSIM ?= data/metric/test.npz
 .PHONY: data train-edge ship-edge
 data: $(STAMP)
@@ -43,7 +42,10 @@ train-edge: data
 		$(BIN)/c2ftp train $$stage --data data/metric data/commonroad --preset edge --out $(RUN) --resume || exit 1; done
 
 ship-edge: $(STAMP)
-	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data $(EVAL_NGSIM) --json $(RUN)/eval_ngsim_metric.json --plot $(RUN)/cases_ngsim_metric.png
-	$(BIN)/c2ftp evaluate --checkpoint $(RUN) --data data/commonroad/test.npz --json $(RUN)/eval_commonroad.json --plot $(RUN)/cases_commonroad.png
+	$(BIN)/c2ftp export --checkpoint $(RUN) --out runs/candidate --check --data data/metric/test.npz
+	$(BIN)/c2ftp evaluate --bundle runs/candidate --data $(EVAL_NGSIM) --seeds 0,1,2 --threads 1 --vlstm $(RUN)/vlstm.pt \
+		--json $(RUN)/eval_ngsim_metric.json --plot $(RUN)/cases_ngsim_metric.png
+	$(BIN)/c2ftp evaluate --bundle runs/candidate --data data/commonroad/test.npz --seeds 0,1,2 --threads 1 --vlstm $(RUN)/vlstm.pt \
+		--json $(RUN)/eval_commonroad.json --plot $(RUN)/cases_commonroad.png
 	$(BIN)/c2ftp export --checkpoint $(RUN) --out $(BUNDLE) --check --data data/metric/test.npz \
 		--metrics ngsim_metric=$(RUN)/eval_ngsim_metric.json,commonroad=$(RUN)/eval_commonroad.json
