@@ -170,3 +170,31 @@ def test_evaluate_over_seeds_reports_mean_and_spread(tiny_bundle, test_npz, tmp_
         assert np.allclose(both["spread"]["c2ftp"][met]["per_seed"][1], one[1]["models"]["c2ftp"][met])
     assert one[0]["models"]["c2ftp"]["minADE"] != one[1]["models"]["c2ftp"]["minADE"]  # the seed matters
     assert np.allclose(both["spread"]["cv"]["minADE"]["std"], 0.0)  # deterministic baseline
+
+
+def test_train_model_set_refuses_unknown_keys_and_bad_values(capsys):
+    pytest.importorskip("torch")
+    from c2ftp.config import ConfigError, parse_model_overrides
+    assert parse_model_overrides(["eps_mlp_dims=64,32,64", "ctx_dim=96", "cv_residual=false"]) == {
+        "eps_mlp_dims": (64, 32, 64), "ctx_dim": 96, "cv_residual": False}
+    with pytest.raises(ConfigError, match="KEY one of"):
+        parse_model_overrides(["eps_widths=1"])
+    with pytest.raises(ConfigError, match="'x' is not a int"):
+        parse_model_overrides(["ctx_dim=x"])
+    with pytest.raises(ConfigError, match="eps_kind='conv'"):
+        from c2ftp.config import EDGE, check_model_config
+        from dataclasses import replace
+        check_model_config(replace(EDGE.model, **parse_model_overrides(["eps_kind=conv"])))
+
+
+def test_predict_no_plausibility_flag(tiny_bundle, test_npz, tmp_path, capsys):
+    _, bundle = tiny_bundle
+    with np.load(test_npz) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["hist"] = arrays["hist"] * np.float32(10.0)  # 10x the speeds: refused as implausible
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    base = ["predict", "--bundle", str(bundle), "--input", str(bad), "--steps", "3"]
+    assert main(base + ["--out", str(tmp_path / "a.npz")]) == 2
+    assert "likely cause" in capsys.readouterr().err and not (tmp_path / "a.npz").exists()
+    assert main(base + ["--out", str(tmp_path / "b.npz"), "--no-plausibility"]) == 0
