@@ -110,6 +110,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-plausibility", action="store_true", help="skip the unit / frame sanity checks")
     s.add_argument("--seeds", default=None,
                    help="comma-separated sampling seeds (e.g. 0,1,2): mean and spread over them")
+    s.add_argument("--grid-val", default=None,
+                   help="prepared validation split (.npz) to choose the kinematic-grid baseline's values on "
+                        "(default: -1.5..+1.0 m/s^2 x +-0.5 m)")
     s.set_defaults(func=_evaluate)
 
     s = sub.add_parser("export", help="checkpoint -> ONNX bundle (needs the train extra)")

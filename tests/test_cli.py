@@ -22,7 +22,7 @@ def test_npz(tmp_path_factory, metric_samples):
 def check_report_shape(rep, n, steps, k, with_vlstm):
     assert rep["n_samples"] == n and rep["steps"] == steps and rep["k"] == k
     want = {"c2ftp": {"minADE", "minFDE"}, "c2ftp_coarse": {"rmse", "minADE", "minFDE"},
-            "cv": {"rmse", "minADE", "minFDE"}}
+            "cv_grid": {"minADE", "minFDE"}, "cv": {"rmse", "minADE", "minFDE"}}
     if with_vlstm:
         want["vlstm"] = {"rmse", "minADE", "minFDE"}
     assert {k: set(v) for k, v in rep["models"].items()} == want
@@ -31,6 +31,8 @@ def check_report_shape(rep, n, steps, k, with_vlstm):
             assert len(vals) == 5 and all(np.isfinite(vals)) and all(v >= 0 for v in vals)
     cv = rep["models"]["cv"]
     assert cv["minADE"][-1] < cv["minFDE"][-1]
+    assert set(rep["miss_rate_2m"]) == {"c2ftp", "c2ftp_coarse", "cv_grid"}
+    assert all(0.0 <= v <= 1.0 for v in rep["miss_rate_2m"].values()) and rep["cv_grid"]["spec"]["k"] == 20
 
 
 def test_evaluate_bundle_and_checkpoint_agree(tiny_bundle, test_npz, tmp_path, capsys):

@@ -111,7 +111,12 @@ def evaluate(a, show=True) -> dict:
             note = "skipped: no --vlstm checkpoint given (the learned baseline runs in torch)"
         if note:
             print(f"vlstm baseline {note}", file=sys.stderr)
-    rep = build_report(s.fut, refined, samples, means, s.hist, a.steps, a.k, vlstm, note)
+    grid = None
+    if getattr(a, "grid_val", None):
+        from c2ftp.metrics.kinematic_grid import choose_grid
+        v = SampleSet.load(a.grid_val)
+        grid = choose_grid(v.hist, v.fut, 0.2)
+    rep = build_report(s.fut, refined, samples, means, s.hist, a.steps, a.k, vlstm, note, grid=grid)
     rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)]}
     if getattr(a, "plot", None):

@@ -10,16 +10,26 @@ PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0
 
 
 def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k: int, vlstm=None,
-                 vlstm_note: str | None = None) -> dict:
-    """fut [N,25,2]; refined, coarse_samples [N,K,25,2]; coarse_mean [N,25,2]; hist [N,16,2]."""
+                 vlstm_note: str | None = None, grid=None, dt_s: float = 0.2) -> dict:
+    """fut [N,25,2]; refined, coarse_samples [N,K,25,2]; coarse_mean [N,25,2]; hist [N,16,2];
+    grid: (GridSpec, selection table or None) of the kinematic-grid baseline."""
+    from c2ftp.metrics.kinematic_grid import GridSpec, kinematic_grid, miss_rate
     ade, fde = min_ade_fde(refined, fut)
     c_ade, c_fde = min_ade_fde(coarse_samples, fut)
+    spec, table = grid if grid is not None else (GridSpec(), None)
+    grid_samples = kinematic_grid(hist, fut.shape[1], dt_s, spec)
+    g_ade, g_fde = min_ade_fde(grid_samples, fut)
     models = {"c2ftp": {"minADE": ade, "minFDE": fde},
               "c2ftp_coarse": {"rmse": rmse_by_horizon(coarse_mean, fut), "minADE": c_ade, "minFDE": c_fde},
+              "cv_grid": {"minADE": g_ade, "minFDE": g_fde},
               "cv": deterministic_report(constant_velocity(hist, fut.shape[1]), fut)}
     if vlstm is not None:
         models["vlstm"] = deterministic_report(vlstm, fut)
-    out = {"n_samples": int(fut.shape[0]), "steps": int(steps), "k": int(k), "models": models}
+    out = {"n_samples": int(fut.shape[0]), "steps": int(steps), "k": int(k), "models": models,
+           "miss_rate_2m": {"c2ftp": miss_rate(refined, fut), "c2ftp_coarse": miss_rate(coarse_samples, fut),
+                            "cv_grid": miss_rate(grid_samples, fut)},
+           "cv_grid": {"spec": spec.to_dict(), "chosen_on": "validation split" if table else "default values",
+                       "candidates": table}}
     if vlstm_note:
         out["notes"] = {"vlstm": vlstm_note}
     return out
@@ -31,6 +41,9 @@ def markdown(report: dict) -> str:
     for name, mets in report["models"].items():
         for met, vals in mets.items():
             rows.append(f"| {name} | {met} | " + " | ".join(f"{v:.3f}" for v in vals) + " |")
+    if "miss_rate_2m" in report:
+        rows += ["", "miss rate (minFDE at 5 s > 2 m): " + ", ".join(
+            f"{m} {v:.3f}" for m, v in report["miss_rate_2m"].items())]
     return "\n".join(rows)
 
 
@@ -50,6 +63,7 @@ def aggregate_seeds(reports: list[dict], seeds: list[int]) -> dict:
     have zero spread)."""
     out = dict(reports[0])
     out["seeds"] = list(seeds)
+    out["miss_rate_2m"] = {m: float(np.mean([r["miss_rate_2m"][m] for r in reports])) for m in reports[0]["miss_rate_2m"]}
     models, spread = {}, {}
     for name, mets in reports[0]["models"].items():
         models[name], spread[name] = {}, {}
