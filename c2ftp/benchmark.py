@@ -123,29 +123,29 @@ class TorchPredictor:
         return float(fc.get_total_flops() + lstm_flops[0])
 
 
-PROVIDERS = None  # set by --providers (None: onnxruntime's CPU provider)
-# calls per block of the interleaving (set by --block): the runtime, torch and the baseline
-# take turns in blocks, so that each is measured warm while drift hits all alike; 1 = call by
-# call, where each call follows the others' (cold caches, and on this VM the heavy baseline
-# leaves the core slower for the next ~ms)
-BLOCK = 10
+# calls per turn of the interleaving (--block): the runtime, torch and the baseline take turns
+# in blocks, so that each is measured warm while drift hits all alike; 1 = call by call, where
+# each call follows the others' (cold caches, and on this VM the heavy baseline leaves the
+# core slower for the next ~ms)
+DEFAULT_BLOCK = 10
 
 
-def _timed_predictor(bundle, tau, threads):
+def _timed_predictor(bundle, tau, threads, providers=None):
     from c2ftp_runtime import Predictor
-    p = Predictor(bundle, steps=tau, k=K, threads=threads, seed=0, providers=PROVIDERS)
+    p = Predictor(bundle, steps=tau, k=K, threads=threads, seed=0, providers=providers)
     clock = [0.0]
     p.coarse, p.context, p.estimator = (TimedSession(s, clock) for s in (p.coarse, p.context, p.estimator))
     return p, clock
 
 
-def bench_config(bundle, run_dir, tau, batch, threads, inputs, calls, warmup, baseline=None, with_torch=True):
+def bench_config(bundle, run_dir, tau, batch, threads, inputs, calls, warmup, baseline=None, with_torch=True,
+                 block: int = DEFAULT_BLOCK, providers=None):
     """One configuration. ``baseline``: (bundle_dir, run_dir) of another bundle timed in the
     same loop (its FLOPs counted as a format 1.0 graph computes them: all 39 cells)."""
     import torch
-    p, clock = _timed_predictor(bundle, tau, threads)
+    p, clock = _timed_predictor(bundle, tau, threads, providers)
     tp = TorchPredictor(run_dir, tau, K) if with_torch else None
-    bp = _timed_predictor(baseline[0], tau, threads)[0] if baseline else None
+    bp = _timed_predictor(baseline[0], tau, threads, providers)[0] if baseline else None
     h, nb, m = (x[:batch] for x in inputs)
     torch.set_num_threads(threads)
     for _ in range(warmup):
@@ -164,8 +164,8 @@ def bench_config(bundle, run_dir, tau, batch, threads, inputs, calls, warmup, ba
         if track_inside:
             inside[0] += clock[0] * 1e3
     done = 0
-    while done < calls:  # interleaved in blocks of BLOCK calls each (BLOCK = 1: call by call)
-        n = min(BLOCK, calls - done)
+    while done < calls:  # interleaved in turns of ``block`` calls each (1: call by call)
+        n = min(block, calls - done)
         for _ in range(n):
             timed(p.predict, rt, True)
         if tp:
@@ -215,7 +215,7 @@ def make_inputs(n=64, npz: Path | None = None, seed=0):
 
 def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool = False,
                   max_seconds_per_config: float = 120.0, baseline=None, inputs_npz=None,
-                  batches=BATCHES, progress_cb=print) -> dict:
+                  batches=BATCHES, block: int = DEFAULT_BLOCK, providers=None, progress_cb=print) -> dict:
     """bundles: {preset: (bundle_dir, run_dir, trained: bool)}; baseline: (bundle_dir,
     run_dir or None), timed beside the first (trained) bundle."""
     inputs = make_inputs(max(batches), inputs_npz)
@@ -228,13 +228,15 @@ def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool 
                 for tau in TAUS:
                     n, wu = calls, warmup
                     if not quick:  # keep slow configurations (reference, big scenes) within budget
-                        probe = bench_config(bundle, run_dir, tau, b, th, inputs, 1, 0, use_base)
+                        probe = bench_config(bundle, run_dir, tau, b, th, inputs, 1, 0, use_base,
+                                             block=block, providers=providers)
                         per_call_s = (probe["runtime_ms"]["p50"] + probe["torch_ms"]["p50"]
                                       + (probe["baseline"]["runtime_ms"]["p50"] if use_base else 0)) / 1e3
                         if per_call_s * calls > max_seconds_per_config:
                             n = int(max(MIN_CALLS_SLOW, max_seconds_per_config / max(per_call_s, 1e-6)))
                             wu = 0  # seconds per call: the probe was the warm-up
-                    r = bench_config(bundle, run_dir, tau, b, th, inputs, n, wu, use_base)
+                    r = bench_config(bundle, run_dir, tau, b, th, inputs, n, wu, use_base,
+                                     block=block, providers=providers)
                     r.update(preset=preset, trained_weights=trained,
                              compute_floor_ratio=r["runtime_gflops_per_s"] / floor[str(th)])
                     results.append(r)
@@ -251,7 +253,7 @@ def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool 
                             "slot encoded, as exported) + LSTM gates analytically",
             "inputs": str(inputs_npz) if inputs_npz else "embedded NGSIM sample",
             "baseline": str(baseline[0]) if baseline else None,
-            "providers": PROVIDERS or ["CPUExecutionProvider"], "interleave_block": BLOCK, "k": K, "quick": quick, "results": results}
+            "providers": providers or ["CPUExecutionProvider"], "interleave_block": block, "k": K, "quick": quick, "results": results}
 
 
 def machine_info() -> dict:
@@ -288,9 +290,7 @@ def run_bench_cli(a) -> None:
         base_run = Path(a.baseline) / "run"
         baseline = (Path(a.baseline), base_run if (base_run / "denoiser.pt").exists() else None)
     batches = tuple(int(b) for b in a.batches.split(",")) if a.batches else BATCHES
-    global PROVIDERS, BLOCK
-    PROVIDERS = a.providers.split(",") if a.providers else None
-    BLOCK = max(1, int(a.block))
+    providers = a.providers.split(",") if a.providers else None
     with tempfile.TemporaryDirectory() as tmp:
         bundles = {"edge": (bundle, run_dir, True)}
         if not a.edge_only:
@@ -300,7 +300,8 @@ def run_bench_cli(a) -> None:
         calls = 3 if a.quick else a.calls
         rep = run_benchmark(bundles, calls=calls, warmup=1 if a.quick else 5, quick=a.quick,
                             max_seconds_per_config=a.max_seconds, baseline=baseline,
-                            inputs_npz=Path(a.inputs) if a.inputs else None, batches=batches)
+                            inputs_npz=Path(a.inputs) if a.inputs else None, batches=batches,
+                            block=max(1, a.block or DEFAULT_BLOCK), providers=providers)
     md = markdown(rep)
     print(md)
     atomic_write_json(Path(a.json), rep)

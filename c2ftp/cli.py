@@ -159,8 +159,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--markdown", default=None, help="write the table to this file too")
     s.add_argument("--providers", default=None,
                    help="comma-separated onnxruntime execution providers for the runtime (default CPU)")
-    s.add_argument("--block", type=int, default=10,
-                   help="interleave runtime / torch / baseline in blocks of this many calls (1: call by call)")
+    s.add_argument("--block", type=int, default=None,
+                   help="interleave runtime / torch / baseline in turns of this many calls (default 10; 1: call by call)")
     s.set_defaults(func=_bench)
 
     s = sub.add_parser("inspect", help="what a bundle holds (version, graphs, shapes, tau, metrics) and "

@@ -8,70 +8,50 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .errors import BundleError
-from .manifest import GRAPH_FILES, MANIFEST_FILE, REQUIRED_KEYS, check_version, graph_path, sha256_file
+from .errors import BundleError, C2FTPError
+from .manifest import GRAPH_FILES, MANIFEST_FILE, graph_path, sha256_file
 
 
 def inspect_bundle(bundle_dir) -> dict:
+    """Facts of the manifest (read leniently, so that a broken bundle still shows what it
+    holds) and ``problems``: the error loading it for prediction raises (load_manifest, the
+    sessions), or none."""
     bundle_dir = Path(bundle_dir)
     out: dict = {"bundle": str(bundle_dir), "problems": []}
-    mpath = bundle_dir / MANIFEST_FILE
     try:
-        m = json.loads(mpath.read_text())
-    except FileNotFoundError:
-        out["problems"].append(f"{mpath}: not found")
-        return out
-    except json.JSONDecodeError as e:
-        out["problems"].append(f"{mpath}: not valid JSON: {e}")
-        return out
-    missing = [k for k in REQUIRED_KEYS if k not in m]
-    if missing:
-        out["problems"].append(f"missing manifest keys {missing}")
-    out["format_version"] = m.get("format_version")
-    try:
-        check_version(m.get("format_version"))
-    except BundleError as e:
+        m = json.loads((bundle_dir / MANIFEST_FILE).read_text())
+    except (OSError, json.JSONDecodeError):
+        m = None
+    if isinstance(m, dict):
+        preset = m.get("preset", {})
+        d = m.get("diffusion", {})
+        out["format_version"] = m.get("format_version")
+        out["preset"] = {"name": preset.get("name"), "parameters": preset.get("parameters", {}),
+                         "estimator_kind": m.get("estimator_kind", "transformer"),
+                         "social_pooling": m.get("social_pooling", "dense"),
+                         "neighbour_encoding": m.get("neighbour_encoding", {"kind": "dense"}).get("kind")}
+        out["diffusion"] = {"num_steps": d.get("num_steps"), "tau_tabulated": sorted(int(t) for t in d.get("schedules", {})),
+                            "default_steps": d.get("default_steps"), "k": d.get("k"), "eta": d.get("eta")}
+        out["scale"] = m.get("scale")
+        out["metrics"] = m.get("metrics", {})
+        out["graphs"] = {}
+        for role in GRAPH_FILES:
+            g = m.get("graphs", {}).get(role)
+            if g is None:
+                continue
+            try:
+                p = graph_path(bundle_dir, g.get("file"), role)
+                ok = p.is_file() and sha256_file(p) == g.get("sha256")
+            except BundleError:
+                ok = False
+            out["graphs"][role] = {"file": g.get("file"), "bytes": g.get("bytes"), "inputs": g.get("inputs", []),
+                                   "outputs": g.get("outputs", []), "sha256": g.get("sha256"), "sha256_ok": ok}
+    try:  # everything the runtime checks: version, keys, confinement, sha256, graph inputs
+        from .predictor import Predictor
+        taus = out.get("diffusion", {}).get("tau_tabulated") or [1]
+        Predictor(bundle_dir, steps=min(taus), threads=1)
+    except C2FTPError as e:
         out["problems"].append(str(e))
-    preset = m.get("preset", {})
-    model = preset.get("model", {})
-    out["preset"] = {"name": preset.get("name"), "parameters": preset.get("parameters", {}),
-                     "estimator_kind": m.get("estimator_kind", "transformer"),
-                     "social_pooling": m.get("social_pooling", "dense"),
-                     "neighbour_encoding": m.get("neighbour_encoding", {"kind": "dense"}).get("kind")}
-    d = m.get("diffusion", {})
-    out["diffusion"] = {"num_steps": d.get("num_steps"), "tau_tabulated": sorted(int(t) for t in d.get("schedules", {})),
-                        "default_steps": d.get("default_steps"), "k": d.get("k", model.get("k")),
-                        "eta": d.get("eta")}
-    out["scale"] = m.get("scale")
-    out["metrics"] = m.get("metrics", {})
-    out["graphs"] = {}
-    for role in GRAPH_FILES:
-        g = m.get("graphs", {}).get(role)
-        if g is None:
-            out["problems"].append(f"no graph entry {role!r}")
-            continue
-        entry = {"file": g.get("file"), "bytes": g.get("bytes"), "inputs": g.get("inputs", []),
-                 "outputs": g.get("outputs", []), "sha256": g.get("sha256")}
-        try:
-            p = graph_path(bundle_dir, g.get("file"), role)
-        except BundleError as e:
-            out["problems"].append(str(e))
-            entry["sha256_ok"] = False
-        else:
-            if not p.is_file():
-                out["problems"].append(f"{p}: graph {role!r} missing from the bundle")
-                entry["sha256_ok"] = False
-            else:
-                entry["sha256_ok"] = sha256_file(p) == g.get("sha256")
-                if not entry["sha256_ok"]:
-                    out["problems"].append(f"{p}: sha256 does not match the manifest's")
-        out["graphs"][role] = entry
-    if not out["problems"]:
-        try:  # the graphs themselves: onnxruntime loads them and their inputs match the manifest
-            from .predictor import Predictor
-            Predictor(bundle_dir, steps=min(out["diffusion"]["tau_tabulated"] or [1]), threads=1)
-        except Exception as e:  # noqa: BLE001 - any failure to load is the finding
-            out["problems"].append(str(e))
     out["ok"] = not out["problems"]
     return out
 

@@ -76,5 +76,5 @@ def load_manifest(bundle_dir, verify_hashes: bool = True) -> dict:
         if verify_hashes:
             h = sha256_file(p)
             if h != g["sha256"]:
-                raise BundleError(f"{p}: sha256 {h} does not match the manifest's {g['sha256']}")
+                raise BundleError(f"{p}: sha256 does not match the manifest's (file {h}, manifest {g['sha256']})")
     return m

@@ -21,8 +21,12 @@ DEFAULT_MAX_BATCH = 128
 SEED_MAX = 2 ** 64 - 1  # Philox4x32 keys are 64 bits
 
 
+def _is_int(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
 def check_seed(seed) -> int:
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= int(seed) <= SEED_MAX:
+    if not _is_int(seed) or not 0 <= int(seed) <= SEED_MAX:
         raise InputError(f"seed={seed!r}; expected an integer in 0..2**64-1")
     return int(seed)
 
@@ -61,18 +65,17 @@ class Predictor:
         d = m["diffusion"]
         self.scheduler = Scheduler(np.asarray(d["betas"], dtype=np.float64), eta=float(d["eta"]))
         allowed = sorted(int(s) for s in d["schedules"])
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or not 1 <= steps <= self.scheduler.num_steps:
+        if not _is_int(steps) or not 1 <= steps <= self.scheduler.num_steps:
             raise InputError(f"steps={steps!r}; expected an integer in 1..{self.scheduler.num_steps} "
                              f"(tabulated in the bundle: {allowed})")
-        if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
+        if not _is_int(k) or k < 1:
             raise InputError(f"k={k!r}; expected a positive integer (bundle default {d['k']})")
         check_seed(seed)
-        if isinstance(max_batch, bool) or not isinstance(max_batch, (int, np.integer)) or max_batch < 1:
+        if not _is_int(max_batch) or max_batch < 1:
             raise InputError(f"max_batch={max_batch!r}; expected a positive integer (targets per internal chunk)")
         self.max_batch = int(max_batch)
         self.plausibility = bool(plausibility)
-        if threads is not None and (not isinstance(threads, (int, np.integer)) or isinstance(threads, bool)
-                                    or threads < 1):
+        if threads is not None and (not _is_int(threads) or threads < 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
         self.steps, self.k, self.seed = int(steps), int(k), int(seed)
         self.spec = FeatureSpec.from_dict(m["feature_spec"])

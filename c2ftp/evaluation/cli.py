@@ -11,6 +11,8 @@ from c2ftp.data.tracks import DataFormatError
 from c2ftp.io import atomic_write_json
 from c2ftp.progress import progress
 
+from c2ftp_runtime.featurize import DEFAULT_SPEC
+
 from .plots import case_study, pick_cases
 from .report import PAPER_NOTE, build_report, markdown, summary_ok
 
@@ -115,7 +117,7 @@ def evaluate(a, show=True) -> dict:
     if getattr(a, "grid_val", None):
         from c2ftp.metrics.kinematic_grid import choose_grid
         v = SampleSet.load(a.grid_val)
-        grid = choose_grid(v.hist, v.fut, 0.2)
+        grid = choose_grid(v.hist, v.fut, DEFAULT_SPEC.dt_s)
     rep = build_report(s.fut, refined, samples, means, s.hist, a.steps, a.k, vlstm, note, grid=grid)
     rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)]}

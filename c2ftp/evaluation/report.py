@@ -4,13 +4,14 @@ from __future__ import annotations
 import numpy as np
 
 from c2ftp.metrics.trajectory import constant_velocity, deterministic_report, min_ade_fde, rmse_by_horizon
+from c2ftp_runtime.featurize import DEFAULT_SPEC
 
 PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0.32/0.92/1.62/2.44/3.45 m; "
               "refined minADE / minFDE (K = 20) averaged over the horizon 0.79 / 1.09 m, at 5 s 1.45 / 1.36 m")
 
 
 def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k: int, vlstm=None,
-                 vlstm_note: str | None = None, grid=None, dt_s: float = 0.2) -> dict:
+                 vlstm_note: str | None = None, grid=None, dt_s: float = DEFAULT_SPEC.dt_s) -> dict:
     """fut [N,25,2]; refined, coarse_samples [N,K,25,2]; coarse_mean [N,25,2]; hist [N,16,2];
     grid: (GridSpec, selection table or None) of the kinematic-grid baseline."""
     from c2ftp.metrics.kinematic_grid import GridSpec, kinematic_grid, miss_rate

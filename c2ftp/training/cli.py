@@ -2,12 +2,11 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
-
-from dataclasses import replace
 
 from c2ftp.config import check_model_config, get_preset, parse_model_overrides, with_overrides
 from c2ftp.data.batches import Batch, load_split
