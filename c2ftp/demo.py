@@ -94,12 +94,14 @@ def run_predict(a) -> None:
             out = p.predict(z["hist"], z["nbrs"], z["nbrs_mask"])
     elif path.suffix == ".csv":
         t = read_track_csv(path)
-        tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane)
+        lane = None if np.all(t.lane < 0) else t.lane
+        tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, lane, heading_rad=t.heading_rad)
         out = tp.prediction
-        extra = {"vehicle_id": tp.vehicle_ids, "origin_xy": tp.origin_xy}
+        extra = {"vehicle_id": tp.vehicle_ids, "origin_xy": tp.origin_xy, "forward_xy": tp.forward_xy,
+                 "trajectories_xy": tp.trajectories_xy}
     else:
         raise InputError(f"{path}: suffix {path.suffix!r}; expected .npz (prepared samples) "
-                         "or .csv (tracks: vehicle_id,t_s,x_m,y_m,lane)")
+                         "or .csv (tracks: vehicle_id,t_s,x_m,y_m[,lane][,heading_rad])")
     write_prediction(Path(a.out), fmt, out, extra, p.spec.dt_s)
     print(f"wrote {a.out} ({fmt}): trajectories {list(out.trajectories.shape)} (m, target frame)", file=sys.stderr)
 
@@ -126,17 +128,24 @@ def write_prediction(path: Path, fmt: str, out, extra: dict, dt_s: float) -> Non
                  "trajectories_m": np.round(out.trajectories[i].astype(np.float64), 4).tolist()}
             if "origin_xy" in extra:
                 t["origin_xy_m"] = [float(v) for v in extra["origin_xy"][i]]
+                t["forward_xy"] = [float(v) for v in extra["forward_xy"][i]]
+                t["trajectories_xy_m"] = np.round(extra["trajectories_xy"][i], 4).tolist()
             targets.append(t)
-        data = json.dumps({"frame": "target frame: x right of travel, y along travel, metres",
+        data = json.dumps({"frame": "trajectories_m: target frame (x right of travel, y along travel, "
+                                    "origin at the target now), metres; trajectories_xy_m: the input's frame",
                            "dt_s": dt_s, "shape": "[targets][K][25 steps][x, y]", "targets": targets}).encode()
     elif fmt == "csv":
         key = "vehicle_id" if "vehicle_id" in extra else "target"
-        lines = [f"{key},sample,step,t_s,x_m,y_m"]
+        world = extra.get("trajectories_xy")
+        lines = [f"{key},sample,step,t_s,x_m,y_m" + (",x_input_m,y_input_m" if world is not None else "")]
         for i in range(b):
             for s_ in range(k):
                 for j in range(tf):
                     x, y = out.trajectories[i, s_, j]
-                    lines.append(f"{int(ids[i])},{s_},{j + 1},{dt_s * (j + 1):.2f},{x:.4f},{y:.4f}")
+                    row = f"{int(ids[i])},{s_},{j + 1},{dt_s * (j + 1):.2f},{x:.4f},{y:.4f}"
+                    if world is not None:
+                        row += f",{world[i, s_, j, 0]:.4f},{world[i, s_, j, 1]:.4f}"
+                    lines.append(row)
         data = ("\n".join(lines) + "\n").encode()
     else:
         raise ValueError(f"format {fmt!r}; expected npz, json or csv")

@@ -10,6 +10,7 @@ import os
 import numpy as np
 
 from . import featurize as _np_feat
+from . import frames as _frames
 from . import philox as _np_philox
 from . import sampling as _np_sampling
 from . import slots as _np_slots
@@ -69,15 +70,25 @@ def dense_to_slots(nbrs: np.ndarray, nbrs_mask: np.ndarray):
     return _np_slots.Slots(nbrs=out, cell=cell, mask=mask)
 
 
-def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec=_np_feat.DEFAULT_SPEC, tol_s: float = 1e-3):
+def featurize_scene(vehicle_id, t_s, x_m, y_m, lane=None, spec=_np_feat.DEFAULT_SPEC, tol_s: float = 1e-3,
+                    heading_rad=None):
     """(vehicle_ids [A], SceneFeatures) of every vehicle with a full history at the latest time."""
     if _native is None:
-        return _np_feat.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec, tol_s)
+        return _np_feat.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec, tol_s, heading_rad)
+    n = np.asarray(vehicle_id).shape[0] if np.asarray(vehicle_id).ndim == 1 else 0
+    lane = np.full(n, -1, np.int64) if lane is None else np.asarray(lane, np.int64)
+    heading = np.full(n, np.nan) if heading_rad is None else np.asarray(heading_rad, np.float64)
+    if heading.ndim == 1 and np.any(np.isinf(heading)):
+        bad = int(np.flatnonzero(np.isinf(heading))[0])
+        raise InputError(f"heading_rad[{bad}] = {heading[bad]} is not finite (NaN means: no heading)")
+    fx, fy = _frames.forward_from_heading(heading)
     try:
-        ids, hist, nbrs, mask = _native.featurize_scene(
+        ids, hist, nbrs, mask, origin, forward = _native.featurize_scene(
             np.asarray(vehicle_id, np.int64), np.asarray(t_s, np.float64), np.asarray(x_m, np.float64),
-            np.asarray(y_m, np.float64), np.asarray(lane, np.int64), spec.dt_s, spec.num_hist_steps,
-            spec.grid_rows, spec.grid_cols, spec.cell_m, tol_s)
+            np.asarray(y_m, np.float64), lane, np.atleast_1d(fx), np.atleast_1d(fy), spec.dt_s,
+            spec.num_hist_steps, spec.grid_rows, spec.grid_cols, spec.cell_m, spec.lane_width_m,
+            spec.heading_window_steps, spec.min_motion_m, float(np.cos(np.deg2rad(spec.max_heading_diff_deg))),
+            tol_s)
     except ValueError as e:
         raise InputError(str(e)) from None
-    return ids, _np_feat.SceneFeatures(hist=hist, nbrs=nbrs, nbrs_mask=mask)
+    return ids, _np_feat.SceneFeatures(hist=hist, nbrs=nbrs, nbrs_mask=mask, origin_xy=origin, forward_xy=forward)

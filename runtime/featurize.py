@@ -3,9 +3,16 @@
 This is the single implementation of the featurizer rules. The training-side data
 pipeline (``c2ftp.data``) and the runtime's ``Predictor.predict_tracks`` both call it.
 
-Frame conventions (DESIGN.md §1): x is lateral (m, growing to the right of travel), y is
-longitudinal (m, growing along travel), lanes ascend to the right. Every position is
-expressed relative to the target's position at the prediction time t.
+Frames (frames.py, docs/FRAMES.md): tracks come in any planar frame (metres). Each target
+gets its own frame at the prediction time t: origin at its position, y along its direction
+of travel (the row's heading when given, else its own motion), x to the right of travel.
+Every position of its sample (history, neighbours, future) is expressed in that frame.
+
+Lane columns: when the target's and the neighbour's rows both carry a lane id (>= 0, lanes
+ascending to the right), the column is the lane difference; otherwise it is the lateral
+offset in the target's frame in lane widths, rounded half up. A neighbour whose direction
+of travel is known and differs from the target's by more than ``max_heading_diff_deg`` is
+oncoming or crossing traffic and never enters the grid.
 
 Grid: 13 longitudinal cells of ``cell_m`` by 3 lane columns (left, own, right); cell
 ``col * grid_rows + row`` with ``row = floor((dy + half_range_m) / cell_m + 0.5)``
@@ -18,6 +25,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .errors import InputError
+from .frames import forward_from_heading, motion_forward, to_frame
 
 
 @dataclass(frozen=True)
@@ -30,10 +38,18 @@ class FeatureSpec:
     grid_rows: int = 13
     grid_cols: int = 3
     cell_m: float = 4.572  # 15 ft
+    lane_width_m: float = 3.7  # lateral columns when a row has no lane id
+    heading_window_s: float = 1.0  # motion heading over the last second ...
+    min_motion_m: float = 1.0  # ... when the target moved at least this far
+    max_heading_diff_deg: float = 60.0  # neighbours driving more than this apart are left out
 
     @property
     def half_range_m(self) -> float:
         return self.cell_m * (self.grid_rows - 1) / 2.0
+
+    @property
+    def heading_window_steps(self) -> int:
+        return max(1, int(round(self.heading_window_s / self.dt_s)))
 
     @property
     def num_cells(self) -> int:
@@ -63,6 +79,8 @@ class GridTracks:
     """One recording's tracks resampled on the dt grid, as a dense [V, S] table.
 
     ``row[v, s]`` is the index into the flat arrays of vehicle v at step s (-1: absent).
+    ``fwd_x, fwd_y`` are the rows' directions of travel from a given heading (NaN: none);
+    ``lane`` < 0 means no lane id.
     """
 
     vehicle_ids: np.ndarray  # [V] int64
@@ -71,6 +89,8 @@ class GridTracks:
     x: np.ndarray  # [N] float64
     y: np.ndarray  # [N] float64
     lane: np.ndarray  # [N] int64
+    fwd_x: np.ndarray  # [N] float64
+    fwd_y: np.ndarray  # [N] float64
 
     @property
     def present(self) -> np.ndarray:
@@ -85,18 +105,20 @@ def on_grid(t_s: np.ndarray, dt_s: float, tol_s: float = 1e-3) -> tuple[np.ndarr
 
 
 def grid_tracks(vehicle_id: np.ndarray, step: np.ndarray, x: np.ndarray, y: np.ndarray,
-                lane: np.ndarray) -> GridTracks:
+                lane: np.ndarray | None = None, heading_rad: np.ndarray | None = None) -> GridTracks:
     """Dense [V, S] index of one recording's rows (already on the grid, any order).
 
+    ``lane`` None: no lane ids; ``heading_rad`` None (or NaN rows): directions from motion.
     Raises InputError when a vehicle has two rows at one step or a value is not finite.
     """
     vehicle_id = np.asarray(vehicle_id, dtype=np.int64)
     step = np.asarray(step, dtype=np.int64)
     x = np.asarray(x, dtype=np.float64)
     y = np.asarray(y, dtype=np.float64)
-    lane = np.asarray(lane, dtype=np.int64)
     n = vehicle_id.shape[0]
-    for name, arr in (("step", step), ("x", x), ("y", y), ("lane", lane)):
+    lane = np.full(n, -1, np.int64) if lane is None else np.asarray(lane, dtype=np.int64)
+    heading = np.full(n, np.nan) if heading_rad is None else np.asarray(heading_rad, dtype=np.float64)
+    for name, arr in (("step", step), ("x", x), ("y", y), ("lane", lane), ("heading_rad", heading)):
         if arr.shape != (n,):
             raise InputError(f"{name} has shape {arr.shape}, expected ({n},) like vehicle_id")
     for name, arr in (("x", x), ("y", y)):
@@ -114,8 +136,12 @@ def grid_tracks(vehicle_id: np.ndarray, step: np.ndarray, x: np.ndarray, y: np.n
         dup = np.flatnonzero(np.bincount(flat) > 1)[0]
         raise InputError(f"vehicle {vids[dup // num_steps]} has two rows at step "
                          f"{dup % num_steps + step0}: expected one row per vehicle and time")
+    if np.any(np.isinf(heading)):
+        bad = int(np.flatnonzero(np.isinf(heading))[0])
+        raise InputError(f"heading_rad[{bad}] = {heading[bad]} is not finite (NaN means: no heading)")
     row.reshape(-1)[flat] = np.arange(n)
-    return GridTracks(vehicle_ids=vids, step0=step0, row=row, x=x, y=y, lane=lane)
+    fx, fy = forward_from_heading(heading)
+    return GridTracks(vehicle_ids=vids, step0=step0, row=row, x=x, y=y, lane=lane, fwd_x=fx, fwd_y=fy)
 
 
 def window_complete(present: np.ndarray, before: int, after: int) -> np.ndarray:
@@ -139,6 +165,19 @@ class SceneFeatures:
     hist: np.ndarray  # [A, num_hist_steps, 2] float32, m, target frame
     nbrs: np.ndarray  # [A, num_cells, num_hist_steps, 2] float32, zero where absent
     nbrs_mask: np.ndarray  # [A, num_cells] bool
+    origin_xy: np.ndarray  # [A, 2] float64, m: each target's position now, caller's frame
+    forward_xy: np.ndarray  # [A, 2] float64: its unit direction of travel, caller's frame
+
+
+def forward_of(g: GridTracks, v: np.ndarray, s: np.ndarray, spec: FeatureSpec):
+    """Direction of travel of (vehicle, column) pairs (frames.py rule 2): the row's heading
+    when given, else its motion. Returns (f_x, f_y, known) [P]."""
+    r = g.row[v, s]
+    fx, fy, known = motion_forward(g.x, g.y, g.row, v, s, spec.heading_window_steps,
+                                   spec.num_hist_steps - 1, spec.min_motion_m)
+    given = np.isfinite(g.fwd_x[r])
+    fx[given], fy[given] = g.fwd_x[r][given], g.fwd_y[r][given]
+    return fx, fy, known | given
 
 
 def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
@@ -147,7 +186,7 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
 
     Every anchor must have the full history (checked). A neighbour occupies a cell only if
     it has the full history too; when two vehicles fall in one cell the one closest to the
-    cell centre is kept.
+    cell centre is kept, ties by the lower vehicle id.
     """
     anchor_v = np.asarray(anchor_v, dtype=np.int64)
     anchor_s = np.asarray(anchor_s, dtype=np.int64)
@@ -159,9 +198,11 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
     a = anchor_v.shape[0]
     offs = np.arange(-(th - 1), 1)
     ref_row = g.row[anchor_v, anchor_s]
-    ref_x, ref_y = g.x[ref_row], g.y[ref_row]
+    ox, oy = g.x[ref_row], g.y[ref_row]
+    fx, fy, _ = forward_of(g, anchor_v, anchor_s, spec)
     hrows = g.row[anchor_v[:, None], anchor_s[:, None] + offs[None, :]]  # [A, th]
-    hist = np.stack([g.x[hrows] - ref_x[:, None], g.y[hrows] - ref_y[:, None]], axis=-1)
+    hx, hy = to_frame(ox[:, None], oy[:, None], fx[:, None], fy[:, None], g.x[hrows], g.y[hrows])
+    hist = np.stack([hx, hy], axis=-1)
 
     nbrs = np.zeros((a, spec.num_cells, th, 2), dtype=np.float32)
     mask = np.zeros((a, spec.num_cells), dtype=bool)
@@ -170,10 +211,13 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
     cand_v, cand_s = np.nonzero(has_hist)
     order = np.argsort(cand_s, kind="stable")
     cand_v, cand_s = cand_v[order], cand_s[order]
+    cfx, cfy, cknown = forward_of(g, cand_v, cand_s, spec)
     start = np.searchsorted(cand_s, anchor_s, side="left")
     stop = np.searchsorted(cand_s, anchor_s, side="right")
     counts = stop - start
     ref_lane = g.lane[ref_row]
+    side = spec.grid_cols // 2
+    min_cos = np.cos(np.deg2rad(spec.max_heading_diff_deg))
     for c0 in range(0, a, chunk):
         c1 = min(a, c0 + chunk)
         cnt = counts[c0:c1]
@@ -182,14 +226,16 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
         pc = first + np.arange(pa.shape[0])  # candidate index of each pair
         pv = cand_v[pc]
         prow = g.row[pv, anchor_s[pa]]
-        dlane = g.lane[prow] - ref_lane[pa]
-        dy = g.y[prow] - ref_y[pa]
-        keep = (pv != anchor_v[pa]) & (np.abs(dlane) <= spec.grid_cols // 2) & \
-               (np.abs(dy) < spec.half_range_m)
-        pa, pv, dlane, dy = pa[keep], pv[keep], dlane[keep], dy[keep]
-        rowpos = (dy + spec.half_range_m) / spec.cell_m
+        lx, ly = to_frame(ox[pa], oy[pa], fx[pa], fy[pa], g.x[prow], g.y[prow])
+        lanes = (g.lane[prow] >= 0) & (ref_lane[pa] >= 0)
+        dcol = np.where(lanes, g.lane[prow] - ref_lane[pa],
+                        np.floor(lx / spec.lane_width_m + 0.5).astype(np.int64))
+        same_way = ~cknown[pc] | (fx[pa] * cfx[pc] + fy[pa] * cfy[pc] >= min_cos)
+        keep = (pv != anchor_v[pa]) & (np.abs(dcol) <= side) & (np.abs(ly) < spec.half_range_m) & same_way
+        pa, pv, dcol, ly = pa[keep], pv[keep], dcol[keep], ly[keep]
+        rowpos = (ly + spec.half_range_m) / spec.cell_m
         grow = np.floor(rowpos + 0.5).astype(np.int64)
-        cell = (dlane + spec.grid_cols // 2) * spec.grid_rows + grow
+        cell = (dcol + side) * spec.grid_rows + grow
         keep = cell != spec.target_cell
         pa, pv, cell, dist = pa[keep], pv[keep], cell[keep], np.abs(rowpos - grow)[keep]
         # one vehicle per (anchor, cell): the closest to the cell centre, ties by id
@@ -199,21 +245,30 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
         firsts[1:] = (pa[1:] != pa[:-1]) | (cell[1:] != cell[:-1])
         pa, pv, cell = pa[firsts], pv[firsts], cell[firsts]
         nrows = g.row[pv[:, None], anchor_s[pa][:, None] + offs[None, :]]
-        nbrs[pa, cell, :, 0] = g.x[nrows] - ref_x[pa][:, None]
-        nbrs[pa, cell, :, 1] = g.y[nrows] - ref_y[pa][:, None]
+        nx, ny = to_frame(ox[pa][:, None], oy[pa][:, None], fx[pa][:, None], fy[pa][:, None],
+                          g.x[nrows], g.y[nrows])
+        nbrs[pa, cell, :, 0] = nx
+        nbrs[pa, cell, :, 1] = ny
         mask[pa, cell] = True
-    return SceneFeatures(hist=hist.astype(np.float32), nbrs=nbrs, nbrs_mask=mask)
+    return SceneFeatures(hist=hist.astype(np.float32), nbrs=nbrs, nbrs_mask=mask,
+                         origin_xy=np.stack([ox, oy], axis=-1), forward_xy=np.stack([fx, fy], axis=-1))
 
 
-def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec: FeatureSpec = DEFAULT_SPEC,
-                    tol_s: float = 1e-3):
+def featurize_scene(vehicle_id, t_s, x_m, y_m, lane=None, spec: FeatureSpec = DEFAULT_SPEC,
+                    tol_s: float = 1e-3, heading_rad=None):
     """Raw tracks of one scene -> features of every vehicle with a full history at the
     latest time.
 
     Inputs are 1-D arrays of equal length (any order, any rate whose samples fall on the
-    dt grid counted back from the latest time). Returns ``(vehicle_ids [A], SceneFeatures)``.
+    dt grid counted back from the latest time), x/y in any planar frame (metres). ``lane``
+    (ids ascending to the right, < 0: none) and ``heading_rad`` (radians from +x, NaN: none)
+    are optional. Returns ``(vehicle_ids [A], SceneFeatures)``.
     """
-    arrays = {"vehicle_id": vehicle_id, "t_s": t_s, "x_m": x_m, "y_m": y_m, "lane": lane}
+    arrays = {"vehicle_id": vehicle_id, "t_s": t_s, "x_m": x_m, "y_m": y_m}
+    if lane is not None:
+        arrays["lane"] = lane
+    if heading_rad is not None:
+        arrays["heading_rad"] = heading_rad
     arrays = {k: np.asarray(v) for k, v in arrays.items()}
     n = arrays["vehicle_id"].shape
     for k, v in arrays.items():
@@ -238,8 +293,9 @@ def featurize_scene(vehicle_id, t_s, x_m, y_m, lane, spec: FeatureSpec = DEFAULT
     t_now = float(t.max())
     steps, keep = on_grid(t - t_now, spec.dt_s, tol_s)
     keep &= steps > -spec.num_hist_steps
+    opt = {k: (arrays[k][keep] if k in arrays else None) for k in ("lane", "heading_rad")}
     g = grid_tracks(arrays["vehicle_id"][keep], steps[keep], arrays["x_m"][keep],
-                    arrays["y_m"][keep], arrays["lane"][keep])
+                    arrays["y_m"][keep], opt["lane"], opt["heading_rad"])
     has_hist = window_complete(g.present, spec.num_hist_steps - 1, 0)
     last = g.row.shape[1] - 1
     anchor_v = np.flatnonzero(has_hist[:, last])

@@ -11,7 +11,10 @@ from .errors import BundleError
 # 1.1: neighbours enter the coarse and context graphs as slots (slot_nbrs, slot_cell,
 # slot_mask) and the manifest names the estimator kind; 1.0 bundles (dense 39-cell inputs)
 # still load.
-FORMAT_VERSION = "1.1"
+# 1.2: target frames from the lane direction or the target's own motion (docs/FRAMES.md);
+# the feature spec adds lane_width_m, heading_window_s, min_motion_m, max_heading_diff_deg
+# (older bundles get their defaults).
+FORMAT_VERSION = "1.2"
 MANIFEST_FILE = "manifest.json"
 GRAPH_FILES = {"coarse": "coarse.onnx", "context": "context.onnx", "estimator": "estimator.onnx"}
 REQUIRED_KEYS = ("format_version", "preset", "graphs", "feature_spec", "diffusion", "scale", "units")

@@ -12,8 +12,9 @@ Bounds, in the target frame at dt = 0.2 s (the bundle's feature spec):
   a cell, |dx| at most MAX_NBR_DX_M): neighbours not in the target's frame, or feet;
 - over a call with at least MIN_ADJACENT neighbours in the adjacent lanes, their median
   |dx| at most MAX_MEDIAN_ADJACENT_DX_M (a lane is ~3.7 m; 12 ft reads as 12): feet.
-Raw tracks (``check_tracks``): no vehicle faster than MAX_SPEED_MPS between its rows, and the
-lane width implied by x and the lane ids at most MAX_LANE_WIDTH_M.
+Raw tracks (``check_tracks``): no vehicle faster than MAX_SPEED_MPS between its rows, and
+(where rows carry lane ids) the lane width implied by the lateral offsets in the targets'
+frames and the lane differences (median |x'| / |lane difference|) at most MAX_LANE_WIDTH_M.
 Real NGSIM and CommonRoad histories pass (tests run them on the shared data).
 """
 from __future__ import annotations
@@ -90,8 +91,10 @@ def check_inputs(hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray, spec
 
 
 def check_tracks(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray,
-                 lane: np.ndarray) -> None:
-    """Raw tracks (1-D arrays, validated): speed between a vehicle's rows and lane width."""
+                 lane: np.ndarray | None = None, origin_xy: np.ndarray | None = None,
+                 forward_xy: np.ndarray | None = None, target_lane: np.ndarray | None = None) -> None:
+    """Raw tracks (1-D arrays, validated): speed between a vehicle's rows and, given the
+    targets' frames (origin_xy, forward_xy [A, 2]) and lanes (target_lane [A]), the lane width."""
     order = np.lexsort((t_s, vehicle_id))
     v, t, x, y = vehicle_id[order], t_s[order], x_m[order], y_m[order]
     same = (v[1:] == v[:-1]) & (t[1:] > t[:-1])
@@ -104,11 +107,20 @@ def check_tracks(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarray, y_m: 
                              f"{MAX_SPEED_MPS:.0f} m/s; likely cause: feet instead of metres, or t_s not in "
                              "seconds (plausibility=False skips this check)")
     now = np.abs(t_s - t_s.max()) < 1e-3
-    lanes = np.unique(lane[now])
-    if lanes.size >= 2:
-        centre = np.array([np.median(x_m[now & (lane == ln)]) for ln in lanes])
-        width = float(np.median(np.abs(np.diff(centre)) / np.diff(lanes)))
-        if width > MAX_LANE_WIDTH_M:
-            raise InputError(f"tracks: x and the lane ids imply lanes {width:.1f} m wide; expected about 3.7 m (at "
-                             f"most {MAX_LANE_WIDTH_M:.0f} m); likely cause: feet instead of metres "
-                             "(plausibility=False skips this check)")
+    if origin_xy is None or lane is None or target_lane is None or not origin_xy.size:
+        return
+    have = now & (lane >= 0)
+    if have.sum() < 2:
+        return
+    o, f, la = origin_xy, forward_xy, target_lane
+    # each target (origin o, lane la) against every row now: its lateral offset x' in the frame
+    lx = (x_m[have][None, :] - o[:, :1]) * f[:, 1:] - (y_m[have][None, :] - o[:, 1:]) * f[:, :1]
+    dl = lane[have][None, :] - la[:, None]
+    use = (la[:, None] >= 0) & (dl != 0)
+    if use.sum() < 2:
+        return
+    width = float(np.median(np.abs(lx[use]) / np.abs(dl[use])))
+    if width > MAX_LANE_WIDTH_M:
+        raise InputError(f"tracks: the lateral offsets and the lane ids imply lanes {width:.1f} m wide; expected "
+                         f"about 3.7 m (at most {MAX_LANE_WIDTH_M:.0f} m); likely cause: feet instead of metres "
+                         "(plausibility=False skips this check)")

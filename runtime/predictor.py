@@ -12,6 +12,7 @@ from .featurize import FeatureSpec
 from .manifest import graph_path, load_manifest
 from .sampling import trajectory_noise
 from .scheduler import Scheduler
+from .frames import from_frame
 from .plausibility import check_inputs, check_tracks
 from .session import Session, check_providers
 
@@ -42,10 +43,30 @@ class Prediction:
 
 @dataclass
 class TrackPrediction:
+    """Predictions of a scene's vehicles: ``prediction`` in each target's frame, and the
+    same trajectories in the caller's frame through ``to_caller`` / ``trajectories_xy``."""
+
     vehicle_ids: np.ndarray  # [B] the vehicles predicted (those with a full history)
     prediction: Prediction
     hist: np.ndarray  # [B, 16, 2] the featurized inputs, target frame
-    origin_xy: np.ndarray  # [B, 2] each target's current position in the scene frame
+    origin_xy: np.ndarray  # [B, 2] float64, each target's position now, caller's frame
+    forward_xy: np.ndarray  # [B, 2] float64, its unit direction of travel, caller's frame
+
+    def to_caller(self, points: np.ndarray) -> np.ndarray:
+        """Target-frame points [B, ..., 2] -> the caller's frame (float64)."""
+        pts = np.asarray(points, dtype=np.float64)
+        if pts.ndim < 2 or pts.shape[0] != self.origin_xy.shape[0] or pts.shape[-1] != 2:
+            raise InputError(f"points have shape {pts.shape}; expected [{self.origin_xy.shape[0]}, ..., 2]")
+        shape = (pts.shape[0],) + (1,) * (pts.ndim - 2)
+        o = self.origin_xy.reshape(shape + (2,))
+        f = self.forward_xy.reshape(shape + (2,))
+        x, y = from_frame(o[..., 0], o[..., 1], f[..., 0], f[..., 1], pts[..., 0], pts[..., 1])
+        return np.stack([x, y], axis=-1)
+
+    @property
+    def trajectories_xy(self) -> np.ndarray:
+        """[B, K, 25, 2] float64, m: the refined trajectories in the caller's frame."""
+        return self.to_caller(self.prediction.trajectories)
 
 
 class Predictor:
@@ -184,14 +205,18 @@ class Predictor:
         return Prediction(trajectories=y, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),
                           coarse_samples=samples)
 
-    def predict_tracks(self, vehicle_id, t_s, x_m, y_m, lane, seed: int | None = None) -> TrackPrediction:
-        """Raw tracks of a scene (1-D arrays, metres, seconds; lanes ascending to the right;
-        at least the last 3 s) -> predictions for every vehicle with a full history at the
-        latest time, by the data pipeline's featurizer rules."""
-        ids, f = bk.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, self.spec)
-        if self.plausibility:
-            check_tracks(*(np.asarray(a, dtype=np.float64 if k in "txy" else np.int64)
-                           for k, a in zip("vtxyl", (vehicle_id, t_s, x_m, y_m, lane))))
+    def predict_tracks(self, vehicle_id, t_s, x_m, y_m, lane=None, seed: int | None = None,
+                       heading_rad=None) -> TrackPrediction:
+        """Raw tracks of a scene -> predictions for every vehicle with a full history at the
+        latest time, by the data pipeline's featurizer rules (docs/FRAMES.md).
+
+        1-D arrays of equal length: seconds, metres in any planar frame (world, map or ego),
+        at least the last 3 s. Optional per row: ``lane`` (ids ascending to the right of
+        travel, < 0: none) and ``heading_rad`` (direction of travel, radians counter-clockwise
+        from +x, e.g. the lane direction from a map; NaN: none, from the vehicle's motion).
+        The result holds the trajectories in each target's frame and in the caller's frame.
+        """
+        ids, f = bk.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, self.spec, heading_rad=heading_rad)
         if ids.size == 0:
             vid = np.asarray(vehicle_id, dtype=np.int64)
             t = np.asarray(t_s, dtype=np.float64)
@@ -201,12 +226,16 @@ class Predictor:
             raise InputError(f"no vehicle has the full {self.spec.num_hist_steps}-step history "
                              f"at dt {self.spec.dt_s} s ending at the latest time{typical} (expected "
                              f"{self.spec.dt_s} s or finer, t_s in seconds)")
-        vid = np.asarray(vehicle_id)
-        t = np.asarray(t_s, dtype=np.float64)
-        now = t.max()
-        origin = np.zeros((ids.size, 2))
-        for i, v in enumerate(ids):
-            r = np.flatnonzero((vid == v) & (np.abs(t - now) < 1e-3))[0]
-            origin[i] = (float(np.asarray(x_m)[r]), float(np.asarray(y_m)[r]))
+        if self.plausibility:
+            vid = np.asarray(vehicle_id, dtype=np.int64)
+            t = np.asarray(t_s, dtype=np.float64)
+            lanes = None if lane is None else np.asarray(lane, dtype=np.int64)
+            target_lane = None
+            if lanes is not None:
+                now = np.abs(t - t.max()) < 1e-3
+                target_lane = np.array([lanes[now & (vid == v)][0] for v in ids])
+            check_tracks(vid, t, np.asarray(x_m, np.float64), np.asarray(y_m, np.float64), lanes,
+                         f.origin_xy, f.forward_xy, target_lane)
         p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed)
-        return TrackPrediction(vehicle_ids=ids, prediction=p, hist=f.hist, origin_xy=origin)
+        return TrackPrediction(vehicle_ids=ids, prediction=p, hist=f.hist, origin_xy=f.origin_xy,
+                               forward_xy=f.forward_xy)

@@ -38,14 +38,36 @@ def random_scene(seed, n_veh=100, secs=4.0):
     return [c[order] for c in cols]
 
 
+def both(*args, **kw):
+    """(numpy, native) featurizations of one scene."""
+    from c2ftp_runtime import backends as bk
+    if bk.backend() != "native":
+        pytest.skip("native backend disabled")
+    return npf.featurize_scene(*args, **kw), bk.featurize_scene(*args, **kw)
+
+
+def assert_same(a, b, min_targets=10):
+    (ids_n, f_n), (ids_c, f_c) = a, b
+    assert ids_n.size >= min_targets and np.array_equal(ids_n, ids_c)
+    for k in ("hist", "nbrs", "nbrs_mask", "origin_xy", "forward_xy"):
+        assert np.array_equal(getattr(f_n, k), getattr(f_c, k)), k
+
+
+def rotated(x, y, angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return 100.0 + c * x - s * y, -50.0 + s * x + c * y
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_featurization_exact_on_random_scenes(seed):
     vid, t, x, y, lane = random_scene(seed)
-    ids_n, f_n = npf.featurize_scene(vid, t, x, y, lane)
-    ids_c, hist, nbrs, mask = native.featurize_scene(vid, t, x, y, lane, 0.2, 16, 13, 3, 4.572, 1e-3)
-    assert ids_n.size > 10 and np.array_equal(ids_n, ids_c)
-    assert np.array_equal(f_n.hist, hist) and np.array_equal(f_n.nbrs, nbrs)
-    assert np.array_equal(f_n.nbrs_mask, mask) and mask.sum() > 0
+    assert_same(*both(vid, t, x, y, lane))
+    assert both(vid, t, x, y, lane)[0][1].nbrs_mask.sum() > 50
+    # a world frame: no lanes (lateral columns), no headings (motion), some headings given
+    wx, wy = rotated(x, y, 0.3 + seed)
+    assert_same(*both(vid, t, wx, wy))
+    heading = np.where(np.arange(vid.size) % 3 == 0, np.pi / 2 + 0.3 + seed, np.nan)
+    assert_same(*both(vid, t, wx, wy, np.where(lane % 2 == 0, lane, -1), heading_rad=heading))
 
 
 def test_featurization_exact_on_real_scene():
@@ -54,10 +76,8 @@ def test_featurization_exact_on_real_scene():
     for now in (200.0, 400.0, 600.0):
         sel = (tr.t_s <= now + 1e-6) & (tr.t_s > now - 3.5)
         args = (tr.vehicle_id[sel], tr.t_s[sel], tr.x_m[sel], tr.y_m[sel], tr.lane[sel])
-        ids_n, f_n = npf.featurize_scene(*args)
-        ids_c, hist, nbrs, mask = native.featurize_scene(*args, 0.2, 16, 13, 3, 4.572, 1e-3)
-        assert np.array_equal(ids_n, ids_c) and np.array_equal(f_n.nbrs, nbrs) and np.array_equal(f_n.hist, hist)
-        assert np.array_equal(f_n.nbrs_mask, mask)
+        assert_same(*both(*args), min_targets=1)
+        assert_same(*both(*args, heading_rad=np.full(sel.sum(), np.pi / 2)), min_targets=1)
 
 
 def test_philox_known_answer_and_same_samples():

@@ -147,14 +147,19 @@ def test_real_metric_set(tmp_path):
         assert set(np.unique(z["lat"])) <= {0, 1, 2}
 
 
-def test_real_commonroad_along_road(tmp_path):
+def test_real_commonroad_lane_headings_follow_the_traffic(tmp_path):
+    """Scene-frame positions; each row's lane heading points the way the vehicle moves."""
     from c2ftp.data.commonroad import read_commonroad
     files = sorted(need(COMMONROAD_DIR).glob("*.xml"))
     for f in files[:4]:
         t = read_commonroad(f)
-        same = t.vehicle_id[1:] == t.vehicle_id[:-1]
-        dy, dx = np.diff(t.y_m)[same], np.diff(t.x_m)[same]
-        assert dy.mean() > 0.3 and np.abs(dx).mean() < 0.1 * dy.mean(), "y runs along travel"
+        same = (t.vehicle_id[1:] == t.vehicle_id[:-1])
+        dx, dy = np.diff(t.x_m)[same], np.diff(t.y_m)[same]
+        step = np.hypot(dx, dy)
+        moving = step > 0.5  # > 2.5 m/s at 5 Hz
+        h = t.heading_rad[:-1][same][moving]
+        cos = (dx[moving] * np.cos(h) + dy[moving] * np.sin(h)) / step[moving]
+        assert moving.sum() > 500 and np.median(cos) > 0.99 and np.mean(cos > 0.9) > 0.98
         assert 1 <= t.lane.min() and t.lane.max() <= 8
     rc = main(["prepare", "--source", "commonroad", *map(str, files), "--out", str(tmp_path / "c"), "--quiet"])
     assert rc == 0

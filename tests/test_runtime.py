@@ -37,7 +37,9 @@ def test_parity_torch_vs_onnxruntime_within_1e4(tiny_bundle, metric_samples):
 def test_manifest_contents(tiny_bundle):
     _, bundle = tiny_bundle
     m = load_manifest(bundle)
-    assert m["format_version"] == "1.1"
+    assert m["format_version"] == "1.2"
+    for key in ("lane_width_m", "heading_window_s", "min_motion_m", "max_heading_diff_deg"):
+        assert key in m["feature_spec"]  # the frame rule travels with the bundle
     assert m["estimator_kind"] == "mlp" and m["social_pooling"] == "sparse"
     assert m["neighbour_encoding"]["kind"] == "slots"
     assert [i["name"] for i in m["graphs"]["coarse"]["inputs"]] == ["hist", "slot_nbrs", "slot_cell", "slot_mask"]

@@ -1,11 +1,19 @@
-"""CommonRoad XML scenes (2020a) -> track table in the along-road frame.
+"""CommonRoad XML scenes (2020a) -> track table in the scene's own planar frame.
 
-A small ElementTree reader (no commonroad-io needed). The road direction is the
-length-weighted mean direction of the lanelet centre lines (from first to last point,
-which is the driving direction); positions are rotated so that y grows along it and x to
-its right. A lanelet's lane number is 1 + the number of ``adjacentLeft`` (same direction)
-hops to the leftmost lanelet; a vehicle's lane is that of the lanelet containing it (the
-nearest centre line when it is in none). Each scene is its own recording.
+A small ElementTree reader (no commonroad-io needed). Positions stay in the scene's frame
+(each target's frame is built later, docs/FRAMES.md). Per row:
+
+- lanelet: the one containing the vehicle whose direction best matches the vehicle's
+  orientation (the nearest centre line when it is in none);
+- heading: the direction of that lanelet's centre line at the vehicle (its nearest
+  segment, first to last point is the driving direction) -- the lane direction the
+  target frames are built from;
+- lane: 1 + the number of same-direction ``adjacentLeft`` hops to the leftmost lanelet.
+  Lanelets without a same-direction neighbour (maps often leave adjacency out between
+  junctions) take the lane of their predecessor, else of their successor, so that a lane
+  keeps its number along the road. Oncoming lanes are told apart by direction, not number.
+
+Each scene is its own recording.
 """
 from __future__ import annotations
 
@@ -30,18 +38,28 @@ def _lanelets(root, path):
         lid = int(ll.get("id"))
         left = _points(ll.find("leftBound"), path)
         right = _points(ll.find("rightBound"), path)
-        adj_l = ll.find("adjacentLeft")
-        same_l = adj_l is not None and adj_l.get("drivingDir") == "same"
-        lanelets[lid] = {"left": left, "right": right,
-                         "adj_left": int(adj_l.get("ref")) if same_l else None}
+        adj = {}
+        for side in ("Left", "Right"):
+            e = ll.find(f"adjacent{side}")
+            same = e is not None and e.get("drivingDir") == "same"
+            adj[side] = int(e.get("ref")) if same else None
+        lanelets[lid] = {"left": left, "right": right, "adj_left": adj["Left"], "adj_right": adj["Right"],
+                         "succ": [int(e.get("ref")) for e in ll.findall("successor")],
+                         "pred": [int(e.get("ref")) for e in ll.findall("predecessor")]}
     if not lanelets:
         raise DataFormatError(f"{path}: no <lanelet> elements: expected a CommonRoad scene")
     return lanelets
 
 
 def _lane_numbers(lanelets) -> dict[int, int]:
+    """Lane number of every lanelet (module docstring): adjacency hops, then propagation."""
+    def known(lid):
+        ll = lanelets[lid]
+        return (ll["adj_left"] in lanelets) or (ll["adj_right"] in lanelets)
     out = {}
     for lid in lanelets:
+        if not known(lid):
+            continue
         hops, cur, seen = 0, lid, {lid}
         while lanelets[cur]["adj_left"] is not None and lanelets[cur]["adj_left"] in lanelets:
             cur = lanelets[cur]["adj_left"]
@@ -50,7 +68,37 @@ def _lane_numbers(lanelets) -> dict[int, int]:
             seen.add(cur)
             hops += 1
         out[lid] = hops + 1
-    return out
+    for key in ("pred", "succ"):  # predecessors first, then successors, to a fixed point
+        changed = True
+        while changed:
+            changed = False
+            for lid in sorted(lanelets):
+                if lid in out:
+                    continue
+                refs = sorted(out[r] for r in lanelets[lid][key] if r in out)
+                if refs:
+                    out[lid] = refs[0]
+                    changed = True
+    return {lid: out.get(lid, 1) for lid in lanelets}
+
+
+def _centre_tangents(ll) -> tuple[np.ndarray, np.ndarray]:
+    """Centre-line segment starts [M, 2] and unit directions [M, 2] of a lanelet."""
+    c = (ll["left"] + ll["right"]) / 2.0
+    seg = np.diff(c, axis=0)
+    n = np.linalg.norm(seg, axis=1)
+    ok = n > 0
+    return c[:-1][ok], seg[ok] / n[ok, None], n[ok]
+
+
+def _nearest_on(px, py, starts, dirs, lengths):
+    """Distance of points to a polyline and the direction of its nearest segment."""
+    rx = px[:, None] - starts[None, :, 0]
+    ry = py[:, None] - starts[None, :, 1]
+    along = np.clip(rx * dirs[None, :, 0] + ry * dirs[None, :, 1], 0.0, lengths[None, :])
+    dist = np.hypot(rx - along * dirs[None, :, 0], ry - along * dirs[None, :, 1])
+    j = np.argmin(dist, axis=1)
+    return dist[np.arange(px.shape[0]), j], dirs[j]
 
 
 def _inside(px, py, poly) -> np.ndarray:
@@ -62,17 +110,6 @@ def _inside(px, py, poly) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         xint = x0 + (py - y0) * (x1 - x0) / (y1 - y0)
     return np.count_nonzero(crosses & (px < xint), axis=1) % 2 == 1
-
-
-def road_direction(lanelets) -> np.ndarray:
-    d = np.zeros(2)
-    for ll in lanelets.values():
-        c = (ll["left"] + ll["right"]) / 2.0
-        d += c[-1] - c[0]
-    n = np.linalg.norm(d)
-    if n == 0:
-        raise DataFormatError("lanelet centre lines have no net direction")
-    return d / n
 
 
 def read_commonroad(path: Path) -> TrackTable:
@@ -89,10 +126,8 @@ def read_commonroad(path: Path) -> TrackTable:
     scene = root.get("benchmarkID") or path.stem
     lanelets = _lanelets(root, path)
     lane_no = _lane_numbers(lanelets)
-    d = road_direction(lanelets)
-    right = np.array([d[1], -d[0]])
 
-    vids, steps, xs, ys, lens, wids = [], [], [], [], [], []
+    vids, steps, xs, ys, lens, wids, oris = [], [], [], [], [], [], []
     for ob in root.findall("dynamicObstacle"):
         vid = int(ob.get("id"))
         rect = ob.find("shape/rectangle")
@@ -110,31 +145,52 @@ def read_commonroad(path: Path) -> TrackTable:
             vids.append(vid); steps.append(int(tstep))
             xs.append(float(p.findtext("x"))); ys.append(float(p.findtext("y")))
             lens.append(length); wids.append(width)
+            ori = st.findtext("orientation/exact")
+            oris.append(float(ori) if ori is not None else np.nan)
     if not vids:
         raise DataFormatError(f"{path}: no dynamic obstacles with states")
     vid = np.array(vids, dtype=np.int64)
     step = np.array(steps, dtype=np.int64)
     mx, my = np.array(xs), np.array(ys)
 
-    lane = np.zeros(vid.shape[0], dtype=np.int64)
-    best = np.full(vid.shape[0], np.inf)
+    ori = np.array(oris)
+    n = vid.shape[0]
+    # per row: the lanelet containing it whose direction best matches the orientation
+    # (any containing one when there is none), else the nearest centre line
+    score = np.full(n, -np.inf)
+    lane = np.zeros(n, dtype=np.int64)
+    hx = np.full(n, np.nan)
+    hy = np.full(n, np.nan)
+    best = np.full(n, np.inf)
+    geo = {lid: _centre_tangents(ll) for lid, ll in lanelets.items()}
     for lid, ll in lanelets.items():
+        starts, dirs, lengths = geo[lid]
+        if starts.shape[0] == 0:
+            continue
         poly = np.vstack([ll["left"], ll["right"][::-1]])
-        ins = _inside(mx, my, poly) & (lane == 0)
-        lane[ins] = lane_no[lid]
-    missing = lane == 0
-    if missing.any():
-        for lid, ll in lanelets.items():
-            c = (ll["left"] + ll["right"]) / 2.0
-            dist = np.min(np.hypot(mx[missing, None] - c[None, :, 0],
-                                   my[missing, None] - c[None, :, 1]), axis=1)
-            sub = np.flatnonzero(missing)
-            better = dist < best[sub]
-            best[sub[better]] = dist[better]
-            lane[sub[better]] = lane_no[lid]
+        ins = np.flatnonzero(_inside(mx, my, poly))
+        if ins.size:
+            _, d = _nearest_on(mx[ins], my[ins], starts, dirs, lengths)
+            sc = np.where(np.isfinite(ori[ins]), d[:, 0] * np.cos(ori[ins]) + d[:, 1] * np.sin(ori[ins]), 0.0)
+            better = sc > score[ins]
+            sel = ins[better]
+            score[sel], lane[sel] = sc[better], lane_no[lid]
+            hx[sel], hy[sel] = d[better, 0], d[better, 1]
+    missing = np.flatnonzero(lane == 0)
+    if missing.size:
+        for lid in lanelets:
+            starts, dirs, lengths = geo[lid]
+            if starts.shape[0] == 0:
+                continue
+            dist, d = _nearest_on(mx[missing], my[missing], starts, dirs, lengths)
+            better = dist < best[missing]
+            sel = missing[better]
+            best[sel], lane[sel] = dist[better], lane_no[lid]
+            hx[sel], hy[sel] = d[better, 0], d[better, 1]
+    heading = np.arctan2(hy, hx)
     order = np.lexsort((step, vid))
     t = step * dt
-    return TrackTable(recording=np.full(vid.shape[0], scene), vehicle_id=vid[order],
-                      t_s=t[order], x_m=(mx * right[0] + my * right[1])[order],
-                      y_m=(mx * d[0] + my * d[1])[order], lane=lane[order],
-                      length_m=np.array(lens)[order], width_m=np.array(wids)[order])
+    return TrackTable(recording=np.full(n, scene), vehicle_id=vid[order], t_s=t[order],
+                      x_m=mx[order], y_m=my[order], lane=lane[order],
+                      length_m=np.array(lens)[order], width_m=np.array(wids)[order],
+                      heading_rad=heading[order])

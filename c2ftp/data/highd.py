@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .tracks import (DataFormatError, TrackTable, check_monotonic, column_index,
+from .tracks import (ALONG_Y_RAD, DataFormatError, TrackTable, check_monotonic, column_index,
                      load_numeric, read_header)
 
 TRACK_COLUMNS = ["frame", "id", "x", "y", "width", "height", "laneId"]
@@ -70,4 +70,4 @@ def read_highd(path: Path) -> TrackTable:
         lane[up] = lo + hi - lane_id[up]
     rec = np.char.add(f"highd-{prefix}-dir", dirn.astype(str))
     return TrackTable(recording=rec, vehicle_id=vid, t_s=t, x_m=x_m, y_m=y_m, lane=lane,
-                      length_m=d[:, 4], width_m=d[:, 5])
+                      length_m=d[:, 4], width_m=d[:, 5], heading_rad=np.full(vid.shape[0], ALONG_Y_RAD))

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .tracks import (FEET_TO_M, DataFormatError, TrackTable, check_monotonic,
+from .tracks import (ALONG_Y_RAD, FEET_TO_M, DataFormatError, TrackTable, check_monotonic,
                      column_index, load_numeric, read_header)
 
 RAW_COLUMNS = ["Vehicle_ID", "Frame_ID", "Total_Frames", "Global_Time", "Local_X", "Local_Y",
@@ -30,7 +30,8 @@ def _table(path, recording, cols: dict) -> TrackTable:
     return TrackTable(recording=recording, vehicle_id=vid, t_s=t,
                       x_m=cols["Local_X"] * FEET_TO_M, y_m=cols["Local_Y"] * FEET_TO_M,
                       lane=cols["Lane_ID"].astype(np.int64),
-                      length_m=cols["v_Length"] * FEET_TO_M, width_m=cols["v_Width"] * FEET_TO_M)
+                      length_m=cols["v_Length"] * FEET_TO_M, width_m=cols["v_Width"] * FEET_TO_M,
+                      heading_rad=np.full(vid.shape[0], ALONG_Y_RAD))
 
 
 def read_ngsim_raw(path: Path) -> TrackTable:

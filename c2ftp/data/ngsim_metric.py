@@ -5,7 +5,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .tracks import TrackTable, check_monotonic, column_index, load_numeric, read_header
+from .tracks import ALONG_Y_RAD, TrackTable, check_monotonic, column_index, load_numeric, read_header
 
 COLUMNS = ["Vehicle_ID", "Frame_ID", "Global_Time", "local_x(m)", "local_y(m)"]
 LANE_WIDTH_M = 3.66  # 12 ft
@@ -29,4 +29,4 @@ def read_ngsim_metric(path: Path) -> TrackTable:
     period = np.round(d[:, 2] - 100.0 * d[:, 1]).astype(np.int64)
     rec = np.char.add("us101@", period.astype(str))
     return TrackTable(recording=rec, vehicle_id=vid, t_s=t, x_m=d[:, 3], y_m=d[:, 4],
-                      lane=lane_from_x(d[:, 3]))
+                      lane=lane_from_x(d[:, 3]), heading_rad=np.full(vid.shape[0], ALONG_Y_RAD))

@@ -7,6 +7,7 @@ import numpy as np
 
 from c2ftp_runtime.featurize import (DEFAULT_SPEC, FeatureSpec, featurize, grid_tracks,
                                      on_grid, window_complete)
+from c2ftp_runtime.frames import to_frame
 
 from .tracks import DataFormatError, TrackTable
 
@@ -55,8 +56,9 @@ class SampleSet:
             return SampleSet(**{k: z[k] for k in ARRAY_NAMES})
 
 
-def _labels(g, av, as_, spec: FeatureSpec):
-    """lat from the lane at t vs t±4 s (track end if sooner); lon from the speed ratio."""
+def _labels(g, av, as_, v_hist, v_fut, spec: FeatureSpec):
+    """lat from the lane at t vs t±4 s (track end if sooner); lon from the ratio of the
+    speeds along the target's direction of travel (future 5 s vs history 3 s)."""
     h = int(round(LANE_HORIZON_S / spec.dt_s))
     present = g.present
     v_n, s_n = present.shape
@@ -78,10 +80,6 @@ def _labels(g, av, as_, spec: FeatureSpec):
     lat[(lane_ub > lane_now) | (lane_now > lane_lb)] = LAT_RIGHT
     left = (lane_ub < lane_now) | (lane_now < lane_lb)
     lat[left & (lat == LAT_KEEP)] = LAT_LEFT
-    th, tf = spec.num_hist_steps - 1, spec.num_fut_steps
-    y_now = g.y[g.row[av, as_]]
-    v_hist = (y_now - g.y[g.row[av, as_ - th]]) / (th * spec.dt_s)
-    v_fut = (g.y[g.row[av, as_ + tf]] - y_now) / (tf * spec.dt_s)
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = v_fut / v_hist
     lon = np.where((v_hist > 0) & (ratio < BRAKING_RATIO), LON_BRAKING, LON_NORMAL).astype(np.int64)
@@ -89,17 +87,23 @@ def _labels(g, av, as_, spec: FeatureSpec):
 
 
 def build_recording(recording: str, vehicle_id, t_s, x_m, y_m, lane,
-                    spec: FeatureSpec = DEFAULT_SPEC) -> SampleSet:
-    """All samples of one recording: every (vehicle, step) with full history and future."""
+                    spec: FeatureSpec = DEFAULT_SPEC, heading_rad=None) -> SampleSet:
+    """All samples of one recording: every (vehicle, step) with full history and future,
+    each in its target's frame (runtime/frames.py)."""
     steps, keep = on_grid(np.asarray(t_s, np.float64), spec.dt_s)
-    g = grid_tracks(vehicle_id[keep], steps[keep], x_m[keep], y_m[keep], lane[keep])
+    g = grid_tracks(vehicle_id[keep], steps[keep], x_m[keep], y_m[keep], lane[keep],
+                    None if heading_rad is None else np.asarray(heading_rad)[keep])
     full = window_complete(g.present, spec.num_hist_steps - 1, spec.num_fut_steps)
     av, as_ = np.nonzero(full)
     feats = featurize(g, av, as_, spec)
-    ref = g.row[av, as_]
+    o, f = feats.origin_xy, feats.forward_xy
     frows = g.row[av[:, None], as_[:, None] + np.arange(1, spec.num_fut_steps + 1)[None, :]]
-    fut = np.stack([g.x[frows] - g.x[ref][:, None], g.y[frows] - g.y[ref][:, None]], axis=-1)
-    lat, lon = _labels(g, av, as_, spec)
+    fx, fy = to_frame(o[:, :1], o[:, 1:], f[:, :1], f[:, 1:], g.x[frows], g.y[frows])
+    fut = np.stack([fx, fy], axis=-1)
+    th, tf = spec.num_hist_steps - 1, spec.num_fut_steps
+    first = g.row[av, as_ - th]
+    _, hy0 = to_frame(o[:, 0], o[:, 1], f[:, 0], f[:, 1], g.x[first], g.y[first])
+    lat, lon = _labels(g, av, as_, -hy0 / (th * spec.dt_s), fy[:, -1] / (tf * spec.dt_s), spec)
     return SampleSet(hist=feats.hist, fut=fut.astype(np.float32), nbrs=feats.nbrs,
                      nbrs_mask=feats.nbrs_mask, lat=lat, lon=lon,
                      recording=np.full(av.shape[0], recording),
@@ -113,7 +117,8 @@ def build_samples(tracks: TrackTable, spec: FeatureSpec = DEFAULT_SPEC, progress
     for r in recs:
         m = tracks.recording == r
         out.append(build_recording(str(r), tracks.vehicle_id[m], tracks.t_s[m], tracks.x_m[m],
-                                   tracks.y_m[m], tracks.lane[m], spec))
+                                   tracks.y_m[m], tracks.lane[m], spec,
+                                   None if tracks.heading_rad is None else tracks.heading_rad[m]))
         if progress is not None:
             progress(1)
     return SampleSet.concat(out)

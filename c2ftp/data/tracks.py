@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 
 FEET_TO_M = 0.3048
+ALONG_Y_RAD = float(np.pi / 2)  # heading of traffic driving along +y (road-frame readers)
 
 
 class DataFormatError(ValueError):
@@ -15,16 +16,22 @@ class DataFormatError(ValueError):
 
 @dataclass
 class TrackTable:
-    """Columns of equal length. Units: seconds and metres; lanes ascend to the right."""
+    """Columns of equal length. Units: seconds, metres, radians; lanes ascend to the right.
+
+    x/y are in any planar frame (the road-frame readers: x lateral, y along travel, with
+    heading pi/2); ``heading_rad`` is each row's direction of travel from the map (radians
+    counter-clockwise from +x, NaN: none), None when the source has no map.
+    """
 
     recording: np.ndarray  # [N] str
     vehicle_id: np.ndarray  # [N] int64
     t_s: np.ndarray  # [N] float64
-    x_m: np.ndarray  # [N] float64, lateral
-    y_m: np.ndarray  # [N] float64, longitudinal along travel
-    lane: np.ndarray  # [N] int64
+    x_m: np.ndarray  # [N] float64
+    y_m: np.ndarray  # [N] float64
+    lane: np.ndarray  # [N] int64, < 0: none
     length_m: np.ndarray | None = None
     width_m: np.ndarray | None = None
+    heading_rad: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.vehicle_id.shape[0])
@@ -40,7 +47,7 @@ class TrackTable:
             return np.concatenate(cols)
         return TrackTable(**{k: cat(k) for k in
                              ("recording", "vehicle_id", "t_s", "x_m", "y_m", "lane",
-                              "length_m", "width_m")})
+                              "length_m", "width_m", "heading_rad")})
 
 
 def check_monotonic(path: Path, vehicle_id: np.ndarray, t_s: np.ndarray,

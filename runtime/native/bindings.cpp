@@ -21,18 +21,26 @@ static void need_1d(const py::array& a, const char* name, py::ssize_t n) {
 PYBIND11_MODULE(_native, m) {
   m.doc() = "C2F-TP Edge native core (featurization, Philox sampling, reverse update)";
   m.def("featurize_scene",
-        [](Arr<int64_t> vid, Arr<double> t, Arr<double> x, Arr<double> y, Arr<int64_t> lane, double dt_s,
-           int num_hist_steps, int grid_rows, int grid_cols, double cell_m, double tol_s) {
+        [](Arr<int64_t> vid, Arr<double> t, Arr<double> x, Arr<double> y, Arr<int64_t> lane,
+           Arr<double> fwd_x, Arr<double> fwd_y, double dt_s, int num_hist_steps, int grid_rows,
+           int grid_cols, double cell_m, double lane_width_m, int heading_window_steps,
+           double min_motion_m, double min_heading_cos, double tol_s) {
           const py::ssize_t n = vid.ndim() == 1 ? vid.shape(0) : -1;
           if (n < 0) throw std::invalid_argument("vehicle_id: expected a 1-D array");
           need_1d(t, "t_s", n); need_1d(x, "x_m", n); need_1d(y, "y_m", n); need_1d(lane, "lane", n);
+          need_1d(fwd_x, "fwd_x", n); need_1d(fwd_y, "fwd_y", n);
+          if (heading_window_steps < 1 || heading_window_steps > num_hist_steps - 1)
+            throw std::invalid_argument("heading_window_steps: expected 1 .. num_hist_steps - 1");
           FeatureSpec spec;
           spec.dt_s = dt_s; spec.num_hist_steps = num_hist_steps; spec.grid_rows = grid_rows;
-          spec.grid_cols = grid_cols; spec.cell_m = cell_m;
+          spec.grid_cols = grid_cols; spec.cell_m = cell_m; spec.lane_width_m = lane_width_m;
+          spec.heading_window_steps = heading_window_steps; spec.min_motion_m = min_motion_m;
+          spec.min_heading_cos = min_heading_cos;
           SceneFeatures f;
           {
             py::gil_scoped_release release;
-            f = featurize_scene(vid.data(), t.data(), x.data(), y.data(), lane.data(), n, spec, tol_s);
+            f = featurize_scene(vid.data(), t.data(), x.data(), y.data(), lane.data(), fwd_x.data(),
+                                fwd_y.data(), n, spec, tol_s);
           }
           const py::ssize_t a = static_cast<py::ssize_t>(f.vehicle_ids.size());
           const py::ssize_t th = num_hist_steps, c = spec.num_cells();
@@ -44,7 +52,11 @@ PYBIND11_MODULE(_native, m) {
           std::copy(f.nbrs.begin(), f.nbrs.end(), nbrs.mutable_data());
           py::array_t<bool> mask({a, c});
           std::copy(f.nbrs_mask.begin(), f.nbrs_mask.end(), mask.mutable_data());
-          return py::make_tuple(ids, hist, nbrs, mask);
+          Arr<double> origin({a, py::ssize_t(2)});
+          std::copy(f.origin_xy.begin(), f.origin_xy.end(), origin.mutable_data());
+          Arr<double> forward({a, py::ssize_t(2)});
+          std::copy(f.forward_xy.begin(), f.forward_xy.end(), forward.mutable_data());
+          return py::make_tuple(ids, hist, nbrs, mask, origin, forward);
         });
   m.def("pack_slots", [](Arr<float> nbrs, py::array_t<bool, py::array::c_style | py::array::forcecast> mask) {
     if (nbrs.ndim() != 4 || nbrs.shape(3) != 2) throw std::invalid_argument("nbrs: expected shape [B, C, T, 2]");

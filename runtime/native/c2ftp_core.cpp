@@ -18,7 +18,8 @@ std::string fmt_index(const char* name, int64_t i, double v) {
 }  // namespace
 
 SceneFeatures featurize_scene(const int64_t* vid, const double* t, const double* x, const double* y,
-                              const int64_t* lane, int64_t n, const FeatureSpec& spec, double tol_s) {
+                              const int64_t* lane, const double* fwd_x, const double* fwd_y, int64_t n,
+                              const FeatureSpec& spec, double tol_s) {
   if (n <= 0) throw std::invalid_argument("empty scene: expected at least one track row");
   for (int64_t i = 0; i < n; ++i) {
     if (!std::isfinite(t[i])) throw std::invalid_argument(fmt_index("t_s", i, t[i]));
@@ -85,17 +86,43 @@ SceneFeatures featurize_scene(const int64_t* vid, const double* t, const double*
   f.hist.assign(na * th * 2, 0.f);
   f.nbrs.assign(na * nc * th * 2, 0.f);
   f.nbrs_mask.assign(na * nc, 0);
+  f.origin_xy.assign(na * 2, 0.0);
+  f.forward_xy.assign(na * 2, 0.0);
   const double half = spec.half_range_m();
   const int side = spec.grid_cols / 2;
+  // direction of travel of every anchor (frames.py rule 2): heading, else motion
+  std::vector<double> fx(na, 0.0), fy(na, 1.0);
+  std::vector<uint8_t> known(na, 0);
+  for (int64_t a = 0; a < na; ++a) {
+    const int64_t v = anchors[a];
+    const int64_t r0 = row[v * ns + lastc];
+    if (std::isfinite(fwd_x[r0])) {
+      fx[a] = fwd_x[r0]; fy[a] = fwd_y[r0]; known[a] = 1;
+      continue;
+    }
+    for (int back : {spec.heading_window_steps, th - 1}) {
+      const int64_t r1 = row[v * ns + lastc - back];
+      const double dx = x[r0] - x[r1], dy = y[r0] - y[r1];
+      const double len = std::sqrt(dx * dx + dy * dy);
+      if (len >= spec.min_motion_m) {
+        fx[a] = dx / len; fy[a] = dy / len; known[a] = 1;
+        break;
+      }
+    }
+  }
   for (int64_t a = 0; a < na; ++a) {
     const int64_t v = anchors[a];
     f.vehicle_ids.push_back(ids[v]);
     const int64_t ref = row[v * ns + lastc];
-    const double rx = x[ref], ry = y[ref];
+    const double ox = x[ref], oy = y[ref];
+    const double ax = fx[a], ay = fy[a], rx = ay, ry = -ax;
+    f.origin_xy[a * 2] = ox; f.origin_xy[a * 2 + 1] = oy;
+    f.forward_xy[a * 2] = ax; f.forward_xy[a * 2 + 1] = ay;
     for (int j = 0; j < th; ++j) {
       int64_t r = row[v * ns + lastc - (th - 1) + j];
-      f.hist[(a * th + j) * 2 + 0] = static_cast<float>(x[r] - rx);
-      f.hist[(a * th + j) * 2 + 1] = static_cast<float>(y[r] - ry);
+      const double dx = x[r] - ox, dy = y[r] - oy;
+      f.hist[(a * th + j) * 2 + 0] = static_cast<float>(dx * rx + dy * ry);
+      f.hist[(a * th + j) * 2 + 1] = static_cast<float>(dx * ax + dy * ay);
     }
     // best candidate per cell: smallest distance to the cell centre, then smallest id
     std::vector<std::tuple<double, int64_t, int64_t>> best(nc, {0.0, 0, -1});
@@ -103,10 +130,14 @@ SceneFeatures featurize_scene(const int64_t* vid, const double* t, const double*
       const int64_t u = anchors[c];
       if (u == v) continue;
       const int64_t cr = row[u * ns + lastc];
-      const int64_t dlane = lane[cr] - lane[ref];
-      const double dy = y[cr] - ry;
-      if (std::llabs(dlane) > side || !(std::abs(dy) < half)) continue;
-      const double rowpos = (dy + half) / spec.cell_m;
+      const double dx = x[cr] - ox, dy = y[cr] - oy;
+      const double lx = dx * rx + dy * ry, ly = dx * ax + dy * ay;
+      const int64_t dlane = (lane[cr] >= 0 && lane[ref] >= 0)
+                                ? lane[cr] - lane[ref]
+                                : static_cast<int64_t>(std::floor(lx / spec.lane_width_m + 0.5));
+      if (known[c] && !(ax * fx[c] + ay * fy[c] >= spec.min_heading_cos)) continue;
+      if (std::llabs(dlane) > side || !(std::abs(ly) < half)) continue;
+      const double rowpos = (ly + half) / spec.cell_m;
       const int64_t grow = static_cast<int64_t>(std::floor(rowpos + 0.5));
       const int64_t cell = (dlane + side) * spec.grid_rows + grow;
       if (cell == spec.target_cell()) continue;
@@ -121,9 +152,10 @@ SceneFeatures featurize_scene(const int64_t* vid, const double* t, const double*
       f.nbrs_mask[a * nc + cell] = 1;
       for (int j = 0; j < th; ++j) {
         int64_t r = row[u * ns + lastc - (th - 1) + j];
+        const double dx = x[r] - ox, dy = y[r] - oy;
         size_t o = ((a * nc + cell) * th + j) * 2;
-        f.nbrs[o + 0] = static_cast<float>(x[r] - rx);
-        f.nbrs[o + 1] = static_cast<float>(y[r] - ry);
+        f.nbrs[o + 0] = static_cast<float>(dx * rx + dy * ry);
+        f.nbrs[o + 1] = static_cast<float>(dx * ax + dy * ay);
       }
     }
   }

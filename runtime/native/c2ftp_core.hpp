@@ -16,6 +16,10 @@ struct FeatureSpec {
   int grid_rows = 13;
   int grid_cols = 3;
   double cell_m = 4.572;
+  double lane_width_m = 3.7;
+  int heading_window_steps = 5;
+  double min_motion_m = 1.0;
+  double min_heading_cos = 0.5;  // cos(max_heading_diff_deg)
   double half_range_m() const { return cell_m * (grid_rows - 1) / 2.0; }
   int num_cells() const { return grid_rows * grid_cols; }
   int target_cell() const { return (grid_cols / 2) * grid_rows + grid_rows / 2; }
@@ -26,13 +30,18 @@ struct SceneFeatures {
   std::vector<float> hist;           // [A, Th, 2]
   std::vector<float> nbrs;           // [A, C, Th, 2]
   std::vector<uint8_t> nbrs_mask;    // [A, C]
+  std::vector<double> origin_xy;     // [A, 2]
+  std::vector<double> forward_xy;    // [A, 2]
 };
 
 // Raw tracks of one scene -> features of every vehicle with a full history at the latest
-// time. Throws std::invalid_argument naming the bad value.
+// time, each in its target's frame (runtime/frames.py). lane < 0: no lane id; fwd_x/fwd_y:
+// the rows' unit directions of travel from a heading (NaN: none, from motion).
+// Throws std::invalid_argument naming the bad value.
 SceneFeatures featurize_scene(const int64_t* vehicle_id, const double* t_s, const double* x_m,
-                              const double* y_m, const int64_t* lane, int64_t n,
-                              const FeatureSpec& spec, double tol_s = 1e-3);
+                              const double* y_m, const int64_t* lane, const double* fwd_x,
+                              const double* fwd_y, int64_t n, const FeatureSpec& spec,
+                              double tol_s = 1e-3);
 
 // Philox4x32-10 block for a counter and key.
 void philox4x32(const uint32_t ctr_in[4], const uint32_t key_in[2], uint32_t out[4]);
