@@ -49,3 +49,12 @@ ship-edge: $(STAMP)
 		--json $(RUN)/eval_commonroad.json --plot $(RUN)/cases_commonroad.png
 	$(BIN)/c2ftp export --checkpoint $(RUN) --out $(BUNDLE) --check --data data/metric/test.npz \
 		--metrics ngsim_metric=$(RUN)/eval_ngsim_metric.json,commonroad=$(RUN)/eval_commonroad.json
+
+# Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and the masking code, each
+# file with its fast tests (mutmut_config.py). Not part of `make test`: about 40 minutes
+# on one core of this 2-core VM. Resumable: mutmut keeps its cache in .mutmut-cache.
+.PHONY: mutation
+mutation: $(STAMP)
+	$(BIN)/pip install --quiet -e '.[mutation]'
+	$(BIN)/mutmut run --disable-mutation-types string,fstring || true
+	$(BIN)/python -m tests.mutation_report > tests/MUTATION.md.tmp; rc=$$?; mv tests/MUTATION.md.tmp tests/MUTATION.md; exit $$rc

@@ -89,6 +89,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--model-set", action="append", metavar="KEY=VALUE",
                    help="override a model size of the preset, e.g. eps_mlp_dims=256,512,256 (repeatable; "
                         "saved in the checkpoint)")
+    s.add_argument("--train-set", action="append", metavar="KEY=VALUE",
+                   help="override a training setting of the preset, e.g. joint_coarse_weight=0.3 (repeatable; "
+                        "saved in the checkpoint)")
     s.set_defaults(func=_train)
 
     s = sub.add_parser("evaluate", help="metrics on a test split (checkpoint or bundle)")
@@ -104,6 +107,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="write the metrics JSON here")
     s.add_argument("--plot", help="write a PNG of a few test cases here")
     s.add_argument("--vlstm", help="vlstm.pt for the learned baseline (bundle mode; needs torch)")
+    s.add_argument("--placement", default=None, choices=["top_mode", "by_probability"],
+                   help="which modes the K samples come from (bundle mode; default: the bundle's)")
     s.add_argument("--threads", type=int, default=None, help="onnxruntime threads (bundle mode; default: all)")
     s.add_argument("--split", default="test", choices=["test", "all", "train", "val"],
                    help="with --source: which split of the files' samples (default test)")
@@ -121,6 +126,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--check", action="store_true", help="torch vs onnxruntime parity report")
     s.add_argument("--metrics", help="evaluation JSON to record in the manifest")
     s.add_argument("--data", help="prepared .npz for the parity check (default: synthetic)")
+    s.add_argument("--placement", default="top_mode", choices=["top_mode", "by_probability"],
+                   help="which modes the K samples come from, recorded in the manifest (chosen on val)")
     s.set_defaults(func=_export)
 
     s = sub.add_parser("predict", help="predict from a prepared .npz or a raw track CSV")

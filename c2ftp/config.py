@@ -82,6 +82,9 @@ class TrainConfig:
     joint_steps: int = 10
     joint_k: int = 20
     joint_samples_per_epoch: int = 0
+    # weight of the coarse NLL (true mode) beside min-of-K in the joint stage; 0: the paper's
+    # objective, which lets the coarse mean drift away from a point forecast
+    joint_coarse_weight: float = 0.0
     vlstm_epochs: int = 8
     vlstm_lr: float = 1e-3
     lr_decay_every: int = 10  # epochs
@@ -144,16 +147,18 @@ def with_overrides(p: Preset, **train_overrides) -> Preset:
     return replace(p, train=replace(p.train, **kw)) if kw else p
 
 
-def parse_model_overrides(items) -> dict:
-    """["eps_mlp_dims=256,512,256", "ctx_dim=96"] -> typed ModelConfig overrides; unknown keys
-    and values of the wrong type are errors naming the allowed keys / the expected type."""
-    known = {f.name: f for f in fields(ModelConfig)}
-    defaults = ModelConfig()
+def parse_overrides(items, cls=None) -> dict:
+    """["eps_mlp_dims=256,512,256", "ctx_dim=96"] -> typed overrides of the dataclass ``cls``
+    (ModelConfig by default); unknown keys and values of the wrong type are errors naming
+    the allowed keys / the expected type."""
+    cls = cls or ModelConfig
+    known = {f.name: f for f in fields(cls)}
+    defaults = cls()
     out = {}
     for item in items or ():
         key, sep, text = item.partition("=")
         if not sep or key not in known:
-            raise ConfigError(f"model override {item!r}; expected KEY=VALUE with KEY one of {sorted(known)}")
+            raise ConfigError(f"{cls.__name__} override {item!r}; expected KEY=VALUE with KEY one of {sorted(known)}")
         cur = getattr(defaults, key)
         try:
             if isinstance(cur, tuple):
@@ -165,7 +170,15 @@ def parse_model_overrides(items) -> dict:
             else:
                 val = type(cur)(text)
         except ValueError:
-            raise ConfigError(f"model override {item!r}: {text!r} is not a {type(cur).__name__} "
+            raise ConfigError(f"{cls.__name__} override {item!r}: {text!r} is not a {type(cur).__name__} "
                               f"(default {cur!r})") from None
         out[key] = val
     return out
+
+
+def parse_model_overrides(items) -> dict:
+    return parse_overrides(items, ModelConfig)
+
+
+def parse_train_overrides(items) -> dict:
+    return parse_overrides(items, TrainConfig)

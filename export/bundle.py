@@ -14,6 +14,7 @@ import torch
 from c2ftp.io import atomic_dir, atomic_write_json
 from c2ftp.training import checkpoint
 from c2ftp_runtime.featurize import FeatureSpec
+from c2ftp_runtime.sampling import PLACEMENTS
 from c2ftp_runtime.manifest import FORMAT_VERSION, GRAPH_FILES, MANIFEST_FILE, sha256_file
 
 from .graphs import CoarseGraph, ContextGraph, EstimatorGraph
@@ -76,12 +77,15 @@ def _export_one(module, args, path: Path, io: dict) -> None:
     ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
 
 
-def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None) -> dict:
+def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
+                  placement: str = "top_mode") -> dict:
     """Export the run's coarse (joint.pt when present) and denoiser to ``out``."""
     run_dir = Path(run_dir)
     coarse, denoiser, preset = checkpoint.load_run(run_dir)
     dck = checkpoint.load(run_dir / "denoiser.pt")
     cfile = "joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt"
+    if placement not in PLACEMENTS:
+        raise ValueError(f"placement {placement!r}; expected one of {PLACEMENTS}")
     cck = checkpoint.load(run_dir / cfile)
     spec = FeatureSpec.from_dict(cck["feature_spec"])
     mc = preset.model
@@ -120,6 +124,10 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None) -> dict
             "modes": {"count": mc.num_modes, "index": "lat * num_lon + lon",
                       "lat": ["keep", "left", "right"], "lon": ["normal", "braking"]},
             "scale": [float(v) for v in denoiser.scale.tolist()],
+            "sampling": {"placement": placement,
+                         "rule": "top_mode: all K samples from the most probable mode (Algorithm 1); "
+                                 "by_probability: round(K p_m) from mode m by largest remainders, "
+                                 "modes in order of probability"},
             "diffusion": {"num_steps": sched.num_steps, "schedule": "linear",
                           "beta_start": mc.beta_start, "beta_end": mc.beta_end,
                           "betas": sched.betas.tolist(), "eta": sched.eta, "k": mc.k,

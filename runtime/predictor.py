@@ -10,7 +10,7 @@ from .errors import BundleError, InputError
 from . import backends as bk
 from .featurize import FeatureSpec
 from .manifest import graph_path, load_manifest
-from .sampling import trajectory_noise
+from .sampling import PLACEMENTS, sample_modes, trajectory_noise
 from .scheduler import Scheduler
 from .frames import from_frame
 from .plausibility import check_inputs, check_tracks
@@ -75,14 +75,20 @@ class Predictor:
     Thread-safe: a call keeps its buffers and its generator to itself. ``seed`` fixes the
     noise of every call (override per call with ``predict(..., seed=...)``); target i of a
     call draws its noise from (seed, i) alone. ``max_batch`` bounds the targets per internal
-    chunk of a call.
+    chunk of a call. ``placement`` says which modes the K samples come from
+    (sampling.sample_modes); None takes the bundle's ``sampling.placement`` (else top_mode).
     """
 
     def __init__(self, bundle_dir, steps: int = 10, k: int = 20, threads: int | None = None,
                  seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
-                 plausibility: bool = True, providers=None):
+                 plausibility: bool = True, providers=None, placement: str | None = None):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
+        if placement is None:
+            placement = m.get("sampling", {}).get("placement", "top_mode")
+        if placement not in PLACEMENTS:
+            raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
+        self.placement = placement
         d = m["diffusion"]
         self.scheduler = Scheduler(np.asarray(d["betas"], dtype=np.float64), eta=float(d["eta"]))
         allowed = sorted(int(s) for s in d["schedules"])
@@ -183,10 +189,16 @@ class Predictor:
         (chi,) = self.context.run(ctx_feeds, check=False)  # once per prediction
         b = hist.shape[0]
         mode = probs.argmax(axis=1)
-        g = gauss[np.arange(b), mode]  # [B, 25, 5]
         tf = self.spec.num_fut_steps
         z = trajectory_noise(rng_seed, b, self.k, tf, first_target, normal=bk.target_normal)
-        samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
+        if self.placement == "top_mode":
+            g = gauss[np.arange(b), mode]  # [B, 25, 5]
+            samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
+        else:  # each sample from its own mode (sampling.sample_modes)
+            sm = sample_modes(probs, self.k, self.placement)  # [B, K]
+            g = gauss[np.arange(b)[:, None], sm].reshape(b * self.k, tf, 5)
+            samples = bk.sample_bivariate(np.ascontiguousarray(g), z.reshape(b * self.k, 1, tf, 2)
+                                          ).reshape(b, self.k, tf, 2)
         y = samples / self.scale  # y_tau in the diffusion space; updated in place below
         beta = np.empty(b, dtype=np.float32)
         eps = np.empty_like(y)

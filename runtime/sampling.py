@@ -31,3 +31,37 @@ def trajectory_noise(seed: int, b: int, k: int, t: int, first_target: int = 0, n
     from .philox import target_normal
     z = (normal or target_normal)(seed, first_target, b, k * 2)
     return np.ascontiguousarray(np.broadcast_to(z.reshape(b, k, 1, 2), (b, k, t, 2)))
+
+
+PLACEMENTS = ("top_mode", "by_probability")
+
+
+def sample_modes(probs: np.ndarray, k: int, placement: str = "top_mode") -> np.ndarray:
+    """[B, K] int64: the mode each of a target's K samples is drawn from.
+
+    "top_mode": all K from the most probable mode (the paper's Algorithm 1).
+    "by_probability": mode m gets round(K p_m) samples by largest remainders (ties to the
+    lower mode index), the modes in order of probability, so sample 0 is always from the
+    most probable mode and a 30 % lane change gets 6 of 20 samples instead of none.
+    """
+    if placement not in PLACEMENTS:
+        raise ValueError(f"placement {placement!r}; expected one of {PLACEMENTS}")
+    probs = np.asarray(probs, dtype=np.float64)
+    b, m = probs.shape
+    top = probs.argmax(axis=1)
+    if placement == "top_mode":
+        return np.repeat(top[:, None], k, axis=1).astype(np.int64)
+    share = probs / np.maximum(probs.sum(axis=1, keepdims=True), 1e-12) * k
+    counts = np.floor(share).astype(np.int64)
+    rest = k - counts.sum(axis=1)
+    frac = share - counts
+    # largest remainders first; a stable sort on -frac keeps ties in mode order
+    order = np.argsort(-frac, axis=1, kind="stable")
+    extra = np.arange(m)[None, :] < rest[:, None]
+    np.add.at(counts, (np.repeat(np.arange(b), m), order.reshape(-1)), extra.reshape(-1).astype(np.int64))
+    # (the most probable mode always gets one: its share is the largest, so it leads the
+    # remainders whenever every share is below one)
+    by_prob = np.argsort(-probs, axis=1, kind="stable")
+    ends = np.cumsum(np.take_along_axis(counts, by_prob, axis=1), axis=1)  # [B, M]
+    slot = (np.arange(k)[None, :, None] >= ends[:, None, :]).sum(axis=2)  # [B, K] position in by_prob
+    return np.take_along_axis(by_prob, slot, axis=1).astype(np.int64)

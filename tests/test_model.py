@@ -171,3 +171,22 @@ def test_torchrun_ddp_world_size_2(real_data, tmp_path):
     r = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300)
     assert r.returncode == 0, r.stderr[-3000:]
     assert (tmp_path / "ddp" / "vlstm.pt").exists()
+
+
+def test_joint_objective_adds_the_weighted_coarse_nll():
+    from c2ftp.training.objectives import JointObjective, pick_mode, true_mode
+    from c2ftp_runtime.featurize import DEFAULT_SPEC
+    torch.manual_seed(0)
+    coarse = CoarseModule(EDGE.model, DEFAULT_SPEC).eval()
+    den = Denoiser(EDGE.model, DEFAULT_SPEC, scale=(1.0, 15.0)).eval()
+    h, nb, m = (torch.from_numpy(x) for x in scene_inputs(4, seed=1))
+    fut = torch.cumsum(torch.ones(4, 25, 2) * torch.tensor([0.0, 2.0]), dim=1)
+    lat, lon = torch.tensor([0, 1, 2, 0]), torch.tensor([0, 0, 1, 1])
+    losses = {}
+    for w in (0.0, 0.7):
+        torch.manual_seed(5)  # the same refinement noise for both weights
+        losses[w] = float(JointObjective(coarse, den, k=3, steps=2, coarse_weight=w)(h, fut, nb, m, lat, lon))
+    with torch.no_grad():
+        g, _, _ = coarse(h, nb, m)
+        nll = float(bivariate_nll(pick_mode(g, true_mode(lat, lon, 2)), fut))
+    assert losses[0.7] - losses[0.0] == pytest.approx(0.7 * nll, rel=1e-4)

@@ -26,13 +26,16 @@ def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, sho
     from c2ftp.training.checkpoint import load_run
     from c2ftp_runtime.sampling import trajectory_noise
     coarse, denoiser, _ = load_run(run_dir)
-    refined, samples, means = [], [], []
+    refined, samples, means, gausses, probss = [], [], [], [], []
     n = len(s)
     with torch.no_grad(), progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
         for i, a in enumerate(range(0, n, CHUNK)):
             h, nb, m = (torch.from_numpy(x[a:a + CHUNK]) for x in (s.hist, s.nbrs, s.nbrs_mask))
             gauss, p_lat, p_lon = coarse(h, nb, m)
-            mode = coarse.mode_probs(p_lat, p_lon).argmax(-1)
+            probs = coarse.mode_probs(p_lat, p_lon)
+            mode = probs.argmax(-1)
+            gausses.append(gauss.numpy())
+            probss.append(probs.numpy())
             g = gauss[torch.arange(gauss.shape[0]), mode]
             z = torch.from_numpy(trajectory_noise(seed + i, g.shape[0], k, g.shape[1]))
             smp = sample_bivariate(g, z)
@@ -40,15 +43,20 @@ def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, sho
             samples.append(smp.numpy())
             means.append(g[..., :2].numpy())
             bar.update(1)
-    return np.concatenate(refined), np.concatenate(samples), np.concatenate(means)
+    return _outputs(refined, samples, means, gausses, probss)
+
+
+def _outputs(*parts) -> dict:
+    names = ("refined", "samples", "means", "gauss", "probs")
+    return {n: np.concatenate(p) for n, p in zip(names, parts)}
 
 
 def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=True, threads=None,
-                   plausibility=True, providers=None):
+                   plausibility=True, providers=None, placement=None):
     from c2ftp_runtime import Predictor
     p = Predictor(bundle, steps=steps, k=k, seed=seed, threads=threads, plausibility=plausibility,
-                  providers=providers)
-    refined, samples, means = [], [], []
+                  providers=providers, placement=placement)
+    refined, samples, means, gausses, probss = [], [], [], [], []
     n = len(s)
     with progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
         for i, a in enumerate(range(0, n, CHUNK)):
@@ -56,8 +64,10 @@ def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=Tru
             refined.append(out.trajectories)
             samples.append(out.coarse_samples)
             means.append(out.coarse[np.arange(out.mode.size), out.mode, :, :2])
+            gausses.append(out.coarse)
+            probss.append(out.mode_probs)
             bar.update(1)
-    return np.concatenate(refined), np.concatenate(samples), np.concatenate(means)
+    return _outputs(refined, samples, means, gausses, probss)
 
 
 def predict_vlstm(path, s: SampleSet):
@@ -94,16 +104,16 @@ def evaluate(a, show=True) -> dict:
     if a.checkpoint:
         from c2ftp.extras import need_torch
         need_torch("evaluate --checkpoint")
-        refined, samples, means = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show)
+        out = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show)
         vpath = Path(a.checkpoint) / "vlstm.pt"
         if vpath.exists():
             vlstm = predict_vlstm(vpath, s)
         else:
             note = f"skipped: {vpath} not found"
     else:
-        refined, samples, means = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show,
-                                                  threads=getattr(a, "threads", None),
-                                                  plausibility=not getattr(a, "no_plausibility", False))
+        out = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show, threads=getattr(a, "threads", None),
+                             plausibility=not getattr(a, "no_plausibility", False),
+                             placement=getattr(a, "placement", None))
         if a.vlstm:
             try:
                 vlstm = predict_vlstm(a.vlstm, s)
@@ -118,7 +128,9 @@ def evaluate(a, show=True) -> dict:
         from c2ftp.metrics.kinematic_grid import choose_grid
         v = SampleSet.load(a.grid_val)
         grid = choose_grid(v.hist, v.fut, DEFAULT_SPEC.dt_s)
-    rep = build_report(s.fut, refined, samples, means, s.hist, a.steps, a.k, vlstm, note, grid=grid)
+    refined, means = out["refined"], out["means"]
+    rep = build_report(s.fut, refined, out["samples"], means, s.hist, a.steps, a.k, vlstm, note, grid=grid,
+                       coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon))
     rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)]}
     if getattr(a, "plot", None):

@@ -3,7 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from c2ftp.metrics.trajectory import constant_velocity, deterministic_report, min_ade_fde, rmse_by_horizon
+from c2ftp.metrics.trajectory import (constant_velocity, deterministic_report, maneuver_accuracy, min_ade_fde,
+                                     mixture_nll, rmse_by_horizon)
 from c2ftp_runtime.featurize import DEFAULT_SPEC
 
 PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0.32/0.92/1.62/2.44/3.45 m; "
@@ -11,9 +12,12 @@ PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0
 
 
 def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k: int, vlstm=None,
-                 vlstm_note: str | None = None, grid=None, dt_s: float = DEFAULT_SPEC.dt_s) -> dict:
+                 vlstm_note: str | None = None, grid=None, dt_s: float = DEFAULT_SPEC.dt_s,
+                 coarse=None, labels=None) -> dict:
     """fut [N,25,2]; refined, coarse_samples [N,K,25,2]; coarse_mean [N,25,2]; hist [N,16,2];
-    grid: (GridSpec, selection table or None) of the kinematic-grid baseline."""
+    grid: (GridSpec, selection table or None) of the kinematic-grid baseline; coarse: (gauss
+    [N,6,25,5], mode probs [N,6]) for the mixture NLL; labels: (lat [N], lon [N]) for the
+    maneuver accuracy."""
     from c2ftp.metrics.kinematic_grid import GridSpec, kinematic_grid, miss_rate
     ade, fde = min_ade_fde(refined, fut)
     c_ade, c_fde = min_ade_fde(coarse_samples, fut)
@@ -24,6 +28,8 @@ def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k:
               "c2ftp_coarse": {"rmse": rmse_by_horizon(coarse_mean, fut), "minADE": c_ade, "minFDE": c_fde},
               "cv_grid": {"minADE": g_ade, "minFDE": g_fde},
               "cv": deterministic_report(constant_velocity(hist, fut.shape[1]), fut)}
+    if coarse is not None:
+        models["c2ftp_coarse"]["nll"] = mixture_nll(coarse[0], coarse[1], fut)
     if vlstm is not None:
         models["vlstm"] = deterministic_report(vlstm, fut)
     out = {"n_samples": int(fut.shape[0]), "steps": int(steps), "k": int(k), "models": models,
@@ -31,6 +37,8 @@ def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k:
                             "cv_grid": miss_rate(grid_samples, fut)},
            "cv_grid": {"spec": spec.to_dict(), "chosen_on": "validation split" if table else "default values",
                        "candidates": table}}
+    if coarse is not None and labels is not None:
+        out["maneuver_accuracy"] = maneuver_accuracy(coarse[1], labels[0], labels[1])
     if vlstm_note:
         out["notes"] = {"vlstm": vlstm_note}
     return out
@@ -45,6 +53,9 @@ def markdown(report: dict) -> str:
     if "miss_rate_2m" in report:
         rows += ["", "miss rate (minFDE at 5 s > 2 m): " + ", ".join(
             f"{m} {v:.3f}" for m, v in report["miss_rate_2m"].items())]
+    if "maneuver_accuracy" in report:
+        rows += ["maneuver accuracy (most probable vs labels): " + ", ".join(
+            f"{m} {v:.3f}" for m, v in report["maneuver_accuracy"].items() if v is not None)]
     return "\n".join(rows)
 
 
@@ -65,6 +76,7 @@ def aggregate_seeds(reports: list[dict], seeds: list[int]) -> dict:
     out = dict(reports[0])
     out["seeds"] = list(seeds)
     out["miss_rate_2m"] = {m: float(np.mean([r["miss_rate_2m"][m] for r in reports])) for m in reports[0]["miss_rate_2m"]}
+    out["miss_rate_2m_per_seed"] = {m: [r["miss_rate_2m"][m] for r in reports] for m in reports[0]["miss_rate_2m"]}
     models, spread = {}, {}
     for name, mets in reports[0]["models"].items():
         models[name], spread[name] = {}, {}

@@ -40,3 +40,40 @@ def constant_velocity(hist, num_fut_steps: int = 25):
 def deterministic_report(pred, fut):
     ade, fde = min_ade_fde(pred[:, None], fut)
     return {"rmse": rmse_by_horizon(pred, fut), "minADE": ade, "minFDE": fde}
+
+
+def mixture_nll(gauss, probs, fut, horizons=HORIZONS_S):
+    """NLL (nats) of the truth under the coarse mixture at each horizon.
+
+    gauss [N, M, T, 5] = (mu_x, mu_y, sigma_x, sigma_y, rho) per mode, probs [N, M] mode
+    probabilities, fut [N, T, 2] -> [H]: mean_N -log sum_m p_m N(fut at 5h | mode m).
+    """
+    g = np.asarray(gauss, np.float64)
+    p = np.asarray(probs, np.float64)
+    f = np.asarray(fut, np.float64)
+    out = []
+    for e in _ends(horizons):
+        mx, my, sx, sy, rho = (g[:, :, e - 1, i] for i in range(5))
+        dx = (f[:, None, e - 1, 0] - mx) / sx
+        dy = (f[:, None, e - 1, 1] - my) / sy
+        one = np.maximum(1.0 - rho * rho, 1e-12)
+        logn = -np.log(2 * np.pi * sx * sy * np.sqrt(one)) - (dx * dx + dy * dy - 2 * rho * dx * dy) / (2 * one)
+        a = np.log(np.maximum(p, 1e-30)) + logn  # [N, M]
+        top = a.max(axis=1, keepdims=True)
+        out.append(float(-(top[:, 0] + np.log(np.exp(a - top).sum(axis=1))).mean()))
+    return out
+
+
+def maneuver_accuracy(probs, lat, lon, num_lon: int = 2) -> dict:
+    """probs [N, lat * num_lon + lon] -> accuracy of the most probable lateral / longitudinal
+    maneuver (marginals) and of the joint mode against the labels."""
+    p = np.asarray(probs, np.float64).reshape(len(probs), -1, num_lon)
+    lat_hat, lon_hat = p.sum(2).argmax(1), p.sum(1).argmax(1)
+    mode_hat = np.asarray(probs).argmax(1)
+    lat, lon = np.asarray(lat), np.asarray(lon)
+    out = {"lat": float(np.mean(lat_hat == lat)), "lon": float(np.mean(lon_hat == lon)),
+           "mode": float(np.mean(mode_hat == lat * num_lon + lon))}
+    for name, i in (("keep", 0), ("left", 1), ("right", 2)):  # recall per lateral class
+        sel = lat == i
+        out[f"lat_recall_{name}"] = float(np.mean(lat_hat[sel] == i)) if sel.any() else None
+    return out

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from c2ftp.config import check_model_config, get_preset, parse_model_overrides, with_overrides
+from c2ftp.config import (check_model_config, get_preset, parse_model_overrides, parse_train_overrides,
+                          with_overrides)
 from c2ftp.data.batches import Batch, load_split
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
@@ -48,6 +49,9 @@ def run_train(a) -> None:
     if model_overrides:
         preset = replace(preset, model=replace(preset.model, **model_overrides))
         check_model_config(preset.model)
+    train_overrides = parse_train_overrides(getattr(a, "train_set", None))
+    if train_overrides:
+        preset = replace(preset, train=replace(preset.train, **train_overrides))
     device = torch.device(a.device or ("cuda" if torch.cuda.is_available() else "cpu"))
     torch.manual_seed(a.seed)
     train_set = load_split(a.data, "train")
@@ -106,7 +110,7 @@ def run_train(a) -> None:
         coarse, _ = checkpoint.build_model(ck_c)
         denoiser, _ = checkpoint.build_model(checkpoint.load(init / "denoiser.pt"))
         denoiser.to(device).eval()
-        obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps)
+        obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps, tc.joint_coarse_weight)
         gen = torch.Generator().manual_seed(4321)
         vsub = val.index(slice(0, 1000))
         z_val = torch.randn(len(vsub), tc.joint_k, 1, 2, generator=gen).expand(

@@ -54,16 +54,23 @@ class DenoiserObjective(nn.Module):
 
 class JointObjective(nn.Module):
     """Coarse trained through the frozen denoiser: min-of-K ADE of the refined samples of the
-    true mode's Gaussian + maneuver cross-entropy (DESIGN.md §3, stage 2)."""
+    true mode's Gaussian + maneuver cross-entropy (DESIGN.md §3, stage 2), plus
+    ``coarse_weight`` x the NLL of the truth under the true mode's Gaussian, which keeps the
+    coarse mean a point forecast (min-of-K alone lets it drift: RMSE@1s 0.71 -> 2.14 m,
+    MEASUREMENTS.md)."""
 
-    def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int):
+    def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
+                 coarse_weight: float = 0.0):
         super().__init__()
         self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
+        self.coarse_weight = float(coarse_weight)
         for p in self.denoiser.parameters():
             p.requires_grad_(False)
 
-    def refined(self, hist, nbrs, nbrs_mask, mode=None, z=None):
+    def refined(self, hist, nbrs, nbrs_mask, mode=None, z=None, gauss_out=None):
         gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
+        if gauss_out is not None:
+            gauss_out.append(gauss)
         if mode is None:
             mode = CoarseModule.mode_probs(p_lat, p_lon).argmax(-1)
         g = pick_mode(gauss, mode)
@@ -76,8 +83,12 @@ class JointObjective(nn.Module):
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         mode = true_mode(lat, lon, self.coarse.cfg.num_lon)
-        pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode)
-        return min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon)
+        gauss = []
+        pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss)
+        loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon)
+        if self.coarse_weight:
+            loss = loss + self.coarse_weight * bivariate_nll(pick_mode(gauss[0], mode), fut)
+        return loss
 
 
 class VlstmObjective(nn.Module):
