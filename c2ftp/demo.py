@@ -32,8 +32,10 @@ def run_demo(a) -> None:
     test = s.subset(split_masks(s, "vehicle")["test"])
     print(f"{len(s)} samples; evaluating the {len(test)} of the test-split vehicles (unseen in training)")
     from c2ftp.evaluation.cli import predict_bundle
-    refined, samples, means = predict_bundle(bundle, test, steps=10, k=20, seed=0, show=False)  # chunked
-    rep = build_report(test.fut, refined, samples, means, test.hist, 10, 20)
+    out = predict_bundle(bundle, test, steps=10, k=20, seed=0, show=False)  # chunked
+    refined, means = out["refined"], out["means"]
+    rep = build_report(test.fut, refined, out["samples"], means, test.hist, 10, 20,
+                       coarse=(out["gauss"], out["probs"]), labels=(test.lat, test.lon))
     print(markdown(rep))
 
     print("\nlatency of one prediction (1 target, K = 20, 1 thread; median of "

@@ -21,14 +21,16 @@ def test_npz(tmp_path_factory, metric_samples):
 
 def check_report_shape(rep, n, steps, k, with_vlstm):
     assert rep["n_samples"] == n and rep["steps"] == steps and rep["k"] == k
-    want = {"c2ftp": {"minADE", "minFDE"}, "c2ftp_coarse": {"rmse", "minADE", "minFDE"},
+    want = {"c2ftp": {"minADE", "minFDE"}, "c2ftp_coarse": {"rmse", "minADE", "minFDE", "nll"},
             "cv_grid": {"minADE", "minFDE"}, "cv": {"rmse", "minADE", "minFDE"}}
     if with_vlstm:
         want["vlstm"] = {"rmse", "minADE", "minFDE"}
     assert {k: set(v) for k, v in rep["models"].items()} == want
     for mets in rep["models"].values():
-        for vals in mets.values():
-            assert len(vals) == 5 and all(np.isfinite(vals)) and all(v >= 0 for v in vals)
+        for met, vals in mets.items():
+            assert len(vals) == 5 and all(np.isfinite(vals)) and (met == "nll" or all(v >= 0 for v in vals))
+    acc = rep["maneuver_accuracy"]
+    assert all(0.0 <= acc[key] <= 1.0 for key in ("lat", "lon", "mode"))
     cv = rep["models"]["cv"]
     assert cv["minADE"][-1] < cv["minFDE"][-1]
     assert set(rep["miss_rate_2m"]) == {"c2ftp", "c2ftp_coarse", "cv_grid"}
@@ -49,6 +51,8 @@ def test_evaluate_bundle_and_checkpoint_agree(tiny_bundle, test_npz, tmp_path, c
     rc = json.loads((tmp_path / "c.json").read_text())
     for name in ("c2ftp", "c2ftp_coarse"):
         assert np.allclose(rc["models"][name]["minADE"], rb["models"][name]["minADE"], atol=1e-3)
+    assert np.allclose(rc["models"]["c2ftp_coarse"]["nll"], rb["models"]["c2ftp_coarse"]["nll"], atol=1e-3)
+    assert rc["maneuver_accuracy"] == pytest.approx(rb["maneuver_accuracy"])
 
 
 def test_predict_npz_and_csv(tiny_bundle, test_npz, tmp_path):
