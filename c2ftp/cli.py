@@ -128,6 +128,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--data", help="prepared .npz for the parity check (default: synthetic)")
     s.add_argument("--placement", default="top_mode", choices=["top_mode", "by_probability"],
                    help="which modes the K samples come from, recorded in the manifest (chosen on val)")
+    s.add_argument("--roads", default="highway",
+                   help="the road types the model is meant for, recorded in the manifest and model card")
     s.set_defaults(func=_export)
 
     s = sub.add_parser("predict", help="predict from a prepared .npz or a raw track CSV")

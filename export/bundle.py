@@ -78,7 +78,7 @@ def _export_one(module, args, path: Path, io: dict) -> None:
 
 
 def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
-                  placement: str = "top_mode") -> dict:
+                  placement: str = "top_mode", roads: str = "highway") -> dict:
     """Export the run's coarse (joint.pt when present) and denoiser to ``out``."""
     run_dir = Path(run_dir)
     coarse, denoiser, preset = checkpoint.load_run(run_dir)
@@ -115,15 +115,18 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
                         "mask False to S = max(1, most occupied cells of a target in the call)"},
             "units": {"position": "m", "time": "s",
                       "frame": "target frame: origin at the target's position at the prediction "
-                               "time; x lateral (right of travel positive), y longitudinal (along travel)"},
+                               "time; y along its direction of travel (the row's heading, else its motion), "
+                               "x to the right of it (docs/FRAMES.md)"},
             "feature_spec": spec.to_dict(),
             "grid": {"rows": spec.grid_rows, "cols": spec.grid_cols, "cell_m": spec.cell_m,
-                     "cell_index": "col * rows + row; cols = left, own, right lane; "
+                     "cell_index": "col * rows + row; cols = left, own, right lane (lane ids when both "
+                                   "rows have one, else floor(dx / lane_width_m + 0.5)); "
                                    "row = floor((dy + half_range_m) / cell_m + 0.5)",
                      "half_range_m": spec.half_range_m, "target_cell": spec.target_cell},
             "modes": {"count": mc.num_modes, "index": "lat * num_lon + lon",
                       "lat": ["keep", "left", "right"], "lon": ["normal", "braking"]},
             "scale": [float(v) for v in denoiser.scale.tolist()],
+            "domain": {"roads": roads},
             "sampling": {"placement": placement,
                          "rule": "top_mode: all K samples from the most probable mode (Algorithm 1); "
                                  "by_probability: round(K p_m) from mode m by largest remainders, "

@@ -13,15 +13,22 @@ def _table(models: dict) -> str:
 def model_card(m: dict) -> str:
     p = m["preset"]
     met = m.get("metrics") or {}
+    roads = m.get("domain", {}).get("roads", "highway")
+    placement = m.get("sampling", {}).get("placement", "top_mode")
+    samples = ("K samples of the most probable mode" if placement == "top_mode" else
+               "K samples spread over the modes by their probabilities")
     parts = [f"# C2F-TP Edge model card: preset `{p['name']}`", "",
              f"Bundle format {m['format_version']}, created {m['created_utc']}, ONNX opset {m['opset']}. "
              f"Parameters: coarse {p['parameters']['coarse']:,}, denoiser {p['parameters']['denoiser']:,}.", "",
              "## What it does", "",
-             "Predicts 5 s (25 steps at 5 Hz) of a highway vehicle's future from 3 s of its history and "
-             "the histories of neighbours on a 13 x 3 grid (own lane and the two adjacent lanes, ±27.4 m). "
+             f"Predicts 5 s (25 steps at 5 Hz) of a vehicle's future on {roads} roads from 3 s of its "
+             "history and the histories of neighbours on a 13 x 3 grid (own lane and the two adjacent "
+             "lanes, ±27.4 m), each in the target's frame (origin at the target now, y along its lane "
+             "direction or motion; docs/FRAMES.md). "
              "A coarse module predicts a Gaussian per maneuver mode (3 lateral x 2 longitudinal); "
-             "K samples of the most probable mode are refined by a conditional denoiser in tau reverse "
-             "steps (3, 10 or 15 tabulated). Outputs are metres in the target's frame.", "",
+             f"{samples} are refined by a conditional denoiser in tau reverse "
+             "steps (3, 10 or 15 tabulated). Outputs are metres in the target's frame; "
+             "`predict_tracks` also maps them back to the caller's frame.", "",
              "## Training data", "",
              "```", str(m["provenance"].get("data")), "```", "",
              "## Metrics measured at export (metres, test split)", ""]
@@ -35,11 +42,12 @@ def model_card(m: dict) -> str:
               "See `c2ftp bench --bundle DIR` on the target machine; the project README lists the "
               "figures measured on its development machine.", "",
               "## Intended use and limits", "",
-              "- Research and integration testing of highway trajectory prediction; **not** a safety "
-              "function. Never use it as the only input to a driving decision.",
-              "- Trained on a small part of NGSIM US-101 (southbound, Los Angeles, 2005, congested "
-              "traffic): a few hundred vehicles, sparse neighbours. Other roads, speeds, countries and "
-              "sensors are out of distribution.",
+              f"- Research and integration testing of trajectory prediction on {roads} roads; **not** a "
+              "safety function. Never use it as the only input to a driving decision.",
+              "- Trained on small real sets (see Training data): a few hundred vehicles of NGSIM US-101 "
+              "(southbound, Los Angeles, 2005, congested) and CommonRoad US-101 scenes"
+              + (", plus 8 minutes of MONA urban traffic (Munich ring road, 2024)" if "urban" in roads else "")
+              + ". Other roads, speeds, countries and sensors are out of distribution.",
               "- Inputs must follow the manifest's frame, units, sample rate and grid rules; the "
               "runtime rejects wrong shapes, dtypes and non-finite values but cannot detect a wrong frame.",
               ""]

@@ -84,3 +84,19 @@ def test_maneuver_accuracy_from_marginals():
     assert acc["lon"] == 0.0  # normal (0.7) vs label braking; braking (0.9) vs label normal
     assert acc["mode"] == 0.0  # joint argmax: mode 2 (left, normal), mode 5 (right, braking)
     assert acc["lat_recall_keep"] == 1.0 and acc["lat_recall_left"] is None
+
+
+def test_export_records_placement_and_roads_and_the_runtime_honours_them(tiny_bundle, tmp_path):
+    pytest.importorskip("torch")
+    from c2ftp_export.bundle import export_bundle
+    from c2ftp_runtime import Predictor, load_manifest
+    run, _ = tiny_bundle
+    export_bundle(run, tmp_path / "b", placement="by_probability", roads="highway and urban")
+    m = load_manifest(tmp_path / "b")
+    assert m["sampling"]["placement"] == "by_probability" and m["domain"]["roads"] == "highway and urban"
+    assert Predictor(tmp_path / "b").placement == "by_probability"
+    assert Predictor(tmp_path / "b", placement="top_mode").placement == "top_mode"
+    card = (tmp_path / "b" / "MODEL_CARD.md").read_text()
+    assert "highway and urban roads" in card and "spread over the modes" in card and "MONA" in card
+    with pytest.raises(ValueError, match="placement"):
+        export_bundle(run, tmp_path / "c", placement="uniform")
