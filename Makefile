@@ -26,29 +26,57 @@ test: $(STAMP)
 clean:
 	rm -rf $(VENV)
 
-# Reproduce the shipped edge model from ../shared (CPU: about 25 minutes on 2 cores; the
-# vanilla-LSTM baseline is unchanged since bundle 1.0 and takes 2 more minutes).
-SHARED ?= ../shared/data/ngsim
-RUN ?= models/edge
-BUNDLE ?= c2ftp/assets/c2ftp-edge
-EVAL_NGSIM ?= data/metric/test.npz
+# Reproduce the two shipped edge models from ../shared (CPU, 2 cores: about 75 minutes;
+# the stages of a column run in parallel, one core each):
+#   highway (c2ftp-edge):        coarse on US-101 (NGSIM + CommonRoad), joint on US-101
+#   urban   (c2ftp-edge-urban):  coarse on US-101 + MONA, joint on US-101 + MONA
+#   both share one denoiser trained on all three domains.
+# Mixing MONA into the coarse stage costs the US-101 validation splits 2-9 % (README,
+# "Domains"), hence two models. The joint stage's coarse-NLL weight and the sample
+# placement were chosen on the validation splits (README).
+SHARED ?= ../shared/data
+HW_W ?= 0.0
+URBAN_W ?= 0.0
+HW_PLACEMENT ?= top_mode
+URBAN_PLACEMENT ?= top_mode
+US101 := data/metric data/commonroad
+ALL := data/metric data/commonroad data/mona
+HW ?= models/edge
+URBAN ?= models/edge-urban
+TRAIN := $(BIN)/c2ftp train --preset edge --resume --quiet
 .PHONY: data train-edge ship-edge
 data: $(STAMP)
-	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/chenshimao_us101_partial --out data/metric
-	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/commonroad_us101 --out data/commonroad
+	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/ngsim/chenshimao_us101_partial --out data/metric
+	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/ngsim/commonroad_us101 --out data/commonroad
+	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/mona/east --out data/mona
 
 train-edge: data
-	for stage in denoiser vlstm coarse joint; do \
-		$(BIN)/c2ftp train $$stage --data data/metric data/commonroad --preset edge --out $(RUN) --resume || exit 1; done
+	$(TRAIN) denoiser --data $(ALL) --out $(URBAN)
+	$(TRAIN) coarse --data $(ALL) --out $(URBAN) --epochs 12 --max-train-samples 40000
+	$(TRAIN) coarse --data $(US101) --out $(HW) --epochs 12 --max-train-samples 40000
+	cp $(URBAN)/denoiser.pt $(HW)/denoiser.pt
+	$(TRAIN) joint --data $(ALL) --out $(URBAN) --epochs 5 --max-train-samples 16000 --train-set joint_coarse_weight=$(URBAN_W)
+	$(TRAIN) joint --data $(US101) --out $(HW) --epochs 5 --max-train-samples 16000 --train-set joint_coarse_weight=$(HW_W)
 
+EVAL = $(BIN)/c2ftp evaluate --seeds 0,1,2 --threads 1
 ship-edge: $(STAMP)
-	$(BIN)/c2ftp export --checkpoint $(RUN) --out runs/candidate --check --data data/metric/test.npz
-	$(BIN)/c2ftp evaluate --bundle runs/candidate --data $(EVAL_NGSIM) --seeds 0,1,2 --threads 1 --vlstm $(RUN)/vlstm.pt \
-		--json $(RUN)/eval_ngsim_metric.json --plot $(RUN)/cases_ngsim_metric.png
-	$(BIN)/c2ftp evaluate --bundle runs/candidate --data data/commonroad/test.npz --seeds 0,1,2 --threads 1 --vlstm $(RUN)/vlstm.pt \
-		--json $(RUN)/eval_commonroad.json --plot $(RUN)/cases_commonroad.png
-	$(BIN)/c2ftp export --checkpoint $(RUN) --out $(BUNDLE) --check --data data/metric/test.npz \
-		--metrics ngsim_metric=$(RUN)/eval_ngsim_metric.json,commonroad=$(RUN)/eval_commonroad.json
+	$(BIN)/c2ftp export --checkpoint $(HW) --out c2ftp/assets/c2ftp-edge --check --data data/metric/test.npz \
+		--placement $(HW_PLACEMENT) --roads highway
+	$(BIN)/c2ftp export --checkpoint $(URBAN) --out c2ftp/assets/c2ftp-edge-urban --check --data data/mona/test.npz \
+		--placement $(URBAN_PLACEMENT) --roads "highway and urban"
+	for m in c2ftp-edge:$(HW) c2ftp-edge-urban:$(URBAN); do b=$${m%%:*}; r=$${m#*:}; \
+		$(EVAL) --bundle c2ftp/assets/$$b --data data/metric/test.npz --grid-val data/metric/val.npz --vlstm models/edge/vlstm.pt \
+			--json $$r/eval_ngsim_metric.json --plot $$r/cases_ngsim_metric.png || exit 1; \
+		$(EVAL) --bundle c2ftp/assets/$$b --data data/commonroad/test.npz --grid-val data/metric/val.npz --vlstm models/edge/vlstm.pt \
+			--json $$r/eval_commonroad.json --plot $$r/cases_commonroad.png || exit 1; \
+		$(EVAL) --bundle c2ftp/assets/$$b --data data/mona/test.npz --grid-val data/mona/val.npz \
+			--json $$r/eval_mona.json --plot $$r/cases_mona.png || exit 1; done
+	$(BIN)/c2ftp export --checkpoint $(HW) --out c2ftp/assets/c2ftp-edge --check --data data/metric/test.npz \
+		--placement $(HW_PLACEMENT) --roads highway \
+		--metrics ngsim_metric=$(HW)/eval_ngsim_metric.json,commonroad=$(HW)/eval_commonroad.json,mona=$(HW)/eval_mona.json
+	$(BIN)/c2ftp export --checkpoint $(URBAN) --out c2ftp/assets/c2ftp-edge-urban --check --data data/mona/test.npz \
+		--placement $(URBAN_PLACEMENT) --roads "highway and urban" \
+		--metrics ngsim_metric=$(URBAN)/eval_ngsim_metric.json,commonroad=$(URBAN)/eval_commonroad.json,mona=$(URBAN)/eval_mona.json
 
 # Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and the masking code, each
 # file with its fast tests (mutmut_config.py). Not part of `make test`: about 40 minutes
