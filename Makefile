@@ -37,8 +37,8 @@ clean:
 SHARED ?= ../shared/data
 HW_W ?= 0.0
 URBAN_W ?= 0.0
-HW_PLACEMENT ?= top_mode
-URBAN_PLACEMENT ?= top_mode
+HW_PLACEMENT ?= by_probability
+URBAN_PLACEMENT ?= by_probability
 US101 := data/metric data/commonroad
 ALL := data/metric data/commonroad data/mona
 HW ?= models/edge
@@ -79,10 +79,9 @@ ship-edge: $(STAMP)
 		--metrics ngsim_metric=$(URBAN)/eval_ngsim_metric.json,commonroad=$(URBAN)/eval_commonroad.json,mona=$(URBAN)/eval_mona.json
 
 # Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and the masking code, each
-# file with its fast tests (mutmut_config.py). Not part of `make test`: about 40 minutes
-# on one core of this 2-core VM. Resumable: mutmut keeps its cache in .mutmut-cache.
+# file with its fast tests (mutmut_config.py), in a copy of the tree (tests/run_mutation.sh).
+# Not part of `make test`: ~1,200 mutants at 3-5 s each, about 1.5 hours on this VM.
 .PHONY: mutation
 mutation: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[mutation]'
-	$(BIN)/mutmut run --disable-mutation-types string,fstring || true
-	$(BIN)/python -m tests.mutation_report > tests/MUTATION.md.tmp; rc=$$?; mv tests/MUTATION.md.tmp tests/MUTATION.md; exit $$rc
+	PATH="$(abspath $(BIN)):$$PATH" tests/run_mutation.sh

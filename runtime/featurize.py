@@ -10,9 +10,11 @@ Every position of its sample (history, neighbours, future) is expressed in that 
 
 Lane columns: when the target's and the neighbour's rows both carry a lane id (>= 0, lanes
 ascending to the right), the column is the lane difference; otherwise it is the lateral
-offset in the target's frame in lane widths, rounded half up. A neighbour whose direction
-of travel is known and differs from the target's by more than ``max_heading_diff_deg`` is
-oncoming or crossing traffic and never enters the grid.
+offset in the target's frame in lane widths, rounded half up; by lane ids, a neighbour
+whose lateral offset is more than ``lane_mismatch_m`` from its column's (lane difference x
+``lane_width_m``) is on another road and left out. A neighbour whose direction of travel is
+known and differs from the target's by more than ``max_heading_diff_deg`` is oncoming or
+crossing traffic and never enters the grid.
 
 Grid: 13 longitudinal cells of ``cell_m`` by 3 lane columns (left, own, right); cell
 ``col * grid_rows + row`` with ``row = floor((dy + half_range_m) / cell_m + 0.5)``
@@ -42,6 +44,9 @@ class FeatureSpec:
     heading_window_s: float = 1.0  # motion heading over the last second ...
     min_motion_m: float = 1.0  # ... when the target moved at least this far
     max_heading_diff_deg: float = 60.0  # neighbours driving more than this apart are left out
+    # a neighbour placed by lane ids whose lateral offset is this far from its column's
+    # (lane difference x lane_width_m) is on another road whose lane ids happen to match
+    lane_mismatch_m: float = 5.5
 
     @property
     def half_range_m(self) -> float:
@@ -231,7 +236,9 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
         dcol = np.where(lanes, g.lane[prow] - ref_lane[pa],
                         np.floor(lx / spec.lane_width_m + 0.5).astype(np.int64))
         same_way = ~cknown[pc] | (fx[pa] * cfx[pc] + fy[pa] * cfy[pc] >= min_cos)
-        keep = (pv != anchor_v[pa]) & (np.abs(dcol) <= side) & (np.abs(ly) < spec.half_range_m) & same_way
+        same_road = ~lanes | (np.abs(lx - dcol * spec.lane_width_m) <= spec.lane_mismatch_m)
+        keep = ((pv != anchor_v[pa]) & (np.abs(dcol) <= side) & (np.abs(ly) < spec.half_range_m) & same_way
+                & same_road)
         pa, pv, dcol, ly = pa[keep], pv[keep], dcol[keep], ly[keep]
         rowpos = (ly + spec.half_range_m) / spec.cell_m
         grow = np.floor(rowpos + 0.5).astype(np.int64)

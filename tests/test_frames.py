@@ -194,3 +194,75 @@ def test_commonroad_lane_numbers_follow_the_road_where_adjacency_is_missing():
     # successors fill in what has no predecessor with a number
     lanelets = {1: ll(right=2), 2: ll(left=1), 3: ll(succ=[2])}
     assert _lane_numbers(lanelets)[3] == 2
+
+
+def test_feature_spec_defaults_are_the_documented_ones_and_the_shipped_bundles():
+    import dataclasses
+    import json
+    s = DEFAULT_SPEC
+    # CS-LSTM grid: 13 cells of 15 ft by 3 lanes, 3 s history / 5 s future at 5 Hz (DESIGN.md)
+    assert (s.grid_rows, s.grid_cols, s.cell_m, s.dt_s) == (13, 3, 15 * 0.3048, 0.2)
+    assert (s.num_hist_steps, s.num_fut_steps) == (16, 25)
+    # frame rule (docs/FRAMES.md)
+    assert (s.lane_width_m, s.heading_window_s, s.min_motion_m, s.max_heading_diff_deg) == (3.7, 1.0, 1.0, 60.0)
+    assert s.lane_mismatch_m == 5.5
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.cell_m = 5.0
+    # the shipped bundles were built with exactly these rules: training and runtime agree
+    for b in sorted((ROOT / "c2ftp" / "assets").glob("c2ftp-edge*")):
+        spec = json.loads((b / "manifest.json").read_text())["feature_spec"]
+        assert spec == s.to_dict(), b.name
+
+
+def test_motion_frame_uses_the_last_second_then_the_whole_history_then_plus_y():
+    # 1: north for 2 s, then east for the last second: the frame points east
+    # 2: east for 2.4 s, then creeping 0.6 m north in the last second (< 1 m): the whole
+    #    3 s history decides (mostly east)
+    # 3: standing: +y, and unknown -- so it still counts as a neighbour of anybody
+    n = T.size
+    late = T > -1.0 + 1e-9
+    x1 = np.where(late, 10.0 * (T + 1.0), 0.0)
+    y1 = np.where(late, 0.0, 10.0 * (T + 1.0))
+    x2 = np.where(late, 0.0, 8.0 * (T + 1.0))
+    y2 = np.where(late, 0.6 * (T + 1.0), 0.0) + 50.0
+    sc = scene([track(1, x1, y1), track(2, x2, y2), track(3, np.full(n, 5.0), np.full(n, -3.0))])
+    ids, f = featurize_scene(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"])
+    fw = {int(v): f.forward_xy[i] for i, v in enumerate(ids)}
+    assert fw[1] == pytest.approx([1.0, 0.0], abs=1e-12)
+    d = np.array([0.0 - (-16.0), 0.6 - 0.0])  # p(now) - p(-3 s) of vehicle 2
+    assert fw[2] == pytest.approx(d / np.linalg.norm(d), abs=1e-12)
+    assert fw[3] == pytest.approx([0.0, 1.0], abs=1e-12)
+    # car 1 is now at (10, 0) heading east: the standing car at (5, -3) is 5 m behind it and
+    # 3 m to its right -> right column (lateral rule), 5 m back
+    i = int(np.flatnonzero(ids == 1)[0])
+    row = int(np.floor((-5.0 + DEFAULT_SPEC.half_range_m) / DEFAULT_SPEC.cell_m + 0.5))
+    assert np.flatnonzero(f.nbrs_mask[i]).tolist() == [26 + row]
+    assert f.nbrs[i, 26 + row, -1] == pytest.approx([3.0, -5.0], abs=1e-5)
+
+
+def test_neighbours_beyond_the_heading_limit_are_left_out_and_within_it_kept():
+    # target along +y; neighbours 10 m ahead in the own lane driving 55 and 65 degrees off
+    out = []
+    for deg in (55.0, 65.0):
+        a = np.deg2rad(90.0 - deg)
+        sc = scene([track(1, np.zeros(T.size), 12.0 * (T + 3.0)),
+                    track(2, 12.0 * (T + 3.0) * np.cos(a) - 30 * np.cos(a),
+                          36.0 + 10.0 + 12.0 * (T + 3.0) * np.sin(a) - 30 * np.sin(a))])
+        ids, f = featurize_scene(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"])
+        out.append(bool(f.nbrs_mask[int(np.flatnonzero(ids == 1)[0])].any()))
+    assert out == [True, False]
+
+
+def test_lane_ids_of_another_road_do_not_make_a_neighbour():
+    # target in lane 2; lane-1 cars 10 m ahead: one beside it (3.7 m left: its column), one on
+    # a parallel road 40 m to the left whose lanes are numbered 1.. too, one 3.7 + 5.4 m left
+    # (within lane_mismatch_m of the left column: kept) and one 3.7 + 5.6 m left (left out)
+    y = 12.0 * (T + 3.0)
+    def at(vid, dx, dy, lane):
+        return track(vid, np.full(T.size, dx), y + dy, lane, np.pi / 2)
+    for dx, want in ((-3.7, True), (-40.0, False), (-9.1, True), (-9.3, False)):
+        sc = scene([at(1, 0.0, 0.0, 2), at(2, dx, 10.0, 1)])
+        ids, f = featurize_scene(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"], sc["lane"],
+                                 heading_rad=sc["heading_rad"])
+        got = bool(f.nbrs_mask[int(np.flatnonzero(ids == 1)[0])].any())
+        assert got == want, dx

@@ -168,3 +168,14 @@ def test_native_target_normal_equals_numpy_and_is_per_target():
     whole = philox.target_normal(4, 0, 6, 40, 0)
     assert np.array_equal(whole[2:5], philox.target_normal(4, 2, 3, 40, 0))
     assert not np.allclose(whole[0], whole[1])
+
+
+def test_native_leaves_out_another_roads_matching_lane_ids_like_numpy():
+    vid, t, x, y, lane = random_scene(4)
+    # a second, parallel road 40 m to the left whose lanes are numbered the same way
+    args = [np.concatenate([a, b]) for a, b in zip((vid, t, x, y, lane), (vid + 5000, t, x - 40.0, y, lane))]
+    a, b = both(*args)
+    assert_same(a, b)
+    f = a[1]
+    now_x = f.nbrs[..., -1, 0][f.nbrs_mask]
+    assert f.nbrs_mask.sum() > 50 and np.abs(now_x).max() < 10.0

@@ -24,7 +24,7 @@ PYBIND11_MODULE(_native, m) {
         [](Arr<int64_t> vid, Arr<double> t, Arr<double> x, Arr<double> y, Arr<int64_t> lane,
            Arr<double> fwd_x, Arr<double> fwd_y, double dt_s, int num_hist_steps, int grid_rows,
            int grid_cols, double cell_m, double lane_width_m, int heading_window_steps,
-           double min_motion_m, double min_heading_cos, double tol_s) {
+           double min_motion_m, double min_heading_cos, double lane_mismatch_m, double tol_s) {
           const py::ssize_t n = vid.ndim() == 1 ? vid.shape(0) : -1;
           if (n < 0) throw std::invalid_argument("vehicle_id: expected a 1-D array");
           need_1d(t, "t_s", n); need_1d(x, "x_m", n); need_1d(y, "y_m", n); need_1d(lane, "lane", n);
@@ -35,7 +35,7 @@ PYBIND11_MODULE(_native, m) {
           spec.dt_s = dt_s; spec.num_hist_steps = num_hist_steps; spec.grid_rows = grid_rows;
           spec.grid_cols = grid_cols; spec.cell_m = cell_m; spec.lane_width_m = lane_width_m;
           spec.heading_window_steps = heading_window_steps; spec.min_motion_m = min_motion_m;
-          spec.min_heading_cos = min_heading_cos;
+          spec.min_heading_cos = min_heading_cos; spec.lane_mismatch_m = lane_mismatch_m;
           SceneFeatures f;
           {
             py::gil_scoped_release release;

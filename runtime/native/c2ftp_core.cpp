@@ -132,9 +132,11 @@ SceneFeatures featurize_scene(const int64_t* vid, const double* t, const double*
       const int64_t cr = row[u * ns + lastc];
       const double dx = x[cr] - ox, dy = y[cr] - oy;
       const double lx = dx * rx + dy * ry, ly = dx * ax + dy * ay;
-      const int64_t dlane = (lane[cr] >= 0 && lane[ref] >= 0)
-                                ? lane[cr] - lane[ref]
-                                : static_cast<int64_t>(std::floor(lx / spec.lane_width_m + 0.5));
+      const bool by_lane = lane[cr] >= 0 && lane[ref] >= 0;
+      const int64_t dlane = by_lane ? lane[cr] - lane[ref]
+                                    : static_cast<int64_t>(std::floor(lx / spec.lane_width_m + 0.5));
+      if (by_lane && !(std::abs(lx - static_cast<double>(dlane) * spec.lane_width_m) <= spec.lane_mismatch_m))
+        continue;  // another road whose lane ids happen to match
       if (known[c] && !(ax * fx[c] + ay * fy[c] >= spec.min_heading_cos)) continue;
       if (std::llabs(dlane) > side || !(std::abs(ly) < half)) continue;
       const double rowpos = (ly + half) / spec.cell_m;

@@ -20,6 +20,7 @@ struct FeatureSpec {
   int heading_window_steps = 5;
   double min_motion_m = 1.0;
   double min_heading_cos = 0.5;  // cos(max_heading_diff_deg)
+  double lane_mismatch_m = 5.5;
   double half_range_m() const { return cell_m * (grid_rows - 1) / 2.0; }
   int num_cells() const { return grid_rows * grid_cols; }
   int target_cell() const { return (grid_cols / 2) * grid_rows + grid_rows / 2; }
