@@ -10,7 +10,7 @@ import torch
 from c2ftp.losses.gaussian import sample_bivariate
 from c2ftp.training import checkpoint
 from c2ftp_runtime.predictor import Predictor
-from c2ftp_runtime.sampling import standard_normal, trajectory_noise
+from c2ftp_runtime.sampling import sample_modes, standard_normal, trajectory_noise
 
 REL_FLOOR = 1e-3  # relative error is |a - b| / max(|a|, REL_FLOOR)
 
@@ -73,11 +73,15 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
         (eps_o,) = pred.estimator.run({"y": y, "context": chi.numpy(), "beta": beta})
         rep["graphs"]["estimator"] = compare(eps_t, eps_o)
         for tau in steps:
-            out = Predictor(bundle_dir, steps=tau, k=k, seed=seed).predict(hist, nbrs, nbrs_mask)
+            p_tau = Predictor(bundle_dir, steps=tau, k=k, seed=seed)
+            out = p_tau.predict(hist, nbrs, nbrs_mask)
             mode = probs.argmax(-1)
-            g = gauss[torch.arange(gauss.shape[0]), mode]
             z = torch.from_numpy(trajectory_noise(seed, hist.shape[0], k, 25))
-            ref = closed_form_refine(denoiser, sample_bivariate(g, z), chi, tau, mc.beta_start,
+            # each sample from its mode under the bundle's placement (sampling.sample_modes)
+            sm = torch.from_numpy(sample_modes(probs.numpy(), k, p_tau.placement))  # [B, K]
+            g = gauss[torch.arange(gauss.shape[0])[:, None], sm]  # [B, K, 25, 5]
+            smp = sample_bivariate(g.reshape(-1, 25, 5), z.reshape(-1, 1, 25, 2)).reshape(z.shape)
+            ref = closed_form_refine(denoiser, smp, chi, tau, mc.beta_start,
                                      mc.beta_end, mc.num_diffusion_steps).numpy()
             rep["loop"][str(tau)] = compare(ref, out.trajectories)
             rep["loop"][str(tau)]["modes_agree"] = bool(np.all(mode.numpy() == out.mode))

@@ -45,8 +45,10 @@ def test_predictor_draws_each_sample_from_its_mode():
         for j in (0, 7, 19):
             want = sample_bivariate(out.coarse[i:i + 1, sm[i, j]], z[i:i + 1, j:j + 1])[0, 0]
             assert np.allclose(out.coarse_samples[i, j], want, atol=1e-5)
-    top = Predictor(SHIPPED, steps=3, k=20, seed=3).predict(hist, nbrs, mask)
+    top = Predictor(SHIPPED, steps=3, k=20, seed=3, placement="top_mode").predict(hist, nbrs, mask)
     assert np.array_equal(top.coarse_samples[:, 0], out.coarse_samples[:, 0])  # sample 0: the top mode
+    mixed = sm != sm[:, :1]  # samples of the targets' other modes differ from top-mode samples
+    assert mixed.any() and not np.allclose(top.coarse_samples[mixed], out.coarse_samples[mixed])
     with pytest.raises(InputError, match="placement"):
         Predictor(SHIPPED, placement="all")
 

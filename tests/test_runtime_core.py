@@ -85,7 +85,7 @@ def test_eta_positive_loop_equals_independent_reimplementation(tmp_path):
 def test_sample_noise_shared_over_the_25_steps():
     """Each coarse sample is mu_t + L_t z with one z per sample: recover z at every step."""
     h, nb, m = scene_inputs(3, seed=3)
-    out = Predictor(SHIPPED, steps=3, seed=2).predict(h, nb, m)
+    out = Predictor(SHIPPED, steps=3, seed=2, placement="top_mode").predict(h, nb, m)
     g = out.coarse[np.arange(3), out.mode][:, None]  # [B, 1, 25, 5]
     s = out.coarse_samples
     z1 = (s[..., 0] - g[..., 0]) / g[..., 2]

@@ -1,0 +1,66 @@
+"""README accuracy tables from `c2ftp evaluate --seeds ... --json` files: one block per
+test split, the shipped models and every baseline on the same samples.
+
+    python benchmarks/accuracy_table.py "NGSIM US-101" highway=models/edge/eval_ngsim_metric.json \
+        urban=models/edge-urban/eval_ngsim_metric.json previous=models/edge/baseline_1_1_eval_ngsim_metric.json
+"""
+from __future__ import annotations
+
+import json
+import sys
+
+
+def fmt(v):
+    return " / ".join(f"{x:.2f}" for x in v[:-1]) + f" / **{v[-1]:.3f}**"
+
+
+def spread(rep, model, metric):
+    s = rep.get("spread", {}).get(model, {}).get(metric)
+    if not s:
+        return ""
+    return f" ({s['min'][-1]:.3f}-{s['max'][-1]:.3f})"
+
+
+def rows(split: str, entries: list[tuple[str, dict]]) -> list[str]:
+    out = []
+    first = entries[0][1]
+    n = first["n_samples"]
+    label = f"{split} (n = {n:,})"
+    for name, rep in entries:
+        m, mr = rep["models"], rep["miss_rate_2m"]
+        c = m["c2ftp"]
+        out.append(f"| {label} | **C2F-TP {name}** | {fmt(c['minADE'])}{spread(rep, 'c2ftp', 'minADE')} | "
+                   f"{c['minFDE'][-1]:.3f}{spread(rep, 'c2ftp', 'minFDE')} | {100 * mr['c2ftp']:.1f} % | "
+                   f"{m['c2ftp_coarse']['rmse'][0]:.2f} / {m['c2ftp_coarse']['rmse'][-1]:.2f} (coarse mean) |")
+        label = ""
+        cs = m["c2ftp_coarse"]
+        out.append(f"| | {name}: coarse samples | {fmt(cs['minADE'])} | {cs['minFDE'][-1]:.3f} | "
+                   f"{100 * mr['c2ftp_coarse']:.1f} % | |")
+    g, cv = first["models"]["cv_grid"], first["models"]["cv"]
+    out.append(f"| | kinematic grid, 20 samples | {fmt(g['minADE'])} | {g['minFDE'][-1]:.3f} | "
+               f"{100 * first['miss_rate_2m']['cv_grid']:.1f} % | |")
+    out.append(f"| | constant velocity | {fmt(cv['minADE'])} | {cv['minFDE'][-1]:.3f} | | "
+               f"{cv['rmse'][0]:.2f} / {cv['rmse'][-1]:.2f} |")
+    if "vlstm" in first["models"]:
+        v = first["models"]["vlstm"]
+        out.append(f"| | vanilla LSTM | {fmt(v['minADE'])} | {v['minFDE'][-1]:.3f} | | "
+                   f"{v['rmse'][0]:.2f} / {v['rmse'][-1]:.2f} |")
+    return out
+
+
+def main(argv) -> int:
+    if len(argv) < 2:
+        print(__doc__, file=sys.stderr)
+        return 2
+    split, pairs = argv[0], [a.partition("=") for a in argv[1:]]
+    entries = [(name, json.load(open(path))) for name, _, path in pairs]
+    ns = {rep["n_samples"] for _, rep in entries}
+    if len(ns) != 1:
+        print(f"the files cover different sample counts {sorted(ns)}: not the same split", file=sys.stderr)
+        return 2
+    print("\n".join(rows(split, entries)))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
