@@ -33,6 +33,8 @@ def inspect_bundle(bundle_dir) -> dict:
         out["diffusion"] = {"num_steps": d.get("num_steps"), "tau_tabulated": sorted(int(t) for t in d.get("schedules", {})),
                             "default_steps": d.get("default_steps"), "k": d.get("k"), "eta": d.get("eta")}
         out["scale"] = m.get("scale")
+        out["placement"] = m.get("sampling", {}).get("placement", "top_mode")
+        out["roads"] = m.get("domain", {}).get("roads", "highway")
         out["metrics"] = m.get("metrics", {})
         out["graphs"] = {}
         for role in GRAPH_FILES:
@@ -71,6 +73,7 @@ def format_inspection(r: dict) -> str:
         d = r.get("diffusion", {})
         lines.append(f"diffusion: T = {d.get('num_steps')}, tau tabulated {d.get('tau_tabulated')} "
                      f"(default {d.get('default_steps')}), K = {d.get('k')}, eta = {d.get('eta')}; scale {r.get('scale')}")
+        lines.append(f"samples placed: {r.get('placement')}; meant for {r.get('roads')} roads")
         for role, g in r.get("graphs", {}).items():
             sha = "sha256 ok" if g.get("sha256_ok") else "sha256 MISMATCH"
             lines.append(f"  {role}: {g['file']} ({g.get('bytes') or 0:,} bytes, {sha})")

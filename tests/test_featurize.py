@@ -180,3 +180,95 @@ def test_featurizer_boundaries_half_cell_range_edge_and_tie_break(impl):
     assert sorted(np.flatnonzero(f.nbrs_mask[i]).tolist()) == sorted(want)
     for cell, dy in want.items():
         assert f.nbrs[i, cell, -1, 1] == pytest.approx(dy, abs=1e-5), cell
+
+
+def test_grid_tracks_errors_name_the_bad_row():
+    from c2ftp_runtime import InputError
+    from c2ftp_runtime.featurize import grid_tracks
+    vid, step = np.array([5, 7, 7, 8]), np.array([10, 13, 13, 11])
+    x = y = np.zeros(4)
+    with pytest.raises(InputError, match=r"vehicle 7 has two rows at step 13:"):
+        grid_tracks(vid, step, x, y)
+    ok = np.array([10, 12, 13, 11])
+    bad = np.array([0.0, 1.0, np.nan, 2.0])
+    with pytest.raises(InputError, match=r"x\[2\] = nan is not finite"):
+        grid_tracks(vid, ok, bad, y)
+    with pytest.raises(InputError, match=r"heading_rad\[2\] = inf"):
+        grid_tracks(vid, ok, x, y, heading_rad=np.array([0.0, 1.0, np.inf, np.nan]))
+    with pytest.raises(InputError, match="no track rows"):
+        grid_tracks(vid[:0], ok[:0], x[:0], y[:0])
+    g = grid_tracks(vid[:1], ok[:1], x[:1], y[:1])  # one row is a valid table
+    assert g.row.shape == (1, 1) and g.lane[0] < 0
+
+
+def test_feature_spec_from_dict_refuses_unknown_keys_and_window_steps():
+    from dataclasses import replace
+
+    from c2ftp_runtime import InputError
+    from c2ftp_runtime.featurize import FeatureSpec
+    with pytest.raises(InputError, match=r"unknown feature-spec keys \['bogus'\]"):
+        FeatureSpec.from_dict({**DEFAULT_SPEC.to_dict(), "bogus": 1})
+    assert DEFAULT_SPEC.heading_window_steps == 5
+    assert replace(DEFAULT_SPEC, heading_window_s=0.2).heading_window_steps == 1
+    assert replace(DEFAULT_SPEC, heading_window_s=0.01).heading_window_steps == 1  # at least one step
+
+
+def test_turn_in_the_last_second_gives_the_one_second_chord():
+    # north at 10 m/s until 0.6 s ago, then east: p(now) - p(now - 1 s) = (6, 4)
+    t = np.round(np.arange(-3.0, 1e-9, 0.2), 1)
+    x = np.where(t > -0.6, 10.0 * (t + 0.6), 0.0)
+    y = np.where(t > -0.6, 0.0, 10.0 * (t + 0.6))
+    ids, f = featurize_scene(np.full(t.size, 1), t, x, y)
+    assert f.forward_xy[0] == pytest.approx(np.array([6.0, 4.0]) / np.hypot(6.0, 4.0), abs=1e-9)
+
+
+def test_a_neighbour_without_the_full_history_stays_out():
+    # neighbour 2 appeared 2.8 s ago (15 steps): not a candidate; neighbour 3 has 3 s (16)
+    t = np.round(np.arange(-3.0, 1e-9, 0.2), 1)
+    short = t > -2.9
+    rows = [(1, t, 2, 0.0), (2, t[short], 2, 10.0), (3, t, 2, -10.0)]
+    cols = {k: [] for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane")}
+    for vid, tt, lane, dy in rows:
+        cols["vehicle_id"].append(np.full(tt.size, vid)); cols["t_s"].append(tt)
+        cols["x_m"].append(np.full(tt.size, 5.49)); cols["y_m"].append(dy + 8.0 * (tt + 3.0))
+        cols["lane"].append(np.full(tt.size, lane))
+    sc = {k: np.concatenate(v) for k, v in cols.items()}
+    ids, f = featurize_scene(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"], sc["lane"])
+    assert ids.tolist() == [1, 3]
+    behind = 13 + int(np.floor((-10.0 + DEFAULT_SPEC.half_range_m) / DEFAULT_SPEC.cell_m + 0.5))
+    assert np.flatnonzero(f.nbrs_mask[0]).tolist() == [behind]
+
+
+@pytest.mark.parametrize("target_lane,other_lane", [(0, 1), (1, 0)])
+def test_lane_id_zero_is_a_lane(target_lane, other_lane):
+    # the other car is only 1 m aside (lateral rule: own column) but one lane id off:
+    # lane ids decide, lane 0 included
+    t = np.round(np.arange(-3.0, 1e-9, 0.2), 1)
+    sc = {"vehicle_id": np.repeat([1, 2], t.size), "t_s": np.tile(t, 2),
+          "x_m": np.repeat([0.0, 1.0 if other_lane > target_lane else -1.0], t.size),
+          "y_m": np.concatenate([8.0 * (t + 3.0), 10.0 + 8.0 * (t + 3.0)]),
+          "lane": np.repeat([target_lane, other_lane], t.size)}
+    ids, f = featurize_scene(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"], sc["lane"])
+    row = int(np.floor((10.0 + DEFAULT_SPEC.half_range_m) / DEFAULT_SPEC.cell_m + 0.5))
+    col = 2 if other_lane > target_lane else 0
+    assert np.flatnonzero(f.nbrs_mask[int(np.flatnonzero(ids == 1)[0])]).tolist() == [col * 13 + row]
+
+
+def test_featurize_is_the_same_in_any_chunking():
+    from c2ftp_runtime.featurize import featurize, grid_tracks, on_grid, window_complete
+    rng = np.random.default_rng(3)
+    rows = []
+    for v in range(40):  # vehicle v enters at 0.4 v s: each step group ends with a newcomer
+        t = np.round(np.arange(0.4 * v, 0.4 * v + 12.0 + 1e-9, 0.2), 1)
+        lane = int(rng.integers(1, 4))
+        rows.append((np.full(t.size, v), t, np.full(t.size, (lane - 0.5) * 3.66), rng.uniform(0, 40) + 9.0 * t,
+                     np.full(t.size, lane)))
+    vid, t, x, y, lane = (np.concatenate(c) for c in zip(*rows))
+    steps, _ = on_grid(t, 0.2)
+    g = grid_tracks(vid, steps, x, y, lane)
+    av, as_ = np.nonzero(window_complete(g.present, 15, 0))
+    one = featurize(g, av, as_)
+    assert one.nbrs_mask.sum() > 1000
+    for chunk in (1, 7):
+        other = featurize(g, av, as_, chunk=chunk)
+        assert np.array_equal(one.nbrs, other.nbrs) and np.array_equal(one.nbrs_mask, other.nbrs_mask)
