@@ -80,7 +80,7 @@ ship-edge: $(STAMP)
 
 # Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and the masking code, each
 # file with its fast tests (mutmut_config.py), in a copy of the tree (tests/run_mutation.sh).
-# Not part of `make test`: ~1,200 mutants at 3-5 s each, about 1.5 hours on this VM.
+# Not part of `make test`: ~1,250 mutants at 1-8 s each, roughly an hour on this VM.
 .PHONY: mutation
 mutation: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[mutation]'

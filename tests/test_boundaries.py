@@ -1,0 +1,134 @@
+"""Boundary cases that mutation testing (tests/MUTATION.md) showed no other test pinned:
+each one is a bug that would otherwise pass the suite. Torch-free except where marked."""
+from __future__ import annotations
+
+import dataclasses
+import os
+
+import numpy as np
+import pytest
+
+from c2ftp_runtime import BundleError, InputError, load_manifest
+from c2ftp_runtime.frames import forward_from_heading
+from c2ftp_runtime.manifest import check_version
+from c2ftp_runtime.sampling import sample_modes, standard_normal
+from c2ftp_runtime.scheduler import Scheduler, linear_betas
+from c2ftp_runtime.slots import dense_to_slots
+
+from .test_runtime_core import bundle_copy, edit_manifest
+
+
+def test_headings_along_x_give_exact_unit_vectors():
+    fx, fy = forward_from_heading(np.array([0.0, np.pi, np.pi / 2, -np.pi / 2]))
+    assert fx.tolist() == [1.0, -1.0, 0.0, 0.0] and fy.tolist() == [0.0, 0.0, 1.0, -1.0]
+
+
+def test_schedules_of_one_step_and_of_every_step():
+    assert linear_betas(1, 1e-4, 5e-2).tolist() == [1e-4]
+    with pytest.raises(InputError, match="num_steps=0"):
+        linear_betas(0, 1e-4, 5e-2)
+    s = Scheduler(linear_betas(100, 1e-4, 5e-2))
+    assert s.timesteps(1).tolist() == [0]
+    assert s.timesteps(100).tolist() == list(range(99, -1, -1))
+    for bad in (0, 101, 2.0):
+        with pytest.raises(InputError, match="tau="):
+            s.timesteps(bad)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.eta = 0.5
+
+
+def test_add_noise_with_one_timestep_per_sample():
+    s = Scheduler(linear_betas(100, 1e-4, 5e-2))
+    rng = np.random.default_rng(0)
+    y0, eps = rng.normal(size=(3, 4, 25, 2)), rng.normal(size=(3, 4, 25, 2))
+    t = np.array([0, 50, 99])
+    got = s.add_noise(y0, eps, t)
+    assert got.shape == y0.shape
+    for i, ti in enumerate(t):
+        ab = np.prod(1.0 - linear_betas(100, 1e-4, 5e-2)[: ti + 1])
+        assert np.allclose(got[i], np.sqrt(ab) * y0[i] + np.sqrt(1 - ab) * eps[i])
+
+
+def test_sampling_standard_normal_is_stream_zero():
+    from c2ftp_runtime import philox
+    assert np.array_equal(standard_normal(7, (10,)), philox.standard_normal(7, (10,), 0))
+
+
+def test_sample_modes_normalises_the_probabilities():
+    p = np.array([[2.0, 2.0, 0.0, 0.0, 0.0, 0.0]])  # unnormalised: half and half
+    assert np.bincount(sample_modes(p, 20, "by_probability")[0], minlength=6).tolist() == [10, 10, 0, 0, 0, 0]
+
+
+def test_slots_of_an_empty_batch_have_one_slot():
+    sl = dense_to_slots(np.zeros((0, 39, 16, 2), np.float32), np.zeros((0, 39), bool))
+    assert sl.nbrs.shape == (0, 1, 16, 2) and sl.cell.shape == (0, 1) and sl.mask.shape == (0, 1)
+
+
+def test_torch_slots_of_an_empty_batch_have_one_slot():
+    torch = pytest.importorskip("torch")
+    from c2ftp.modules.slots import dense_to_slots as torch_slots
+    nb, cell, mask = torch_slots(torch.zeros(0, 39, 16, 2), torch.zeros(0, 39, dtype=torch.bool))
+    assert tuple(nb.shape) == (0, 1, 16, 2) and tuple(cell.shape) == (0, 1) and tuple(mask.shape) == (0, 1)
+
+
+@pytest.mark.parametrize("text", ["1.x", "1", "1.2.3", 1.2])
+def test_version_text_must_be_major_dot_minor(text):
+    with pytest.raises(BundleError, match="major.minor"):
+        check_version(text)
+
+
+def test_empty_graph_file_name_is_refused(tmp_path):
+    from c2ftp_runtime import Predictor
+    b = bundle_copy(tmp_path)
+    edit_manifest(b, lambda m: m["graphs"]["coarse"].update(file=""))
+    with pytest.raises(BundleError, match="expected a file name inside the bundle"):
+        Predictor(b)
+
+
+def test_graph_behind_a_symlinked_directory_is_refused(tmp_path):
+    from c2ftp_runtime import Predictor
+    b = bundle_copy(tmp_path)
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    os.replace(b / "coarse.onnx", outside / "coarse.onnx")
+    os.symlink(outside, b / "sub")
+    edit_manifest(b, lambda m: m["graphs"]["coarse"].update(file="sub/coarse.onnx"))
+    with pytest.raises(BundleError, match="resolves outside"):
+        Predictor(b, verify_hashes=False)
+
+
+def test_load_manifest_verifies_hashes_by_default(tmp_path):
+    b = bundle_copy(tmp_path)
+    with open(b / "estimator.onnx", "ab") as f:
+        f.write(b"\0")
+    with pytest.raises(BundleError, match="sha256"):
+        load_manifest(b)
+    load_manifest(b, verify_hashes=False)  # and the switch turns it off
+
+
+def test_attention_and_transformer_layer_equal_torchs_reference_layers():
+    """The written-out attention against torch.nn's own (same weights, key padding mask):
+    a wrong score scale or a flipped residual sign shows here."""
+    torch = pytest.importorskip("torch")
+    from torch import nn
+
+    from c2ftp.layers.attention import TransformerLayer
+    torch.manual_seed(0)
+    dim, heads, ff = 8, 2, 16
+    ours = TransformerLayer(dim, heads, ff).eval()
+    ref = nn.TransformerEncoderLayer(dim, heads, ff, dropout=0.0, activation="gelu", batch_first=True,
+                                     norm_first=False).eval()
+    with torch.no_grad():
+        ref.self_attn.in_proj_weight.copy_(ours.attn.qkv.weight)
+        ref.self_attn.in_proj_bias.copy_(ours.attn.qkv.bias)
+        ref.self_attn.out_proj.weight.copy_(ours.attn.out.weight)
+        ref.self_attn.out_proj.bias.copy_(ours.attn.out.bias)
+        ref.linear1.load_state_dict(ours.ff[0].state_dict())
+        ref.linear2.load_state_dict(ours.ff[2].state_dict())
+        ref.norm1.load_state_dict(ours.norm1.state_dict())
+        ref.norm2.load_state_dict(ours.norm2.state_dict())
+        x = torch.randn(3, 5, dim) * 3.0
+        mask = torch.tensor([[True] * 5, [True, True, False, True, False], [True, False, False, False, False]])
+        want = ref(x, src_key_padding_mask=~mask)
+        got = ours(x, mask)
+    assert torch.allclose(got[mask], want[mask], atol=1e-5)
