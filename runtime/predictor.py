@@ -19,7 +19,7 @@ from .session import Session, check_providers
 
 # targets per internal chunk of a call: bounds the memory of big calls (see README, memory)
 DEFAULT_MAX_BATCH = 128
-SEED_MAX = 2 ** 64 - 1  # Philox4x32 keys are 64 bits
+SEED_MAX = 0xFFFF_FFFF_FFFF_FFFF  # Philox4x32 keys are 64 bits (2**64 - 1)
 
 
 def _is_int(v) -> bool:

@@ -132,3 +132,54 @@ def test_attention_and_transformer_layer_equal_torchs_reference_layers():
         want = ref(x, src_key_padding_mask=~mask)
         got = ours(x, mask)
     assert torch.allclose(got[mask], want[mask], atol=1e-5)
+
+
+def test_backend_numpy_fallbacks_equal_the_native_core(monkeypatch):
+    """Each backends.* function on its numpy path (as on a machine without a compiler)
+    against the native core: the same numbers."""
+    from c2ftp_runtime import backends as bk
+    if bk.backend() != "native":
+        pytest.skip("the native core was not built: only one path to compare")
+    from .conftest import scene_inputs
+    from .test_native import random_scene
+    rng = np.random.default_rng(1)
+    gauss = np.concatenate([rng.normal(size=(3, 25, 2)), rng.uniform(0.5, 2, (3, 25, 2)),
+                            rng.uniform(-0.5, 0.5, (3, 25, 1))], -1).astype(np.float32)
+    z = rng.normal(size=(3, 4, 25, 2)).astype(np.float32)
+    y0 = rng.normal(size=(3, 4, 25, 2)).astype(np.float32)
+    eps = rng.normal(size=y0.shape).astype(np.float32)
+    noise = rng.normal(size=y0.shape).astype(np.float32)
+    h, nb, m = scene_inputs(4, seed=2, present=0.3)
+    scene = random_scene(5)
+
+    def run():
+        out = {"sn": bk.standard_normal(9, (5, 7), stream=2), "tn": bk.target_normal(9, 3, 4, 10, stream=1),
+               "sb": bk.sample_bivariate(gauss, z)}
+        for name, nz, c in (("rs", None, 0.0), ("rs_noise", noise, 0.3)):
+            y = y0.copy()
+            bk.reverse_step(y, eps.copy(), 1.01, 0.2, c, nz)
+            out[name] = y
+        sl = bk.dense_to_slots(nb, m)
+        out["slots"] = (sl.nbrs, sl.cell, sl.mask)
+        ids, f = bk.featurize_scene(*scene)
+        out["feat"] = (ids, f.hist, f.nbrs, f.nbrs_mask)
+        return out
+
+    native = run()
+    monkeypatch.setattr(bk, "_native", None)
+    numpy_ = run()
+    for key in native:
+        a, b = native[key], numpy_[key]
+        for x, y in (zip(a, b) if isinstance(a, tuple) else [(a, b)]):
+            assert x.shape == y.shape and np.allclose(x, y, atol=1e-5), key
+    # the noise term counts: with it the update differs from the noiseless one
+    assert not np.allclose(native["rs"], native["rs_noise"])
+
+
+def test_native_reverse_step_refuses_a_float64_state():
+    from c2ftp_runtime import backends as bk
+    if bk.backend() != "native":
+        pytest.skip("the native core was not built")
+    y = np.zeros((2, 3), np.float64)
+    with pytest.raises(InputError, match="writeable C-contiguous float32"):
+        bk.reverse_step(y, np.zeros_like(y), 1.0, 0.1, 0.0)
