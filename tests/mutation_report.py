@@ -46,9 +46,9 @@ def main() -> int:
     per_file, survivors, equivalent = {}, [], []
     for i, f, st in mutants():
         c = per_file.setdefault(f, Counter())
-        if st in ("ok_killed", "bad_timeout"):
+        if st in ("ok_killed", "ok_suspicious", "bad_timeout"):  # suspicious: killed, slowly
             c["killed"] += 1
-        elif st in ("bad_survived", "ok_suspicious"):
+        elif st == "bad_survived":
             _, diff = show(i)
             why = next((k["reason"] for k in known if k["file"] == f and k["diff"].strip() == diff.strip()), None)
             c["equivalent" if why else "survived"] += 1

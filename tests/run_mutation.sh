@@ -16,7 +16,14 @@ ln -sfn export "$WORK/c2ftp_export"
 export PYTHONPATH="$WORK" C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"
 cd "$WORK"
 start=$(date +%s)
-mutmut run --disable-mutation-types string,fstring || true
+# one file per run: mutmut 2.5.1 can crash mid-file (pony "Attribute Mutant.line is
+# required"); a crash then costs that file only, and any mutant it left on disk is undone
+files=$(python -c "import tomllib; print(tomllib.load(open('pyproject.toml','rb'))['tool']['mutmut']['paths_to_mutate'].replace(',', ' '))")
+for f in $files; do
+  echo "== $f" >&2
+  timeout 3600 mutmut run --paths-to-mutate "$f" --disable-mutation-types string,fstring >/dev/null 2>&1 || true
+  find . -name "*.py.bak" | while read -r b; do cp "$b" "${b%.bak}"; rm "$b"; echo "restored ${b%.bak}" >&2; done
+done
 echo "mutmut took $(( ($(date +%s) - start) / 60 )) min in $WORK" >&2
 rc=0
 python -m tests.mutation_report > "$ROOT/tests/MUTATION.md.tmp" || rc=$?

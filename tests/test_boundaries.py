@@ -183,3 +183,61 @@ def test_native_reverse_step_refuses_a_float64_state():
     y = np.zeros((2, 3), np.float64)
     with pytest.raises(InputError, match="writeable C-contiguous float32"):
         bk.reverse_step(y, np.zeros_like(y), 1.0, 0.1, 0.0)
+
+
+@pytest.mark.parametrize("threads", [0, -1, 1.5, "2"])
+def test_session_options_refuse_bad_thread_counts(threads):
+    from c2ftp_runtime.session import session_options
+    with pytest.raises(InputError, match="threads="):
+        session_options(threads)
+
+
+def test_session_options_pin_the_thread_counts():
+    from c2ftp_runtime.session import session_options
+    so = session_options(1)
+    assert (so.intra_op_num_threads, so.inter_op_num_threads) == (1, 1)
+    assert session_options(3).intra_op_num_threads == 3
+
+
+@pytest.mark.parametrize("providers,match", [("CPUExecutionProvider", "non-empty list"), ([], "non-empty list"),
+                                             ([1], "non-empty list"), (["NoSuchProvider"], "not in this onnxruntime")])
+def test_check_providers_refuses(providers, match):
+    from c2ftp_runtime.session import check_providers
+    with pytest.raises(InputError, match=match):
+        check_providers(providers)
+
+
+def test_session_checks_feeds_by_default_and_binds_only_writeable_outputs():
+    import json
+
+    from c2ftp_runtime.session import Session
+    from .test_runtime_core import SHIPPED
+    m = json.loads((SHIPPED / "manifest.json").read_text())
+    s = Session(SHIPPED / "context.onnx", m["graphs"]["context"], threads=1)
+    bad = {"hist": np.zeros((1, 16, 2), np.float64), "slot_nbrs": np.zeros((1, 1, 16, 2), np.float32),
+           "slot_mask": np.zeros((1, 1), bool)}
+    with pytest.raises(InputError, match="hist: dtype float64"):
+        s.run(bad)
+    ok = dict(bad, hist=np.zeros((1, 16, 2), np.float32))
+    (chi,) = s.run(ok)
+    out = np.zeros_like(chi)
+    out.flags.writeable = False
+    with pytest.raises(InputError, match="writeable C-contiguous"):
+        s.bind(ok, {"context": out})
+    with pytest.raises(BundleError, match="context.onnx"):  # errors name the graph file
+        Session(SHIPPED / "context.onnx", dict(m["graphs"]["context"], inputs=[{"name": "x", "dtype": "float32",
+                                                                                 "shape": [1]}]))
+
+
+def test_without_the_native_core_the_backend_is_numpy():
+    """A machine without a C++ compiler: the import of the core fails, numpy does the work."""
+    import subprocess
+    import sys
+    code = ("import sys; sys.modules['c2ftp_runtime._native'] = None\n"
+            "import numpy as np\n"
+            "from c2ftp_runtime import backends as b\n"
+            "assert b.backend() == 'numpy', b.backend()\n"
+            "y = np.ones((2, 3), np.float32); b.reverse_step(y, np.ones_like(y), 2.0, 0.5, 0.0)\n"
+            "assert np.allclose(y, 1.5), y\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ))
+    assert r.returncode == 0, r.stderr
