@@ -172,6 +172,7 @@ def test_backend_numpy_fallbacks_equal_the_native_core(monkeypatch):
         a, b = native[key], numpy_[key]
         for x, y in (zip(a, b) if isinstance(a, tuple) else [(a, b)]):
             assert x.shape == y.shape and np.allclose(x, y, atol=1e-5), key
+    assert np.array_equal(bk.standard_normal(9, (6,)), bk.standard_normal(9, (6,), stream=0))  # default stream 0
     # the noise term counts: with it the update differs from the noiseless one
     assert not np.allclose(native["rs"], native["rs_noise"])
 
@@ -220,6 +221,7 @@ def test_session_checks_feeds_by_default_and_binds_only_writeable_outputs():
         s.run(bad)
     ok = dict(bad, hist=np.zeros((1, 16, 2), np.float32))
     (chi,) = s.run(ok)
+    assert s.sess.get_session_options().intra_op_num_threads == 1  # the options reach onnxruntime
     out = np.zeros_like(chi)
     out.flags.writeable = False
     with pytest.raises(InputError, match="writeable C-contiguous"):
@@ -241,3 +243,40 @@ def test_without_the_native_core_the_backend_is_numpy():
             "assert np.allclose(y, 1.5), y\n")
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=dict(os.environ))
     assert r.returncode == 0, r.stderr
+
+
+def test_predictor_accepts_every_boundary_value_and_refuses_the_next():
+    from c2ftp_runtime import Predictor
+    from c2ftp_runtime.predictor import SEED_MAX
+    from .conftest import scene_inputs
+    from .test_runtime_core import SHIPPED
+    assert SEED_MAX == 2 ** 64 - 1
+    p = Predictor(SHIPPED)
+    assert (p.steps, p.k, p.seed, p.max_batch) == (10, 20, 0, 128)  # the documented defaults
+    h, nb, m = scene_inputs(2)
+    lo = Predictor(SHIPPED, steps=1, k=1, threads=1, max_batch=1, seed=SEED_MAX)
+    assert lo.predict(h, nb, m).trajectories.shape == (2, 1, 25, 2)
+    assert Predictor(SHIPPED, steps=100).steps == 100
+    for kw in ({"steps": 0}, {"steps": 101}, {"k": 0}, {"k": True}, {"max_batch": 0}, {"threads": 0},
+               {"threads": 1.0}, {"seed": SEED_MAX + 1}, {"seed": -1}, {"seed": True}, {"steps": 2.0}):
+        with pytest.raises(InputError, match=f"{next(iter(kw))}="):
+            Predictor(SHIPPED, **kw)
+    with pytest.raises(InputError, match=r"tabulated in the bundle: \[3, 10, 15\]"):
+        Predictor(SHIPPED, steps=0)
+    with pytest.raises(InputError, match="seed="):
+        p.predict(h, nb, m, seed=SEED_MAX + 1)
+
+
+def test_to_caller_takes_one_point_per_target_and_refuses_flat_input():
+    from c2ftp_runtime import Predictor
+    from .test_frames import sample_scene
+    from .test_runtime_core import SHIPPED
+    sc = sample_scene()
+    tp = Predictor(SHIPPED, steps=3, k=2).predict_tracks(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"])
+    assert np.allclose(tp.to_caller(np.zeros((tp.vehicle_ids.size, 2))), tp.origin_xy)
+    ahead = np.tile([[0.0, 1.0]], (tp.vehicle_ids.size, 1))
+    assert np.allclose(tp.to_caller(ahead), tp.origin_xy + tp.forward_xy)
+    right = np.tile([[1.0, 0.0]], (tp.vehicle_ids.size, 1))
+    assert np.allclose(tp.to_caller(right), tp.origin_xy + tp.forward_xy[:, ::-1] * [1.0, -1.0])
+    with pytest.raises(InputError, match=rf"expected \[{tp.vehicle_ids.size}, \.\.\., 2\]"):
+        tp.to_caller(np.zeros(2 * tp.vehicle_ids.size))
