@@ -96,8 +96,7 @@ def run_predict(a) -> None:
             out = p.predict(z["hist"], z["nbrs"], z["nbrs_mask"])
     elif path.suffix == ".csv":
         t = read_track_csv(path)
-        lane = None if np.all(t.lane < 0) else t.lane
-        tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, lane, heading_rad=t.heading_rad)
+        tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane, heading_rad=t.heading_rad)
         out = tp.prediction
         extra = {"vehicle_id": tp.vehicle_ids, "origin_xy": tp.origin_xy, "forward_xy": tp.forward_xy,
                  "trajectories_xy": tp.trajectories_xy}

@@ -87,7 +87,7 @@ def featurize_scene(vehicle_id, t_s, x_m, y_m, lane=None, spec=_np_feat.DEFAULT_
             np.asarray(vehicle_id, np.int64), np.asarray(t_s, np.float64), np.asarray(x_m, np.float64),
             np.asarray(y_m, np.float64), lane, np.atleast_1d(fx), np.atleast_1d(fy), spec.dt_s,
             spec.num_hist_steps, spec.grid_rows, spec.grid_cols, spec.cell_m, spec.lane_width_m,
-            spec.heading_window_steps, spec.min_motion_m, float(np.cos(np.deg2rad(spec.max_heading_diff_deg))),
+            spec.heading_window_steps, spec.min_motion_m, spec.min_heading_cos,
             spec.lane_mismatch_m, tol_s)
     except ValueError as e:
         raise InputError(str(e)) from None

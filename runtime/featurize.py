@@ -57,6 +57,11 @@ class FeatureSpec:
         return max(1, int(round(self.heading_window_s / self.dt_s)))
 
     @property
+    def min_heading_cos(self) -> float:
+        """cos(max_heading_diff_deg): the least dot product of two same-way directions."""
+        return float(np.cos(np.deg2rad(self.max_heading_diff_deg)))
+
+    @property
     def num_cells(self) -> int:
         return self.grid_rows * self.grid_cols
 
@@ -222,7 +227,6 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
     counts = stop - start
     ref_lane = g.lane[ref_row]
     side = spec.grid_cols // 2
-    min_cos = np.cos(np.deg2rad(spec.max_heading_diff_deg))
     for c0 in range(0, a, chunk):
         c1 = min(a, c0 + chunk)
         cnt = counts[c0:c1]
@@ -235,7 +239,7 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
         lanes = (g.lane[prow] >= 0) & (ref_lane[pa] >= 0)
         dcol = np.where(lanes, g.lane[prow] - ref_lane[pa],
                         np.floor(lx / spec.lane_width_m + 0.5).astype(np.int64))
-        same_way = ~cknown[pc] | (fx[pa] * cfx[pc] + fy[pa] * cfy[pc] >= min_cos)
+        same_way = ~cknown[pc] | (fx[pa] * cfx[pc] + fy[pa] * cfy[pc] >= spec.min_heading_cos)
         same_road = ~lanes | (np.abs(lx - dcol * spec.lane_width_m) <= spec.lane_mismatch_m)
         keep = ((pv != anchor_v[pa]) & (np.abs(dcol) <= side) & (np.abs(ly) < spec.half_range_m) & same_way
                 & same_road)
