@@ -81,7 +81,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--init", help="for joint: run directory with coarse.pt and denoiser.pt")
     s.add_argument("--epochs", type=int, help="override the preset's epoch count")
     s.add_argument("--batch-size", type=int)
-    s.add_argument("--max-train-samples", type=int, help="subsample the training set")
+    s.add_argument("--max-train-samples", type=int, help="training samples per epoch (a new random subset each epoch; 0: the whole split; default: the preset's)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--resume", action="store_true", help="continue from RUN_DIR/<stage>.last.pt")
     s.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")

@@ -85,10 +85,16 @@ class TrainConfig:
     # weight of the coarse NLL (true mode) beside min-of-K in the joint stage; 0: the paper's
     # objective, which lets the coarse mean drift away from a point forecast
     joint_coarse_weight: float = 0.0
+    # weight of the mixture mean's squared error (m^2) beside the coarse
+    # NLL, in the coarse stage and inside the joint stage's coarse term; 0: NLL only
+    coarse_mse_weight: float = 0.0
     vlstm_epochs: int = 8
     vlstm_lr: float = 1e-3
+    lr_schedule: str = "step"  # "step" (lr_decay every lr_decay_every epochs) or "cosine"
     lr_decay_every: int = 10  # epochs
     lr_decay: float = 0.5
+    # stop a stage once this many epochs brought no better validation metric (0: never)
+    early_stop_patience: int = 0
     grad_clip: float = 10.0
     weight_decay: float = 0.0
 
@@ -127,6 +133,19 @@ PRESETS = {"reference": REFERENCE, "edge": EDGE}
 
 SOCIAL_KINDS = ("dense", "sparse")
 ESTIMATOR_KINDS = ("transformer", "mlp")
+
+
+LR_SCHEDULES = ("step", "cosine")
+
+
+def check_train_config(tc: TrainConfig) -> None:
+    if tc.lr_schedule not in LR_SCHEDULES:
+        raise ConfigError(f"lr_schedule={tc.lr_schedule!r}; expected one of {LR_SCHEDULES}")
+    if tc.early_stop_patience < 0:
+        raise ConfigError(f"early_stop_patience={tc.early_stop_patience}; expected >= 0 (0: off)")
+    for name in ("joint_coarse_weight", "coarse_mse_weight"):
+        if getattr(tc, name) < 0:
+            raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 
 
 def check_model_config(mc: ModelConfig) -> None:

@@ -40,6 +40,18 @@ class Prediction:
     mode: np.ndarray  # [B] int64, the most probable mode
     coarse_samples: np.ndarray  # [B, K, 25, 2] float32, the K samples before refinement
 
+    @property
+    def coarse_mean(self) -> np.ndarray:
+        """[B, 25, 2] float32, m, target frame: the mean of the coarse mixture,
+        sum_m P(m) mu_m -- the point forecast (the squared-error-optimal one under the model)."""
+        return np.einsum("bm,bmtc->btc", self.mode_probs, self.coarse[..., :2]).astype(np.float32)
+
+    @property
+    def mode_mean(self) -> np.ndarray:
+        """[B, 25, 2] float32, m, target frame: the most probable mode's mean (the paper's
+        RMSE convention)."""
+        return self.coarse[np.arange(self.mode.size), self.mode, :, :2]
+
 
 @dataclass
 class TrackPrediction:

@@ -183,10 +183,15 @@ def test_joint_objective_adds_the_weighted_coarse_nll():
     fut = torch.cumsum(torch.ones(4, 25, 2) * torch.tensor([0.0, 2.0]), dim=1)
     lat, lon = torch.tensor([0, 1, 2, 0]), torch.tensor([0, 0, 1, 1])
     losses = {}
-    for w in (0.0, 0.7):
-        torch.manual_seed(5)  # the same refinement noise for both weights
-        losses[w] = float(JointObjective(coarse, den, k=3, steps=2, coarse_weight=w)(h, fut, nb, m, lat, lon))
+    for w, mse_w in ((0.0, 0.0), (0.7, 0.0), (0.7, 0.3)):
+        torch.manual_seed(5)  # the same refinement noise for every weight
+        obj = JointObjective(coarse, den, k=3, steps=2, coarse_weight=w, mse_weight=mse_w)
+        losses[w, mse_w] = float(obj(h, fut, nb, m, lat, lon).detach())
     with torch.no_grad():
-        g, _, _ = coarse(h, nb, m)
+        g, p_lat, p_lon = coarse(h, nb, m)
         nll = float(bivariate_nll(pick_mode(g, true_mode(lat, lon, 2)), fut))
-    assert losses[0.7] - losses[0.0] == pytest.approx(0.7 * nll, rel=1e-4)
+        probs = CoarseModule.mode_probs(p_lat, p_lon)
+        mean = (probs[:, :, None, None] * g[..., :2]).sum(1)
+        mse = float(((mean - fut) ** 2).sum(-1).mean())
+    assert losses[0.7, 0.0] - losses[0.0, 0.0] == pytest.approx(0.7 * nll, rel=1e-4)
+    assert losses[0.7, 0.3] - losses[0.0, 0.0] == pytest.approx(0.7 * (nll + 0.3 * mse), rel=1e-4)

@@ -5,9 +5,13 @@ A small ElementTree reader (no commonroad-io needed). Positions stay in the scen
 
 - lanelet: the one containing the vehicle whose direction best matches the vehicle's
   orientation (the nearest centre line when it is in none);
-- heading: the direction of that lanelet's centre line at the vehicle (its nearest
-  segment, first to last point is the driving direction) -- the lane direction the
-  target frames are built from;
+- heading: the direction of that lanelet's centre line at the vehicle (first to last point
+  is the driving direction): the chord between the centre-line points HEADING_WINDOW_M / 2
+  of arc length behind and ahead of the vehicle's projection (cut at the lanelet's ends).
+  On an arc the symmetric chord is parallel to the tangent; on a straight road it averages
+  out the jitter of single short segments (CommonRoad US-101: median error against the
+  vehicles' own 1 s motion 0.55 deg per segment). The lane direction the target frames are
+  built from;
 - lane: 1 + the number of same-direction ``adjacentLeft`` hops to the leftmost lanelet.
   Lanelets without a same-direction neighbour (maps often leave adjacency out between
   junctions) take the lane of their predecessor, else of their successor, so that a lane
@@ -82,8 +86,11 @@ def _lane_numbers(lanelets) -> dict[int, int]:
     return {lid: out.get(lid, 1) for lid in lanelets}
 
 
+HEADING_WINDOW_M = 30.0  # arc length of centre line the heading is the chord of
+
+
 def _centre_tangents(ll) -> tuple[np.ndarray, np.ndarray]:
-    """Centre-line segment starts [M, 2] and unit directions [M, 2] of a lanelet."""
+    """Centre-line segment starts [M, 2], unit directions [M, 2] and lengths [M] of a lanelet."""
     c = (ll["left"] + ll["right"]) / 2.0
     seg = np.diff(c, axis=0)
     n = np.linalg.norm(seg, axis=1)
@@ -91,14 +98,29 @@ def _centre_tangents(ll) -> tuple[np.ndarray, np.ndarray]:
     return c[:-1][ok], seg[ok] / n[ok, None], n[ok]
 
 
-def _nearest_on(px, py, starts, dirs, lengths):
-    """Distance of points to a polyline and the direction of its nearest segment."""
+def _point_at(starts, dirs, lengths, s_m):
+    """Points [N, 2] at arc lengths s_m [N] (clipped to the polyline) along the segments."""
+    cum = np.concatenate([[0.0], np.cumsum(lengths)])
+    s_m = np.clip(s_m, 0.0, cum[-1])
+    j = np.clip(np.searchsorted(cum, s_m, side="right") - 1, 0, lengths.shape[0] - 1)
+    return starts[j] + (s_m - cum[j])[:, None] * dirs[j]
+
+
+def _nearest_on(px, py, starts, dirs, lengths, window_m: float = HEADING_WINDOW_M):
+    """Distance of points to a polyline and its direction there: the unit chord between
+    the points window_m / 2 of arc length behind and ahead of the nearest point."""
     rx = px[:, None] - starts[None, :, 0]
     ry = py[:, None] - starts[None, :, 1]
     along = np.clip(rx * dirs[None, :, 0] + ry * dirs[None, :, 1], 0.0, lengths[None, :])
     dist = np.hypot(rx - along * dirs[None, :, 0], ry - along * dirs[None, :, 1])
+    rows = np.arange(px.shape[0])
     j = np.argmin(dist, axis=1)
-    return dist[np.arange(px.shape[0]), j], dirs[j]
+    s_m = np.concatenate([[0.0], np.cumsum(lengths)])[j] + along[rows, j]
+    chord = (_point_at(starts, dirs, lengths, s_m + window_m / 2)
+             - _point_at(starts, dirs, lengths, s_m - window_m / 2))
+    norm = np.linalg.norm(chord, axis=1, keepdims=True)
+    d = np.where(norm > 0, chord / np.where(norm > 0, norm, 1.0), dirs[j])
+    return dist[rows, j], d
 
 
 def _inside(px, py, poly) -> np.ndarray:

@@ -158,7 +158,7 @@ def run_evaluate(a) -> None:
         print(f"sampling seeds {seeds}: the table shows their mean; the JSON has the spread")
     print(f"evaluated {ev['samples']} samples (split: {ev['split']}) of {', '.join(ev['inputs'])}")
     print(markdown(rep))
-    print("\nchecks at 5 s: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in summary_ok(rep).items()))
+    print("\nchecks: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in summary_ok(rep).items()))
     print(f"\n{PAPER_NOTE}; the data differ (ours: a few hundred US-101 vehicles).")
     if a.json:
         atomic_write_json(Path(a.json), rep)

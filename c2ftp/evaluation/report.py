@@ -29,6 +29,9 @@ def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k:
               "cv_grid": {"minADE": g_ade, "minFDE": g_fde},
               "cv": deterministic_report(constant_velocity(hist, fut.shape[1]), fut)}
     if coarse is not None:
+        # the mixture's own mean sum_m P(m) mu_m, beside the most probable mode's mean
+        mixture_mean = np.einsum("nm,nmtc->ntc", coarse[1], coarse[0][..., :2])
+        models["c2ftp_coarse"]["rmse_mixture"] = rmse_by_horizon(mixture_mean, fut)
         models["c2ftp_coarse"]["nll"] = mixture_nll(coarse[0], coarse[1], fut)
     if vlstm is not None:
         models["vlstm"] = deterministic_report(vlstm, fut)
@@ -60,9 +63,17 @@ def markdown(report: dict) -> str:
 
 
 def summary_ok(report: dict) -> dict:
-    """The acceptance checks at 5 s: refined < coarse samples and < CV; coarse RMSE < CV."""
+    """The acceptance checks: at 5 s refined < coarse samples and < CV, coarse RMSE < CV;
+    at every horizon refined minADE / minFDE < the coarse samples' and the coarse mixture
+    mean's RMSE <= CV's."""
     m = report["models"]
-    return {"c2ftp_minADE_below_coarse": m["c2ftp"]["minADE"][-1] < m["c2ftp_coarse"]["minADE"][-1],
+    every = lambda a, b: bool(np.all(np.asarray(a) < np.asarray(b)))
+    extra = {"c2ftp_below_coarse_every_horizon": every(m["c2ftp"]["minADE"], m["c2ftp_coarse"]["minADE"])
+             and every(m["c2ftp"]["minFDE"], m["c2ftp_coarse"]["minFDE"])}
+    if "rmse_mixture" in m["c2ftp_coarse"]:
+        extra["coarse_mixture_rmse_at_most_cv_every_horizon"] = bool(
+            np.all(np.asarray(m["c2ftp_coarse"]["rmse_mixture"]) <= np.asarray(m["cv"]["rmse"])))
+    return extra | {"c2ftp_minADE_below_coarse": m["c2ftp"]["minADE"][-1] < m["c2ftp_coarse"]["minADE"][-1],
             "c2ftp_minFDE_below_coarse": m["c2ftp"]["minFDE"][-1] < m["c2ftp_coarse"]["minFDE"][-1],
             "c2ftp_minADE_below_cv": m["c2ftp"]["minADE"][-1] < m["cv"]["minADE"][-1],
             "c2ftp_minFDE_below_cv": m["c2ftp"]["minFDE"][-1] < m["cv"]["minFDE"][-1],

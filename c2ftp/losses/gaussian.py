@@ -38,3 +38,10 @@ def min_of_k_ade(pred, target):
     """min_k mean_t ||Y - Y_k||: pred [B, K, T, 2], target [B, T, 2] -> mean over B."""
     d = torch.linalg.norm(pred - target[:, None], dim=-1).mean(-1)  # [B, K]
     return d.min(dim=1).values.mean()
+
+
+def mixture_mean_sq_error(gauss, probs, target):
+    """Mean squared error in m^2 of the mixture mean sum_m P(m) mu_m: gauss [B, M, T, 5],
+    probs [B, M], target [B, T, 2] (unscaled, as the RMSE it is judged by)."""
+    mean = (probs[:, :, None, None] * gauss[..., :2]).sum(1)
+    return ((mean - target) ** 2).sum(-1).mean()

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from c2ftp.config import (check_model_config, get_preset, parse_model_overrides, parse_train_overrides,
+from c2ftp.config import (check_model_config, check_train_config, get_preset, parse_model_overrides, parse_train_overrides,
                           with_overrides)
 from c2ftp.data.batches import Batch, load_split
 from c2ftp.modules.coarse import CoarseModule
@@ -52,6 +52,7 @@ def run_train(a) -> None:
     train_overrides = parse_train_overrides(getattr(a, "train_set", None))
     if train_overrides:
         preset = replace(preset, train=replace(preset.train, **train_overrides))
+    check_train_config(preset.train)
     device = torch.device(a.device or ("cuda" if torch.cuda.is_available() else "cpu"))
     torch.manual_seed(a.seed)
     train_set = load_split(a.data, "train")
@@ -67,12 +68,13 @@ def run_train(a) -> None:
     common = dict(train=train, batch_size=tc.batch_size, samples_per_epoch=tc.samples_per_epoch,
                   decay_every=tc.lr_decay_every, decay=tc.lr_decay, grad_clip=tc.grad_clip,
                   weight_decay=tc.weight_decay, run_dir=run_dir, seed=a.seed, device=device,
-                  resume=a.resume, quiet=a.quiet)
+                  resume=a.resume, quiet=a.quiet, lr_schedule=tc.lr_schedule,
+                  patience=tc.early_stop_patience)
     epochs = a.epochs
 
     if a.stage == "coarse":
         model = CoarseModule(mc, DEFAULT_SPEC)
-        obj = CoarseObjective(model)
+        obj = CoarseObjective(model, tc.coarse_mse_weight)
 
         def validate(m):
             from c2ftp.losses.gaussian import bivariate_nll
@@ -110,7 +112,8 @@ def run_train(a) -> None:
         coarse, _ = checkpoint.build_model(ck_c)
         denoiser, _ = checkpoint.build_model(checkpoint.load(init / "denoiser.pt"))
         denoiser.to(device).eval()
-        obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps, tc.joint_coarse_weight)
+        obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps, tc.joint_coarse_weight,
+                             tc.coarse_mse_weight)
         gen = torch.Generator().manual_seed(4321)
         vsub = val.index(slice(0, 1000))
         z_val = torch.randn(len(vsub), tc.joint_k, 1, 2, generator=gen).expand(
@@ -125,8 +128,9 @@ def run_train(a) -> None:
                 tot += float(min_of_k_ade(pred, b.fut)) * len(b)
             return tot / len(vsub)
         denoiser.eval()
-        common["samples_per_epoch"] = (a.max_train_samples or tc.joint_samples_per_epoch
-                                       or tc.samples_per_epoch)
+        # --max-train-samples (0: the whole split) wins over the preset's joint setting
+        common["samples_per_epoch"] = (a.max_train_samples if a.max_train_samples is not None
+                                       else tc.joint_samples_per_epoch or tc.samples_per_epoch)
         fit(stage="joint", objective=obj, model=coarse, model_kind="coarse", validate=validate,
             epochs=epochs or tc.joint_epochs, lr=tc.joint_lr,
             payload=dict(payload, denoiser_file=str(init / "denoiser.pt")), **common)

@@ -1,6 +1,7 @@
-"""The epoch loop shared by every stage: Adam with step decay, gradient clipping,
-validation each epoch, best checkpoint by the validation metric, atomic checkpoints,
-resume, a CSV log and a loss-curve PNG. Under torchrun it runs DistributedDataParallel."""
+"""The epoch loop shared by every stage: Adam with step decay or a cosine schedule,
+gradient clipping, validation each epoch, best checkpoint by the validation metric, early
+stopping on it, atomic checkpoints, resume, a CSV log and a loss-curve PNG. Under torchrun
+it runs DistributedDataParallel."""
 from __future__ import annotations
 
 import csv
@@ -13,6 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from c2ftp.config import LR_SCHEDULES
 from c2ftp.data.batches import Batch
 from c2ftp.io import atomic_write_bytes
 from c2ftp.progress import progress
@@ -53,15 +55,40 @@ def write_log(run_dir: Path, stage: str, rows: list[dict]):
     atomic_write_bytes(run_dir / f"{stage}_loss.png", buf.getvalue())
 
 
+COSINE_FLOOR = 0.02  # the cosine schedule ends at this fraction of the initial rate
+
+
+def make_scheduler(opt, kind: str, epochs: int, decay_every: int, decay: float):
+    """"step": x ``decay`` every ``decay_every`` epochs; "cosine": half a cosine from the
+    initial rate to COSINE_FLOOR x it over ``epochs`` (stepped once per epoch)."""
+    if kind == "step":
+        return torch.optim.lr_scheduler.StepLR(opt, step_size=max(1, decay_every), gamma=decay)
+    if kind == "cosine":
+        lr0 = opt.param_groups[0]["lr"]
+        return torch.optim.lr_scheduler.CosineAnnealingLR(opt, T_max=max(1, epochs - 1),
+                                                          eta_min=COSINE_FLOOR * lr0)
+    raise ValueError(f"lr_schedule={kind!r}; expected one of {LR_SCHEDULES}")
+
+
+def epochs_since_best(rows: list[dict], select_from_epoch: int) -> int:
+    """Epochs run since the best selectable validation metric (0 if none is selectable yet)."""
+    vals = [r["val_metric"] for r in rows[select_from_epoch:]]
+    if not vals:
+        return 0
+    return len(vals) - 1 - int(np.argmin(vals))
+
+
 def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, train: Batch,
         validate, epochs: int, lr: float, batch_size: int, samples_per_epoch: int,
         decay_every: int, decay: float, grad_clip: float, weight_decay: float, run_dir: Path,
         payload: dict, seed: int, device, resume: bool, quiet: bool = False,
-        on_epoch_start=None, select_from_epoch: int = 0):
+        on_epoch_start=None, select_from_epoch: int = 0, lr_schedule: str = "step",
+        patience: int = 0):
     """Train ``model`` (the module saved) by minimising ``objective`` (which wraps it).
 
     ``validate(model) -> float`` (lower is better). Checkpoints: RUN_DIR/<stage>.pt (best)
-    and RUN_DIR/<stage>.last.pt (for --resume).
+    and RUN_DIR/<stage>.last.pt (for --resume). ``patience`` > 0 stops once that many epochs
+    (from ``select_from_epoch`` on) have not improved the best validation metric.
     """
     rank, world = dist_info()
     run_dir = Path(run_dir)
@@ -70,7 +97,7 @@ def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, 
     objective.to(device)
     params = [p for p in objective.parameters() if p.requires_grad]
     opt = torch.optim.Adam(params, lr=lr, weight_decay=weight_decay)
-    sched = torch.optim.lr_scheduler.StepLR(opt, step_size=max(1, decay_every), gamma=decay)
+    sched = make_scheduler(opt, lr_schedule, epochs, decay_every, decay)
     best_file = run_dir / checkpoint.STAGE_FILES[stage]
     last_file = run_dir / f"{stage}.last.pt"
     start, best, rows = 0, float("inf"), []
@@ -88,7 +115,13 @@ def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, 
         rng.permutation(len(train))  # keep the epoch sequence identical on resume
     n = len(train)
     for epoch in range(start, epochs):
+        if patience and epochs_since_best(rows, select_from_epoch) >= patience:
+            if rank == 0 and not quiet:
+                print(f"{stage}: stopped early after epoch {epoch} (no better validation metric "
+                      f"in {patience} epochs)", flush=True)
+            break
         t0 = time.perf_counter()
+        lr_now = opt.param_groups[0]["lr"]  # the rate this epoch trains with
         if on_epoch_start is not None:
             on_epoch_start(epoch)
         perm = rng.permutation(n)
@@ -115,7 +148,7 @@ def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, 
         with torch.no_grad():
             val = float(validate(model))
         row = {"epoch": epoch + 1, "train_loss": float(np.mean(losses)), "val_metric": val,
-               "lr": opt.param_groups[0]["lr"], "seconds": round(time.perf_counter() - t0, 2)}
+               "lr": lr_now, "seconds": round(time.perf_counter() - t0, 2)}
         rows.append(row)
         if rank == 0:
             if not quiet:

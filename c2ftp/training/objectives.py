@@ -5,7 +5,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from c2ftp.losses.gaussian import bivariate_nll, min_of_k_ade, sample_bivariate
+from c2ftp.losses.gaussian import bivariate_nll, min_of_k_ade, mixture_mean_sq_error, sample_bivariate
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
 
@@ -24,21 +24,34 @@ def maneuver_ce(p_lat, p_lon, lat, lon):
     return F.nll_loss(torch.log(p_lat + eps), lat) + F.nll_loss(torch.log(p_lon + eps), lon)
 
 
-class CoarseObjective(nn.Module):
-    """MSE of the true mode's mean (warm-up) or its NLL, plus maneuver cross-entropy."""
+def coarse_point_terms(coarse: CoarseModule, gauss, p_lat, p_lon, fut, lat, lon, mse_weight: float):
+    """NLL of the truth under the true mode's Gaussian + ``mse_weight`` x the squared error
+    (m^2) of the mixture mean. NLL alone lets hard samples buy a large sigma instead of a
+    good mean, so the mean that a point forecast reads loses to constant velocity at 5 s."""
+    loss = bivariate_nll(pick_mode(gauss, true_mode(lat, lon, coarse.cfg.num_lon)), fut)
+    if mse_weight:
+        probs = CoarseModule.mode_probs(p_lat, p_lon)
+        loss = loss + mse_weight * mixture_mean_sq_error(gauss, probs, fut)
+    return loss
 
-    def __init__(self, coarse: CoarseModule):
+
+class CoarseObjective(nn.Module):
+    """MSE of the true mode's mean (warm-up), then its NLL (+ ``mse_weight`` x the mixture
+    mean's squared error in m^2), plus maneuver cross-entropy."""
+
+    def __init__(self, coarse: CoarseModule, mse_weight: float = 0.0):
         super().__init__()
         self.coarse = coarse
         self.use_mse = True
+        self.mse_weight = float(mse_weight)
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
-        g = pick_mode(gauss, true_mode(lat, lon, self.coarse.cfg.num_lon))
         if self.use_mse:
+            g = pick_mode(gauss, true_mode(lat, lon, self.coarse.cfg.num_lon))
             main = ((g[..., :2] - fut) ** 2).sum(-1).mean()
         else:
-            main = bivariate_nll(g, fut)
+            main = coarse_point_terms(self.coarse, gauss, p_lat, p_lon, fut, lat, lon, self.mse_weight)
         return main + maneuver_ce(p_lat, p_lon, lat, lon)
 
 
@@ -55,15 +68,17 @@ class DenoiserObjective(nn.Module):
 class JointObjective(nn.Module):
     """Coarse trained through the frozen denoiser: min-of-K ADE of the refined samples of the
     true mode's Gaussian + maneuver cross-entropy (DESIGN.md §3, stage 2), plus
-    ``coarse_weight`` x the NLL of the truth under the true mode's Gaussian, which keeps the
-    coarse mean a point forecast (min-of-K alone lets it drift: RMSE@1s 0.71 -> 2.14 m,
-    MEASUREMENTS.md)."""
+    ``coarse_weight`` x the coarse stage's point terms (``coarse_point_terms``: the NLL of the
+    truth under the true mode's Gaussian + ``mse_weight`` x the mixture mean's squared
+    error), which keep the coarse mean a point forecast (min-of-K alone lets it drift:
+    RMSE@1s 0.71 -> 2.14 m, MEASUREMENTS.md)."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
-                 coarse_weight: float = 0.0):
+                 coarse_weight: float = 0.0, mse_weight: float = 0.0):
         super().__init__()
         self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
         self.coarse_weight = float(coarse_weight)
+        self.mse_weight = float(mse_weight)
         for p in self.denoiser.parameters():
             p.requires_grad_(False)
 
@@ -87,7 +102,8 @@ class JointObjective(nn.Module):
         pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss)
         loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon)
         if self.coarse_weight:
-            loss = loss + self.coarse_weight * bivariate_nll(pick_mode(gauss[0], mode), fut)
+            loss = loss + self.coarse_weight * coarse_point_terms(
+                self.coarse, gauss[0], p_lat, p_lon, fut, lat, lon, self.mse_weight)
         return loss
 
 

@@ -1,0 +1,152 @@
+"""The final training recipe's pieces: the mixture mean (runtime and loss), the cosine
+schedule, early stopping, the train-config checks, and the smoothed lanelet headings."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from c2ftp.config import ConfigError, TrainConfig, check_train_config
+from c2ftp.data.commonroad import _centre_tangents, _nearest_on
+from c2ftp.losses.gaussian import mixture_mean_sq_error
+from c2ftp.training.loop import COSINE_FLOOR, epochs_since_best, fit, make_scheduler
+from c2ftp_runtime.predictor import Prediction
+
+
+def _prediction(probs, means):
+    b, m = probs.shape
+    coarse = np.zeros((b, m, 25, 5), np.float32)
+    coarse[..., :2] = means
+    coarse[..., 2:4] = 1.0
+    return Prediction(trajectories=np.zeros((b, 1, 25, 2), np.float32), mode_probs=probs.astype(np.float32),
+                      coarse=coarse, mode=probs.argmax(1), coarse_samples=np.zeros((b, 1, 25, 2), np.float32))
+
+
+def test_coarse_mean_is_the_probability_weighted_mean_and_mode_mean_the_argmax():
+    probs = np.array([[0.1, 0.6, 0.0, 0.0, 0.3, 0.0]])
+    means = np.zeros((1, 6, 25, 2), np.float32)
+    means[0, 1, :, 1] = 10.0  # mode 1 along travel 10 m
+    means[0, 4, :, 0] = -3.5  # mode 4 one lane to the left, 0 m ahead
+    means[0, 0, :, 1] = 20.0
+    p = _prediction(probs, means)
+    # by hand: x = 0.3 * -3.5 = -1.05, y = 0.1 * 20 + 0.6 * 10 = 8.0
+    np.testing.assert_allclose(p.coarse_mean[0, 7], [-1.05, 8.0], rtol=1e-6)
+    np.testing.assert_array_equal(p.mode_mean[0, 7], [0.0, 10.0])
+    assert p.coarse_mean.shape == (1, 25, 2) and p.coarse_mean.dtype == np.float32
+
+
+def test_mixture_mean_squared_error_by_hand():
+    gauss = torch.zeros(1, 2, 3, 5)
+    gauss[0, 0, :, 1] = 4.0  # mode 0: 4 m ahead
+    gauss[0, 1, :, 0] = 2.0  # mode 1: 2 m left
+    probs = torch.tensor([[0.25, 0.75]])
+    fut = torch.zeros(1, 3, 2)
+    fut[..., 1] = 3.0
+    # mixture mean (1.5, 1.0); error (1.5, -2.0): 1.5^2 + 2^2 = 6.25 m^2 per step
+    assert float(mixture_mean_sq_error(gauss, probs, fut)) == pytest.approx(6.25)
+
+
+def test_cosine_schedule_runs_from_the_rate_to_the_floor():
+    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1e-3)
+    sched = make_scheduler(opt, "cosine", epochs=5, decay_every=10, decay=0.5)
+    lrs = []
+    for _ in range(5):
+        lrs.append(opt.param_groups[0]["lr"])
+        opt.step()
+        sched.step()
+    assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(COSINE_FLOOR * 1e-3)
+    mid = COSINE_FLOOR * 1e-3 + (1e-3 - COSINE_FLOOR * 1e-3) * 0.5 * (1 + math.cos(math.pi * 2 / 4))
+    assert lrs[2] == pytest.approx(mid)
+    assert all(a > b for a, b in zip(lrs, lrs[1:]))
+    with pytest.raises(ValueError, match="cosine"):
+        make_scheduler(opt, "linear", 5, 10, 0.5)
+
+
+def test_epochs_since_best_counts_from_the_selectable_epochs():
+    rows = [{"val_metric": v} for v in (0.1, 5.0, 3.0, 4.0, 3.5)]
+    assert epochs_since_best(rows, 0) == 4  # epoch 1 (0.1) is the best
+    assert epochs_since_best(rows, 1) == 2  # warm-up epoch not selectable: best is 3.0
+    assert epochs_since_best(rows[:1], 1) == 0
+
+
+class _Quadratic(torch.nn.Module):
+    def __init__(self):
+        super().__init__()
+        self.w = torch.nn.Parameter(torch.zeros(1))
+
+    def forward(self, *tensors):
+        return ((self.w - 1.0) ** 2).sum()
+
+
+class _Tiny:
+    """The few Batch methods ``fit`` uses."""
+
+    def __len__(self):
+        return 8
+
+    def index(self, idx):
+        return self
+
+    def to(self, device):
+        return self
+
+    def tensors(self):
+        return ()
+
+
+def test_early_stopping_stops_after_patience_epochs_without_improvement(tmp_path):
+    model = _Quadratic()
+    vals = iter([3.0, 2.0, 2.5, 2.4, 2.6, 1.0, 0.5])
+    kw = dict(stage="vlstm", objective=model, model=model, model_kind="vlstm", train=_Tiny(),
+              validate=lambda m: next(vals), epochs=7, lr=0.1, batch_size=8, samples_per_epoch=0,
+              decay_every=10, decay=0.5, grad_clip=0.0, weight_decay=0.0, run_dir=tmp_path, payload={},
+              seed=0, device="cpu", resume=False, quiet=True)
+    rows = fit(patience=3, **kw)
+    # best 2.0 at epoch 2, then 3 epochs without a better one -> stops before epoch 6
+    assert [r["val_metric"] for r in rows] == [3.0, 2.0, 2.5, 2.4, 2.6]
+    vals = iter([3.0, 2.0, 2.5, 2.4, 2.6, 1.0, 0.5])
+    assert len(fit(patience=0, **dict(kw, run_dir=tmp_path / "b"))) == 7
+
+
+@pytest.mark.parametrize("field,value,match", [("lr_schedule", "linear", "expected one of"),
+                                               ("early_stop_patience", -1, ">= 0"),
+                                               ("coarse_mse_weight", -0.5, ">= 0"),
+                                               ("joint_coarse_weight", -1.0, ">= 0")])
+def test_train_config_checks_name_the_bad_value(field, value, match):
+    check_train_config(TrainConfig())
+    with pytest.raises(ConfigError, match=match) as e:
+        check_train_config(TrainConfig(**{field: value}))
+    assert str(value) in str(e.value)
+
+
+def _lanelet(centre, half_width=1.8):
+    """Left / right bounds of a lanelet around a centre polyline (normals by differences)."""
+    d = np.gradient(centre, axis=0)
+    n = np.stack([-d[:, 1], d[:, 0]], 1) / np.linalg.norm(d, axis=1, keepdims=True)
+    return {"left": centre + half_width * n, "right": centre - half_width * n}
+
+
+def test_lane_heading_on_an_arc_is_the_tangent():
+    radius, ang = 80.0, np.linspace(0.0, 1.2, 40)  # 2.5 m segments, counter-clockwise
+    ll = _lanelet(np.stack([radius * np.cos(ang), radius * np.sin(ang)], 1))
+    starts, dirs, lengths = _centre_tangents(ll)
+    a = np.array([0.3, 0.6, 0.9])  # vehicles on the centre line, away from the ends
+    dist, d = _nearest_on(radius * np.cos(a), radius * np.sin(a), starts, dirs, lengths)
+    tangent = np.stack([-np.sin(a), np.cos(a)], 1)
+    err = np.degrees(np.arccos(np.clip((d * tangent).sum(1), -1, 1)))
+    assert np.all(dist < 0.01) and np.all(err < 0.05)
+
+
+def test_lane_heading_averages_out_a_jittered_straight_centre_line():
+    x = np.arange(0.0, 200.0, 2.0)
+    y = np.where(np.arange(x.size) % 2 == 0, 0.0, 0.1)  # +-0.1 m zig-zag: segments off by 2.9 deg
+    ll = {"left": np.stack([x, y + 1.8], 1), "right": np.stack([x, y - 1.8], 1)}
+    starts, dirs, lengths = _centre_tangents(ll)
+    px = np.array([51.0, 101.0, 149.0])
+    _, d = _nearest_on(px, np.zeros(3), starts, dirs, lengths)
+    _, seg = _nearest_on(px, np.zeros(3), starts, dirs, lengths, window_m=1e-6)
+    # the chord's ends differ by at most the jitter: atan(0.1 / 30) = 0.19 deg
+    assert np.all(np.degrees(np.abs(np.arctan2(d[:, 1], d[:, 0]))) < 0.2)
+    assert np.all(np.degrees(np.abs(np.arctan2(seg[:, 1], seg[:, 0]))) > 2.5)  # one segment's direction
