@@ -109,6 +109,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--vlstm", help="vlstm.pt for the learned baseline (bundle mode; needs torch)")
     s.add_argument("--placement", default=None, choices=["top_mode", "by_probability"],
                    help="which modes the K samples come from (bundle mode; default: the bundle's)")
+    s.add_argument("--noise", default=None, choices=["independent", "latin_hypercube"],
+                   help="how the K samples' noise is drawn (bundle mode; default: the bundle's)")
     s.add_argument("--threads", type=int, default=None, help="onnxruntime threads (bundle mode; default: all)")
     s.add_argument("--split", default="test", choices=["test", "all", "train", "val"],
                    help="with --source: which split of the files' samples (default test)")
@@ -128,6 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--data", help="prepared .npz for the parity check (default: synthetic)")
     s.add_argument("--placement", default="top_mode", choices=["top_mode", "by_probability"],
                    help="which modes the K samples come from, recorded in the manifest (chosen on val)")
+    s.add_argument("--noise", default="independent", choices=["independent", "latin_hypercube"],
+                   help="how the K samples' noise is drawn, recorded in the manifest (chosen on val)")
     s.add_argument("--roads", default="highway",
                    help="the road types the model is meant for, recorded in the manifest and model card")
     s.set_defaults(func=_export)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields, replace
 
+from c2ftp_runtime.sampling import NOISES as JOINT_NOISES
+
 
 class ConfigError(ValueError):
     pass
@@ -88,6 +90,9 @@ class TrainConfig:
     # weight of the mixture mean's squared error (m^2) beside the coarse
     # NLL, in the coarse stage and inside the joint stage's coarse term; 0: NLL only
     coarse_mse_weight: float = 0.0
+    # the joint stage's sample noise: "independent" draws or "latin_hypercube" (stratified,
+    # c2ftp_runtime.sampling.latin_hypercube); train with the noise the bundle samples with
+    joint_noise: str = "independent"
     vlstm_epochs: int = 8
     vlstm_lr: float = 1e-3
     lr_schedule: str = "step"  # "step" (lr_decay every lr_decay_every epochs) or "cosine"
@@ -141,6 +146,8 @@ LR_SCHEDULES = ("step", "cosine")
 def check_train_config(tc: TrainConfig) -> None:
     if tc.lr_schedule not in LR_SCHEDULES:
         raise ConfigError(f"lr_schedule={tc.lr_schedule!r}; expected one of {LR_SCHEDULES}")
+    if tc.joint_noise not in JOINT_NOISES:
+        raise ConfigError(f"joint_noise={tc.joint_noise!r}; expected one of {JOINT_NOISES}")
     if tc.early_stop_patience < 0:
         raise ConfigError(f"early_stop_patience={tc.early_stop_patience}; expected >= 0 (0: off)")
     for name in ("joint_coarse_weight", "coarse_mse_weight"):

@@ -14,7 +14,7 @@ import torch
 from c2ftp.io import atomic_dir, atomic_write_json
 from c2ftp.training import checkpoint
 from c2ftp_runtime.featurize import FeatureSpec
-from c2ftp_runtime.sampling import PLACEMENTS
+from c2ftp_runtime.sampling import NOISES, PLACEMENTS
 from c2ftp_runtime.manifest import FORMAT_VERSION, GRAPH_FILES, MANIFEST_FILE, sha256_file
 
 from .graphs import CoarseGraph, ContextGraph, EstimatorGraph
@@ -78,7 +78,7 @@ def _export_one(module, args, path: Path, io: dict) -> None:
 
 
 def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
-                  placement: str = "top_mode", roads: str = "highway") -> dict:
+                  placement: str = "top_mode", roads: str = "highway", noise: str = "independent") -> dict:
     """Export the run's coarse (joint.pt when present) and denoiser to ``out``."""
     run_dir = Path(run_dir)
     coarse, denoiser, preset = checkpoint.load_run(run_dir)
@@ -86,6 +86,8 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
     cfile = "joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt"
     if placement not in PLACEMENTS:
         raise ValueError(f"placement {placement!r}; expected one of {PLACEMENTS}")
+    if noise not in NOISES:
+        raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
     cck = checkpoint.load(run_dir / cfile)
     spec = FeatureSpec.from_dict(cck["feature_spec"])
     mc = preset.model
@@ -130,7 +132,12 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
             "sampling": {"placement": placement,
                          "rule": "top_mode: all K samples from the most probable mode (Algorithm 1); "
                                  "by_probability: round(K p_m) from mode m by largest remainders, "
-                                 "modes in order of probability"},
+                                 "modes in order of probability",
+                         "noise": noise,
+                         "noise_rule": "independent: one standard-normal pair per sample (Philox, shared by its "
+                                       "25 steps); latin_hypercube: those pairs stratified within each mode's "
+                                       "samples, per axis the n samples take Phi^-1((r + 0.5) / n) by the rank r "
+                                       "of their own draw"},
             "diffusion": {"num_steps": sched.num_steps, "schedule": "linear",
                           "beta_start": mc.beta_start, "beta_end": mc.beta_end,
                           "betas": sched.betas.tolist(), "eta": sched.eta, "k": mc.k,

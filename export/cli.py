@@ -43,7 +43,8 @@ def parity_inputs(data: str | None, n: int = 64, seed: int = 0):
 def run_export(a) -> None:
     m = export_bundle(Path(a.checkpoint), Path(a.out), metrics=_metrics(a.metrics),
                       placement=getattr(a, "placement", None) or "top_mode",
-                      roads=getattr(a, "roads", None) or "highway")
+                      roads=getattr(a, "roads", None) or "highway",
+                      noise=getattr(a, "noise", None) or "independent")
     size = sum(g["bytes"] for g in m["graphs"].values())
     print(f"wrote {a.out}: 3 graphs, {size / 1e6:.2f} MB, preset {m['preset']['name']}")
     if a.check:

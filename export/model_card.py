@@ -17,6 +17,8 @@ def model_card(m: dict) -> str:
     placement = m.get("sampling", {}).get("placement", "top_mode")
     samples = ("K samples of the most probable mode" if placement == "top_mode" else
                "K samples spread over the modes by their probabilities")
+    if m.get("sampling", {}).get("noise") == "latin_hypercube":
+        samples += " (their noise stratified within each mode, a Latin hypercube)"
     parts = [f"# C2F-TP Edge model card: preset `{p['name']}`", "",
              f"Bundle format {m['format_version']}, created {m['created_utc']}, ONNX opset {m['opset']}. "
              f"Parameters: coarse {p['parameters']['coarse']:,}, denoiser {p['parameters']['denoiser']:,}.", "",

@@ -10,7 +10,7 @@ import torch
 from c2ftp.losses.gaussian import sample_bivariate
 from c2ftp.training import checkpoint
 from c2ftp_runtime.predictor import Predictor
-from c2ftp_runtime.sampling import sample_modes, standard_normal, trajectory_noise
+from c2ftp_runtime.sampling import latin_hypercube, sample_modes, standard_normal, trajectory_noise
 
 REL_FLOOR = 1e-3  # relative error is |a - b| / max(|a|, REL_FLOOR)
 
@@ -76,9 +76,14 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
             p_tau = Predictor(bundle_dir, steps=tau, k=k, seed=seed)
             out = p_tau.predict(hist, nbrs, nbrs_mask)
             mode = probs.argmax(-1)
-            z = torch.from_numpy(trajectory_noise(seed, hist.shape[0], k, 25))
-            # each sample from its mode under the bundle's placement (sampling.sample_modes)
-            sm = torch.from_numpy(sample_modes(probs.numpy(), k, p_tau.placement))  # [B, K]
+            z = trajectory_noise(seed, hist.shape[0], k, 25)
+            # each sample from its mode under the bundle's placement (sampling.sample_modes),
+            # its noise under the bundle's noise kind (sampling.latin_hypercube)
+            sm_np = sample_modes(probs.numpy(), k, p_tau.placement)  # [B, K]
+            if p_tau.noise == "latin_hypercube":
+                z = np.ascontiguousarray(np.broadcast_to(latin_hypercube(z[:, :, 0], sm_np)[:, :, None], z.shape))
+            z = torch.from_numpy(z)
+            sm = torch.from_numpy(sm_np)
             g = gauss[torch.arange(gauss.shape[0])[:, None], sm]  # [B, K, 25, 5]
             smp = sample_bivariate(g.reshape(-1, 25, 5), z.reshape(-1, 1, 25, 2)).reshape(z.shape)
             ref = closed_form_refine(denoiser, smp, chi, tau, mc.beta_start,

@@ -34,6 +34,7 @@ def inspect_bundle(bundle_dir) -> dict:
                             "default_steps": d.get("default_steps"), "k": d.get("k"), "eta": d.get("eta")}
         out["scale"] = m.get("scale")
         out["placement"] = m.get("sampling", {}).get("placement", "top_mode")
+        out["noise"] = m.get("sampling", {}).get("noise", "independent")
         out["roads"] = m.get("domain", {}).get("roads", "highway")
         out["metrics"] = m.get("metrics", {})
         out["graphs"] = {}
@@ -73,7 +74,7 @@ def format_inspection(r: dict) -> str:
         d = r.get("diffusion", {})
         lines.append(f"diffusion: T = {d.get('num_steps')}, tau tabulated {d.get('tau_tabulated')} "
                      f"(default {d.get('default_steps')}), K = {d.get('k')}, eta = {d.get('eta')}; scale {r.get('scale')}")
-        lines.append(f"samples placed: {r.get('placement')}; meant for {r.get('roads')} roads")
+        lines.append(f"samples placed: {r.get('placement')}, noise {r.get('noise')}; meant for {r.get('roads')} roads")
         for role, g in r.get("graphs", {}).items():
             sha = "sha256 ok" if g.get("sha256_ok") else "sha256 MISMATCH"
             lines.append(f"  {role}: {g['file']} ({g.get('bytes') or 0:,} bytes, {sha})")

@@ -14,7 +14,8 @@ from .errors import BundleError
 # 1.2: target frames from the lane direction or the target's own motion (docs/FRAMES.md);
 # the feature spec adds lane_width_m, heading_window_s, min_motion_m, max_heading_diff_deg
 # (older bundles get their defaults).
-FORMAT_VERSION = "1.2"
+# 1.3: sampling.noise ("independent" or "latin_hypercube"; older bundles: independent).
+FORMAT_VERSION = "1.3"
 MANIFEST_FILE = "manifest.json"
 GRAPH_FILES = {"coarse": "coarse.onnx", "context": "context.onnx", "estimator": "estimator.onnx"}
 REQUIRED_KEYS = ("format_version", "preset", "graphs", "feature_spec", "diffusion", "scale", "units")

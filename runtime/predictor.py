@@ -10,7 +10,7 @@ from .errors import BundleError, InputError
 from . import backends as bk
 from .featurize import FeatureSpec
 from .manifest import graph_path, load_manifest
-from .sampling import PLACEMENTS, sample_modes, trajectory_noise
+from .sampling import NOISES, PLACEMENTS, latin_hypercube, sample_modes, trajectory_noise
 from .scheduler import Scheduler
 from .frames import from_frame
 from .plausibility import check_inputs, check_tracks
@@ -89,11 +89,15 @@ class Predictor:
     call draws its noise from (seed, i) alone. ``max_batch`` bounds the targets per internal
     chunk of a call. ``placement`` says which modes the K samples come from
     (sampling.sample_modes); None takes the bundle's ``sampling.placement`` (else top_mode).
+    ``noise`` says how the K samples' standard-normal pairs are drawn: "independent", or
+    "latin_hypercube" (sampling.latin_hypercube: stratified within each mode's samples);
+    None takes the bundle's ``sampling.noise`` (else independent).
     """
 
     def __init__(self, bundle_dir, steps: int = 10, k: int = 20, threads: int | None = None,
                  seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
-                 plausibility: bool = True, providers=None, placement: str | None = None):
+                 plausibility: bool = True, providers=None, placement: str | None = None,
+                 noise: str | None = None):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         if placement is None:
@@ -101,6 +105,11 @@ class Predictor:
         if placement not in PLACEMENTS:
             raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
         self.placement = placement
+        if noise is None:
+            noise = m.get("sampling", {}).get("noise", "independent")
+        if noise not in NOISES:
+            raise InputError(f"noise={noise!r}; expected one of {list(NOISES)}")
+        self.noise = noise
         d = m["diffusion"]
         self.scheduler = Scheduler(np.asarray(d["betas"], dtype=np.float64), eta=float(d["eta"]))
         allowed = sorted(int(s) for s in d["schedules"])
@@ -203,11 +212,17 @@ class Predictor:
         mode = probs.argmax(axis=1)
         tf = self.spec.num_fut_steps
         z = trajectory_noise(rng_seed, b, self.k, tf, first_target, normal=bk.target_normal)
+        sm = None
+        if self.placement != "top_mode":
+            sm = sample_modes(probs, self.k, self.placement)  # [B, K]
+        if self.noise == "latin_hypercube":
+            groups = sm if sm is not None else np.zeros((b, self.k), dtype=np.int64)
+            z = np.ascontiguousarray(np.broadcast_to(latin_hypercube(z[:, :, 0], groups)[:, :, None],
+                                                     z.shape))
         if self.placement == "top_mode":
             g = gauss[np.arange(b), mode]  # [B, 25, 5]
             samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
         else:  # each sample from its own mode (sampling.sample_modes)
-            sm = sample_modes(probs, self.k, self.placement)  # [B, K]
             g = gauss[np.arange(b)[:, None], sm].reshape(b * self.k, tf, 5)
             samples = bk.sample_bivariate(np.ascontiguousarray(g), z.reshape(b * self.k, 1, tf, 2)
                                           ).reshape(b, self.k, tf, 2)

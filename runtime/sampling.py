@@ -1,6 +1,9 @@
 """Samples from the coarse bivariate Gaussians (numpy twin of the training sampler)."""
 from __future__ import annotations
 
+import math
+from functools import lru_cache
+
 import numpy as np
 
 
@@ -65,3 +68,64 @@ def sample_modes(probs: np.ndarray, k: int, placement: str = "top_mode") -> np.n
     ends = np.cumsum(np.take_along_axis(counts, by_prob, axis=1), axis=1)  # [B, M]
     slot = (np.arange(k)[None, :, None] >= ends[:, None, :]).sum(axis=2)  # [B, K] position in by_prob
     return np.take_along_axis(by_prob, slot, axis=1).astype(np.int64)
+
+
+NOISES = ("independent", "latin_hypercube")
+
+
+def normal_quantile(p: float) -> float:
+    """Phi^-1(p) for 0 < p < 1 by bisection on Phi(x) = (1 + erf(x / sqrt 2)) / 2 (to 1e-12)."""
+    if not 0.0 < p < 1.0:
+        raise ValueError(f"p={p!r}; expected 0 < p < 1")
+    if p >= 0.5:  # odd symmetry: exact 0 at the median, equal magnitudes either side
+        return 0.0 if p == 0.5 else -normal_quantile(1.0 - p)
+    lo, hi = -40.0, 40.0
+    while hi - lo > 1e-12:
+        mid = 0.5 * (lo + hi)
+        if 0.5 * (1.0 + math.erf(mid / math.sqrt(2.0))) < p:
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@lru_cache(maxsize=8)
+def stratum_table(k: int) -> np.ndarray:
+    """[k + 1, k] float32: row n holds the n stratum midpoints Phi^-1((r + 0.5) / n), r < n
+    (rows 0 and the unused tail are zero)."""
+    t = np.zeros((k + 1, k), dtype=np.float64)
+    for n in range(1, k + 1):
+        t[n, :n] = [normal_quantile((r + 0.5) / n) for r in range(n)]
+    return t.astype(np.float32)
+
+
+def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """Stratify independent normal pairs z [B, K, 2] within each (target, mode) group of
+    ``modes`` [B, K] (sample_modes): on each axis the n samples of a group take the n
+    stratum midpoints Phi^-1((r + 0.5) / n), r = the rank of the sample's own draw in its
+    group -- a random permutation per axis, so the pairing of the two axes stays random.
+    The K samples then cover each mode's Gaussian evenly instead of clumping: K independent
+    draws leave gaps that a min-of-K metric pays for (README, "Sample noise"). A group of one
+    sits at its mode's mean. -> [B, K, 2] float32."""
+    z = np.asarray(z, dtype=np.float32)
+    modes = np.asarray(modes)
+    b, k, _ = z.shape
+    if modes.shape != (b, k):
+        raise ValueError(f"modes have shape {modes.shape}; expected {(b, k)}")
+    table = stratum_table(k)
+    rows = np.arange(b)[:, None]
+    out = np.empty_like(z)
+    for c in range(2):
+        order = np.lexsort((z[..., c], modes), axis=-1)  # by mode, then by the draw
+        sorted_modes = modes[rows, order]
+        first = np.ones((b, k), dtype=bool)
+        first[:, 1:] = sorted_modes[:, 1:] != sorted_modes[:, :-1]
+        pos = np.arange(k)[None, :]
+        start = np.maximum.accumulate(np.where(first, pos, 0), axis=1)  # group start in the order
+        rank = pos - start
+        ends = np.where(np.roll(first, -1, axis=1), pos, k)  # last index of each group
+        ends[:, -1] = k - 1
+        end = np.minimum.accumulate(ends[:, ::-1], axis=1)[:, ::-1]
+        size = end - start + 1
+        out[rows, order, c] = table[size, rank]
+    return out

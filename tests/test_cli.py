@@ -21,7 +21,7 @@ def test_npz(tmp_path_factory, metric_samples):
 
 def check_report_shape(rep, n, steps, k, with_vlstm):
     assert rep["n_samples"] == n and rep["steps"] == steps and rep["k"] == k
-    want = {"c2ftp": {"minADE", "minFDE"}, "c2ftp_coarse": {"rmse", "minADE", "minFDE", "nll"},
+    want = {"c2ftp": {"minADE", "minFDE"}, "c2ftp_coarse": {"rmse", "rmse_mixture", "minADE", "minFDE", "nll"},
             "cv_grid": {"minADE", "minFDE"}, "cv": {"rmse", "minADE", "minFDE"}}
     if with_vlstm:
         want["vlstm"] = {"rmse", "minADE", "minFDE"}

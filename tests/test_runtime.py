@@ -37,7 +37,8 @@ def test_parity_torch_vs_onnxruntime_within_1e4(tiny_bundle, metric_samples):
 def test_manifest_contents(tiny_bundle):
     _, bundle = tiny_bundle
     m = load_manifest(bundle)
-    assert m["format_version"] == "1.2"
+    assert m["format_version"] == "1.3"
+    assert m["sampling"]["noise"] in ("independent", "latin_hypercube")
     for key in ("lane_width_m", "heading_window_s", "min_motion_m", "max_heading_diff_deg"):
         assert key in m["feature_spec"]  # the frame rule travels with the bundle
     assert m["estimator_kind"] == "mlp" and m["social_pooling"] == "sparse"
@@ -161,7 +162,7 @@ def test_bundle_errors(tiny_bundle, tmp_path):
     m = json.loads((b / "manifest.json").read_text())
     m["format_version"] = "2.0"
     (b / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(BundleError, match=r"2\.0.*1\.2"):
+    with pytest.raises(BundleError, match=r"2\.0.*1\.3"):
         Predictor(b)
     b = copy_bundle(bundle, tmp_path / "missing")
     (b / "estimator.onnx").unlink()

@@ -150,3 +150,26 @@ def test_lane_heading_averages_out_a_jittered_straight_centre_line():
     # the chord's ends differ by at most the jitter: atan(0.1 / 30) = 0.19 deg
     assert np.all(np.degrees(np.abs(np.arctan2(d[:, 1], d[:, 0]))) < 0.2)
     assert np.all(np.degrees(np.abs(np.arctan2(seg[:, 1], seg[:, 0]))) > 2.5)  # one segment's direction
+
+
+def test_report_mixture_rmse_is_zero_when_the_modes_average_to_the_truth():
+    from c2ftp.evaluation.report import build_report, summary_ok
+    n = 3
+    t = np.arange(1, 26) * 0.2
+    fut = np.stack([np.zeros((n, 25)), np.broadcast_to(25.0 * t, (n, 25))], -1)
+    hist = np.stack([np.zeros((n, 16)), 25.0 * (np.arange(-15, 1) * 0.2)[None].repeat(n, 0)], -1)
+    gauss = np.zeros((n, 6, 25, 5))
+    gauss[..., 2:4] = 1.0
+    gauss[:, 0, :, :2] = fut + np.array([0.0, 2.0])  # 2 m ahead of the truth, p = 0.5
+    gauss[:, 1, :, :2] = fut - np.array([0.0, 2.0])  # 2 m behind, p = 0.5
+    probs = np.zeros((n, 6))
+    probs[:, :2] = 0.5
+    mode_mean = gauss[:, 0, :, :2]  # argmax ties to mode 0
+    samples = np.repeat(fut[:, None], 2, axis=1)
+    rep = build_report(fut, samples, samples + 0.1, mode_mean, hist, steps=3, k=2, coarse=(gauss, probs))
+    assert rep["models"]["c2ftp_coarse"]["rmse_mixture"] == pytest.approx([0.0] * 5, abs=1e-12)
+    assert rep["models"]["c2ftp_coarse"]["rmse"] == pytest.approx([2.0] * 5)
+    ok = summary_ok(rep)
+    assert ok["coarse_mixture_rmse_at_most_cv_every_horizon"] and ok["c2ftp_below_coarse_every_horizon"]
+    rep["models"]["c2ftp"]["minADE"][0] = 1.0  # worse than the coarse samples at 1 s only
+    assert not summary_ok(rep)["c2ftp_below_coarse_every_horizon"]

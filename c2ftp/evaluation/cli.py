@@ -52,10 +52,10 @@ def _outputs(*parts) -> dict:
 
 
 def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=True, threads=None,
-                   plausibility=True, providers=None, placement=None):
+                   plausibility=True, providers=None, placement=None, noise=None):
     from c2ftp_runtime import Predictor
     p = Predictor(bundle, steps=steps, k=k, seed=seed, threads=threads, plausibility=plausibility,
-                  providers=providers, placement=placement)
+                  providers=providers, placement=placement, noise=noise)
     refined, samples, means, gausses, probss = [], [], [], [], []
     n = len(s)
     with progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
@@ -113,7 +113,7 @@ def evaluate(a, show=True) -> dict:
     else:
         out = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show, threads=getattr(a, "threads", None),
                              plausibility=not getattr(a, "no_plausibility", False),
-                             placement=getattr(a, "placement", None))
+                             placement=getattr(a, "placement", None), noise=getattr(a, "noise", None))
         if a.vlstm:
             try:
                 vlstm = predict_vlstm(a.vlstm, s)

@@ -19,7 +19,7 @@ from c2ftp_runtime.featurize import DEFAULT_SPEC
 from . import checkpoint
 from .loop import dist_info, fit
 from .objectives import (CoarseObjective, DenoiserObjective, JointObjective, VlstmObjective,
-                         pick_mode, true_mode)
+                         pick_mode, stratify_one_group, true_mode)
 
 VAL_MAX = 4000
 
@@ -113,11 +113,13 @@ def run_train(a) -> None:
         denoiser, _ = checkpoint.build_model(checkpoint.load(init / "denoiser.pt"))
         denoiser.to(device).eval()
         obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps, tc.joint_coarse_weight,
-                             tc.coarse_mse_weight)
+                             tc.coarse_mse_weight, tc.joint_noise)
         gen = torch.Generator().manual_seed(4321)
         vsub = val.index(slice(0, 1000))
-        z_val = torch.randn(len(vsub), tc.joint_k, 1, 2, generator=gen).expand(
-            -1, -1, DEFAULT_SPEC.num_fut_steps, -1)
+        z_val = torch.randn(len(vsub), tc.joint_k, 1, 2, generator=gen)
+        if tc.joint_noise == "latin_hypercube":
+            z_val = stratify_one_group(z_val)
+        z_val = z_val.expand(-1, -1, DEFAULT_SPEC.num_fut_steps, -1)
 
         def validate(m):
             from c2ftp.losses.gaussian import min_of_k_ade

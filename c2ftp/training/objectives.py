@@ -8,6 +8,7 @@ from torch.nn import functional as F
 from c2ftp.losses.gaussian import bivariate_nll, min_of_k_ade, mixture_mean_sq_error, sample_bivariate
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
+from c2ftp_runtime.sampling import NOISES, stratum_table
 
 
 def true_mode(lat, lon, num_lon: int):
@@ -17,6 +18,15 @@ def true_mode(lat, lon, num_lon: int):
 def pick_mode(gauss, mode):
     """gauss [B, M, T, 5], mode [B] -> [B, T, 5]."""
     return gauss[torch.arange(gauss.shape[0], device=gauss.device), mode]
+
+
+def stratify_one_group(z):
+    """Latin hypercube over all K samples of a target (one mode: the runtime's
+    sampling.latin_hypercube with a single group), z [B, K, ..., 2] -> same shape: per axis
+    the K samples take the stratum midpoints Phi^-1((r + 0.5) / K) by the rank r of their draw."""
+    k = z.shape[1]
+    q = torch.from_numpy(stratum_table(k)[k]).to(z.device, z.dtype)
+    return q[z.argsort(dim=1).argsort(dim=1)]
 
 
 def maneuver_ce(p_lat, p_lon, lat, lon):
@@ -74,11 +84,14 @@ class JointObjective(nn.Module):
     RMSE@1s 0.71 -> 2.14 m, MEASUREMENTS.md)."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
-                 coarse_weight: float = 0.0, mse_weight: float = 0.0):
+                 coarse_weight: float = 0.0, mse_weight: float = 0.0, noise: str = "independent"):
         super().__init__()
+        if noise not in NOISES:
+            raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
         self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
         self.coarse_weight = float(coarse_weight)
         self.mse_weight = float(mse_weight)
+        self.noise = noise  # train with the noise the bundle will sample with
         for p in self.denoiser.parameters():
             p.requires_grad_(False)
 
@@ -91,7 +104,10 @@ class JointObjective(nn.Module):
         g = pick_mode(gauss, mode)
         if z is None:
             # one draw per sample shared over its steps (c2ftp_runtime.sampling.trajectory_noise)
-            z = torch.randn(g.shape[0], self.k, 1, 2, device=g.device).expand(-1, -1, g.shape[1], -1)
+            z = torch.randn(g.shape[0], self.k, 1, 2, device=g.device)
+            if self.noise == "latin_hypercube":
+                z = stratify_one_group(z)
+            z = z.expand(-1, -1, g.shape[1], -1)
         with torch.no_grad():
             chi = self.denoiser.context(hist, nbrs, nbrs_mask)
         return self.denoiser.refine(sample_bivariate(g, z), chi, self.steps), p_lat, p_lon
