@@ -87,9 +87,12 @@ class TrainConfig:
     # weight of the coarse NLL (true mode) beside min-of-K in the joint stage; 0: the paper's
     # objective, which lets the coarse mean drift away from a point forecast
     joint_coarse_weight: float = 0.0
-    # weight of the mixture mean's squared error (m^2) beside the coarse
-    # NLL, in the coarse stage and inside the joint stage's coarse term; 0: NLL only
+    # weight of the mixture mean's squared error (m^2) beside the coarse NLL in the coarse
+    # stage; 0: none
     coarse_mse_weight: float = 0.0
+    # weight of the mixture mean's squared error relative to constant velocity's, per
+    # horizon (c2ftp.losses.gaussian.mean_error_vs_cv), beside min-of-K in the joint stage
+    joint_mse_weight: float = 0.0
     # the joint stage's sample noise: "independent" draws or "latin_hypercube" (stratified,
     # c2ftp_runtime.sampling.latin_hypercube); train with the noise the bundle samples with
     joint_noise: str = "independent"
@@ -150,7 +153,7 @@ def check_train_config(tc: TrainConfig) -> None:
         raise ConfigError(f"joint_noise={tc.joint_noise!r}; expected one of {JOINT_NOISES}")
     if tc.early_stop_patience < 0:
         raise ConfigError(f"early_stop_patience={tc.early_stop_patience}; expected >= 0 (0: off)")
-    for name in ("joint_coarse_weight", "coarse_mse_weight"):
+    for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight"):
         if getattr(tc, name) < 0:
             raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 

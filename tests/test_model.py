@@ -183,7 +183,7 @@ def test_joint_objective_adds_the_weighted_coarse_nll():
     fut = torch.cumsum(torch.ones(4, 25, 2) * torch.tensor([0.0, 2.0]), dim=1)
     lat, lon = torch.tensor([0, 1, 2, 0]), torch.tensor([0, 0, 1, 1])
     losses = {}
-    for w, mse_w in ((0.0, 0.0), (0.7, 0.0), (0.7, 0.3)):
+    for w, mse_w in ((0.0, 0.0), (0.7, 0.0), (0.7, 0.3)):  # NLL and mixture-mean MSE weights
         torch.manual_seed(5)  # the same refinement noise for every weight
         obj = JointObjective(coarse, den, k=3, steps=2, coarse_weight=w, mse_weight=mse_w)
         losses[w, mse_w] = float(obj(h, fut, nb, m, lat, lon).detach())
@@ -192,6 +192,7 @@ def test_joint_objective_adds_the_weighted_coarse_nll():
         nll = float(bivariate_nll(pick_mode(g, true_mode(lat, lon, 2)), fut))
         probs = CoarseModule.mode_probs(p_lat, p_lon)
         mean = (probs[:, :, None, None] * g[..., :2]).sum(1)
-        mse = float(((mean - fut) ** 2).sum(-1).mean())
+        cv = coarse.constant_velocity(h)
+        mse = float((((mean - fut) ** 2).sum(-1).sum(0) / ((cv - fut) ** 2).sum(-1).sum(0)).mean())
     assert losses[0.7, 0.0] - losses[0.0, 0.0] == pytest.approx(0.7 * nll, rel=1e-4)
-    assert losses[0.7, 0.3] - losses[0.0, 0.0] == pytest.approx(0.7 * (nll + 0.3 * mse), rel=1e-4)
+    assert losses[0.7, 0.3] - losses[0.0, 0.0] == pytest.approx(0.7 * nll + 0.3 * mse, rel=1e-4)

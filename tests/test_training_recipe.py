@@ -10,7 +10,7 @@ import torch
 
 from c2ftp.config import ConfigError, TrainConfig, check_train_config
 from c2ftp.data.commonroad import _centre_tangents, _nearest_on
-from c2ftp.losses.gaussian import mixture_mean_sq_error
+from c2ftp.losses.gaussian import mean_error_vs_cv, mixture_mean_sq_error
 from c2ftp.training.loop import COSINE_FLOOR, epochs_since_best, fit, make_scheduler
 from c2ftp_runtime.predictor import Prediction
 
@@ -46,6 +46,17 @@ def test_mixture_mean_squared_error_by_hand():
     fut[..., 1] = 3.0
     # mixture mean (1.5, 1.0); error (1.5, -2.0): 1.5^2 + 2^2 = 6.25 m^2 per step
     assert float(mixture_mean_sq_error(gauss, probs, fut)) == pytest.approx(6.25)
+
+
+def test_mean_error_relative_to_constant_velocity_by_hand():
+    fut = torch.zeros(2, 3, 2)
+    gauss = torch.zeros(2, 1, 3, 5)
+    gauss[:, 0, :, 0] = torch.tensor([1.0, 1.0, 3.0])  # the mean 1, 1, 3 m off by step
+    cv = torch.zeros(2, 3, 2)
+    cv[..., 1] = torch.tensor([2.0, 1.0, 3.0])  # constant velocity 2, 1, 3 m off
+    # per step 1/4, 1/1, 9/9 -> mean 0.75: each horizon counts alike, not by its m^2
+    got = mean_error_vs_cv(gauss, torch.ones(2, 1), fut, cv)
+    assert float(got) == pytest.approx(0.75)
 
 
 def test_cosine_schedule_runs_from_the_rate_to_the_floor():
@@ -113,6 +124,7 @@ def test_early_stopping_stops_after_patience_epochs_without_improvement(tmp_path
 @pytest.mark.parametrize("field,value,match", [("lr_schedule", "linear", "expected one of"),
                                                ("early_stop_patience", -1, ">= 0"),
                                                ("coarse_mse_weight", -0.5, ">= 0"),
+                                               ("joint_mse_weight", -0.1, ">= 0"),
                                                ("joint_coarse_weight", -1.0, ">= 0")])
 def test_train_config_checks_name_the_bad_value(field, value, match):
     check_train_config(TrainConfig())

@@ -45,3 +45,14 @@ def mixture_mean_sq_error(gauss, probs, target):
     probs [B, M], target [B, T, 2] (unscaled, as the RMSE it is judged by)."""
     mean = (probs[:, :, None, None] * gauss[..., :2]).sum(1)
     return ((mean - target) ** 2).sum(-1).mean()
+
+
+def mean_error_vs_cv(gauss, probs, target, cv):
+    """The mixture mean's squared error relative to constant velocity's, per future step,
+    averaged over the steps: mean_t [sum_b ||mean_bt - y_bt||^2 / sum_b ||cv_bt - y_bt||^2]
+    (the denominator a constant of the batch). 1 = level with constant velocity at every
+    horizon on average; each horizon weighs alike, where plain m^2 is dominated by 5 s."""
+    mean = (probs[:, :, None, None] * gauss[..., :2]).sum(1)
+    num = ((mean - target) ** 2).sum(-1).sum(0)  # [T]
+    den = ((cv - target) ** 2).sum(-1).sum(0).detach().clamp_min(1e-6)
+    return (num / den).mean()

@@ -5,7 +5,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from c2ftp.losses.gaussian import bivariate_nll, min_of_k_ade, mixture_mean_sq_error, sample_bivariate
+from c2ftp.losses.gaussian import (bivariate_nll, mean_error_vs_cv, min_of_k_ade, mixture_mean_sq_error,
+                                  sample_bivariate)
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
 from c2ftp_runtime.sampling import NOISES, stratum_table
@@ -78,10 +79,11 @@ class DenoiserObjective(nn.Module):
 class JointObjective(nn.Module):
     """Coarse trained through the frozen denoiser: min-of-K ADE of the refined samples of the
     true mode's Gaussian + maneuver cross-entropy (DESIGN.md §3, stage 2), plus
-    ``coarse_weight`` x the coarse stage's point terms (``coarse_point_terms``: the NLL of the
-    truth under the true mode's Gaussian + ``mse_weight`` x the mixture mean's squared
-    error), which keep the coarse mean a point forecast (min-of-K alone lets it drift:
-    RMSE@1s 0.71 -> 2.14 m, MEASUREMENTS.md)."""
+    ``coarse_weight`` x the NLL of the truth under the true mode's Gaussian + ``mse_weight`` x
+    the mixture mean's squared error relative to constant velocity's, per horizon
+    (``mean_error_vs_cv``). The latter keeps the coarse mean a point forecast
+    (min-of-K alone lets it drift: RMSE@1s 0.71 -> 2.14 m, MEASUREMENTS.md) without pulling
+    the sigmas towards calibration, which costs min-of-K (README, "Training recipe")."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
                  coarse_weight: float = 0.0, mse_weight: float = 0.0, noise: str = "independent"):
@@ -118,8 +120,11 @@ class JointObjective(nn.Module):
         pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss)
         loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon)
         if self.coarse_weight:
-            loss = loss + self.coarse_weight * coarse_point_terms(
-                self.coarse, gauss[0], p_lat, p_lon, fut, lat, lon, self.mse_weight)
+            loss = loss + self.coarse_weight * bivariate_nll(pick_mode(gauss[0], mode), fut)
+        if self.mse_weight:
+            probs = CoarseModule.mode_probs(p_lat, p_lon)
+            loss = loss + self.mse_weight * mean_error_vs_cv(gauss[0], probs, fut,
+                                                             self.coarse.constant_velocity(hist))
         return loss
 
 
