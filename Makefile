@@ -38,7 +38,7 @@ clean:
 # and the noise were chosen on the validation splits (README, "Training recipe").
 SHARED ?= ../shared/data
 MSE_W ?= 0.05
-JOINT_MSE_W ?= 0.05
+JOINT_MSE_W ?= 3.0
 HW_W ?= 0.0
 URBAN_W ?= 0.0
 HW_PLACEMENT ?= by_probability

@@ -193,6 +193,7 @@ def test_joint_objective_adds_the_weighted_coarse_nll():
         probs = CoarseModule.mode_probs(p_lat, p_lon)
         mean = (probs[:, :, None, None] * g[..., :2]).sum(1)
         cv = coarse.constant_velocity(h)
-        mse = float((((mean - fut) ** 2).sum(-1).sum(0) / ((cv - fut) ** 2).sum(-1).sum(0)).mean())
+        at = [4, 9, 14, 19, 24]  # 1, 2, .. 5 s at 5 Hz
+        mse = float((((mean - fut)[:, at] ** 2).sum(-1).sum(0) / ((cv - fut)[:, at] ** 2).sum(-1).sum(0)).mean())
     assert losses[0.7, 0.0] - losses[0.0, 0.0] == pytest.approx(0.7 * nll, rel=1e-4)
     assert losses[0.7, 0.3] - losses[0.0, 0.0] == pytest.approx(0.7 * nll + 0.3 * mse, rel=1e-4)

@@ -47,12 +47,15 @@ def mixture_mean_sq_error(gauss, probs, target):
     return ((mean - target) ** 2).sum(-1).mean()
 
 
-def mean_error_vs_cv(gauss, probs, target, cv):
-    """The mixture mean's squared error relative to constant velocity's, per future step,
-    averaged over the steps: mean_t [sum_b ||mean_bt - y_bt||^2 / sum_b ||cv_bt - y_bt||^2]
-    (the denominator a constant of the batch). 1 = level with constant velocity at every
-    horizon on average; each horizon weighs alike, where plain m^2 is dominated by 5 s."""
+def mean_error_vs_cv(gauss, probs, target, cv, steps=None):
+    """The mixture mean's squared error relative to constant velocity's at the future steps
+    ``steps`` (default all), averaged over them:
+    mean_t [sum_b ||mean_bt - y_bt||^2 / sum_b ||cv_bt - y_bt||^2] (the denominator a
+    constant of the batch). 1 = level with constant velocity on average; each horizon weighs
+    alike, where plain m^2 is dominated by 5 s."""
     mean = (probs[:, :, None, None] * gauss[..., :2]).sum(1)
+    if steps is not None:
+        mean, target, cv = mean[:, steps], target[:, steps], cv[:, steps]
     num = ((mean - target) ** 2).sum(-1).sum(0)  # [T]
     den = ((cv - target) ** 2).sum(-1).sum(0).detach().clamp_min(1e-6)
     return (num / den).mean()

@@ -80,7 +80,7 @@ class JointObjective(nn.Module):
     """Coarse trained through the frozen denoiser: min-of-K ADE of the refined samples of the
     true mode's Gaussian + maneuver cross-entropy (DESIGN.md §3, stage 2), plus
     ``coarse_weight`` x the NLL of the truth under the true mode's Gaussian + ``mse_weight`` x
-    the mixture mean's squared error relative to constant velocity's, per horizon
+    the mixture mean's squared error relative to constant velocity's at 1, 2, .. 5 s
     (``mean_error_vs_cv``). The latter keeps the coarse mean a point forecast
     (min-of-K alone lets it drift: RMSE@1s 0.71 -> 2.14 m, MEASUREMENTS.md) without pulling
     the sigmas towards calibration, which costs min-of-K (README, "Training recipe")."""
@@ -94,6 +94,10 @@ class JointObjective(nn.Module):
         self.coarse_weight = float(coarse_weight)
         self.mse_weight = float(mse_weight)
         self.noise = noise  # train with the noise the bundle will sample with
+        # the steps of the reported horizons (1-5 s): the first steps' constant-velocity error
+        # is a few cm, and their ratio would swamp the loss
+        spf = round(1.0 / coarse.spec.dt_s)
+        self.horizon_steps = [spf * h - 1 for h in range(1, coarse.spec.num_fut_steps // spf + 1)]
         for p in self.denoiser.parameters():
             p.requires_grad_(False)
 
@@ -123,8 +127,8 @@ class JointObjective(nn.Module):
             loss = loss + self.coarse_weight * bivariate_nll(pick_mode(gauss[0], mode), fut)
         if self.mse_weight:
             probs = CoarseModule.mode_probs(p_lat, p_lon)
-            loss = loss + self.mse_weight * mean_error_vs_cv(gauss[0], probs, fut,
-                                                             self.coarse.constant_velocity(hist))
+            loss = loss + self.mse_weight * mean_error_vs_cv(
+                gauss[0], probs, fut, self.coarse.constant_velocity(hist), steps=self.horizon_steps)
         return loss
 
 
