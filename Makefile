@@ -61,7 +61,7 @@ data: $(STAMP)
 
 train-edge: data
 	$(TRAIN) denoiser --data $(ALL) --out $(URBAN) $(SCHED) --train-set early_stop_patience=10
-	$(TRAIN) vlstm --data $(ALL) --out $(URBAN) $(SCHED) --train-set early_stop_patience=5
+	$(TRAIN) vlstm --data $(ALL) --out $(URBAN) $(SCHED)
 	$(TRAIN) coarse --data $(ALL) --out $(URBAN) $(COARSE)
 	$(TRAIN) coarse --data $(US101) --out $(HW) $(COARSE)
 	cp $(URBAN)/denoiser.pt $(HW)/denoiser.pt

@@ -48,6 +48,21 @@ def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:
     return _native.sample_bivariate(gauss, z)
 
 
+def sample_modes(probs: np.ndarray, k: int, placement: str) -> np.ndarray:
+    """sampling.sample_modes; the native core computes "by_probability"."""
+    if _native is None or placement != "by_probability":
+        return _np_sampling.sample_modes(probs, k, placement)
+    return _native.sample_modes_by_probability(np.ascontiguousarray(probs, dtype=np.float32), int(k))
+
+
+def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
+    """sampling.latin_hypercube."""
+    if _native is None:
+        return _np_sampling.latin_hypercube(z, modes)
+    return _native.latin_hypercube(np.ascontiguousarray(z, dtype=np.float32),
+                                   np.ascontiguousarray(modes, dtype=np.int64))
+
+
 def reverse_step(y: np.ndarray, eps: np.ndarray, a, b, c, noise=None) -> None:
     """In place: y <- a*y - b*eps (+ c*noise), float32 (scheduler.py (5))."""
     if _native is None:

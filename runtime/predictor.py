@@ -10,7 +10,7 @@ from .errors import BundleError, InputError
 from . import backends as bk
 from .featurize import FeatureSpec
 from .manifest import graph_path, load_manifest
-from .sampling import NOISES, PLACEMENTS, latin_hypercube, sample_modes, trajectory_noise
+from .sampling import NOISES, PLACEMENTS, trajectory_noise
 from .scheduler import Scheduler
 from .frames import from_frame
 from .plausibility import check_inputs, check_tracks
@@ -214,10 +214,10 @@ class Predictor:
         z = trajectory_noise(rng_seed, b, self.k, tf, first_target, normal=bk.target_normal)
         sm = None
         if self.placement != "top_mode":
-            sm = sample_modes(probs, self.k, self.placement)  # [B, K]
+            sm = bk.sample_modes(probs, self.k, self.placement)  # [B, K]
         if self.noise == "latin_hypercube":
             groups = sm if sm is not None else np.zeros((b, self.k), dtype=np.int64)
-            z = np.ascontiguousarray(np.broadcast_to(latin_hypercube(z[:, :, 0], groups)[:, :, None],
+            z = np.ascontiguousarray(np.broadcast_to(bk.latin_hypercube(z[:, :, 0], groups)[:, :, None],
                                                      z.shape))
         if self.placement == "top_mode":
             g = gauss[np.arange(b), mode]  # [B, 25, 5]

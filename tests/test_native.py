@@ -129,12 +129,13 @@ def test_native_errors(case, match):
         npf.featurize_scene(vid, t, x, y, lane)
 
 
-def test_predictor_native_equals_numpy(tiny_bundle, tmp_path):
+@pytest.mark.parametrize("options", ["", "placement='by_probability', noise='latin_hypercube'"])
+def test_predictor_native_equals_numpy(tiny_bundle, tmp_path, options):
     _, bundle = tiny_bundle
     code = f"""
 import numpy as np, c2ftp_runtime as r
 from tests.conftest import scene_inputs
-out = r.Predictor({str(bundle)!r}, steps=10).predict(*scene_inputs(3))
+out = r.Predictor({str(bundle)!r}, steps=10, {options}).predict(*scene_inputs(3))
 np.save({str(tmp_path)!r} + '/' + r.backend() + '.npy', out.trajectories)
 """
     for be in ("native", "numpy"):
@@ -179,3 +180,19 @@ def test_native_leaves_out_another_roads_matching_lane_ids_like_numpy():
     f = a[1]
     now_x = f.nbrs[..., -1, 0][f.nbrs_mask]
     assert f.nbrs_mask.sum() > 50 and np.abs(now_x).max() < 10.0
+
+
+def test_native_sample_modes_and_latin_hypercube_equal_numpy():
+    rng = np.random.default_rng(11)
+    probs = rng.dirichlet(np.full(6, 0.4), size=300).astype(np.float32)
+    probs[:20] = np.float32(1 / 6)  # all-tied rows: ties go to the lower mode
+    probs[20:40] = np.eye(6, dtype=np.float32)[rng.integers(0, 6, 20)]  # one certain mode
+    for k in (1, 2, 5, 20):
+        got = native.sample_modes_by_probability(probs, k)
+        np.testing.assert_array_equal(got, sampling.sample_modes(probs, k, "by_probability"))
+    modes = sampling.sample_modes(probs, 20, "by_probability")
+    z = rng.standard_normal((300, 20, 2)).astype(np.float32)
+    z[:5, :4] = 0.5  # tied draws: ranks by sample index
+    np.testing.assert_array_equal(native.latin_hypercube(z, modes), sampling.latin_hypercube(z, modes))
+    with pytest.raises(ValueError, match="matching z"):
+        native.latin_hypercube(z, modes[:, :19])

@@ -98,6 +98,21 @@ PYBIND11_MODULE(_native, m) {
     sample_bivariate(gauss.data(), z.data(), z.shape(0), z.shape(1), z.shape(2), out.mutable_data());
     return out;
   });
+  m.def("sample_modes_by_probability", [](Arr<float> probs, int64_t k) {
+    if (probs.ndim() != 2) throw std::invalid_argument("probs: expected shape [B, M]");
+    if (k < 1) throw std::invalid_argument("k: expected >= 1");
+    py::array_t<int64_t> out({probs.shape(0), static_cast<py::ssize_t>(k)});
+    sample_modes_by_probability(probs.data(), probs.shape(0), probs.shape(1), k, out.mutable_data());
+    return out;
+  });
+  m.def("latin_hypercube", [](Arr<float> z, Arr<int64_t> modes) {
+    if (z.ndim() != 3 || z.shape(2) != 2) throw std::invalid_argument("z: expected shape [B, K, 2]");
+    if (modes.ndim() != 2 || modes.shape(0) != z.shape(0) || modes.shape(1) != z.shape(1))
+      throw std::invalid_argument("modes: expected shape [B, K] matching z [B, K, 2]");
+    Arr<float> out({z.shape(0), z.shape(1), z.shape(2)});
+    latin_hypercube(z.data(), modes.data(), z.shape(0), z.shape(1), out.mutable_data());
+    return out;
+  });
   m.def("reverse_step", [](py::array_t<float, py::array::c_style> y, Arr<float> eps, float a, float b, float c,
                            py::object noise) {
     if (eps.size() != y.size()) throw std::invalid_argument("eps: expected the shape of y");

@@ -6,6 +6,7 @@
 #include <sstream>
 #include <string>
 #include <tuple>
+#include <vector>
 
 namespace c2ftp {
 
@@ -234,6 +235,68 @@ void sample_bivariate(const float* g, const float* z, int64_t b, int64_t k, int6
         out[o] = gj[0] + gj[2] * z1;
         out[o + 1] = gj[1] + gj[3] * (rho * z1 + std::sqrt(one_m) * z2);
       }
+}
+
+void sample_modes_by_probability(const float* probs, int64_t b, int64_t m, int64_t k, int64_t* out) {
+  std::vector<double> p(m), frac(m);
+  std::vector<int64_t> counts(m), order(m), by_prob(m);
+  for (int64_t i = 0; i < b; ++i) {
+    double sum = 0.0;
+    for (int64_t j = 0; j < m; ++j) sum += (p[j] = static_cast<double>(probs[i * m + j]));
+    const double denom = std::max(sum, 1e-12);
+    int64_t rest = k;
+    for (int64_t j = 0; j < m; ++j) {
+      const double share = p[j] / denom * static_cast<double>(k);
+      counts[j] = static_cast<int64_t>(std::floor(share));
+      frac[j] = share - static_cast<double>(counts[j]);
+      rest -= counts[j];
+    }
+    for (int64_t j = 0; j < m; ++j) order[j] = by_prob[j] = j;
+    std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t c) { return -frac[a] < -frac[c]; });
+    for (int64_t j = 0; j < rest && j < m; ++j) counts[order[j]] += 1;
+    std::stable_sort(by_prob.begin(), by_prob.end(), [&](int64_t a, int64_t c) { return -p[a] < -p[c]; });
+    int64_t s = 0;
+    for (int64_t j = 0; j < m && s < k; ++j)
+      for (int64_t c = 0; c < counts[by_prob[j]] && s < k; ++c) out[i * k + s++] = by_prob[j];
+    for (; s < k; ++s) out[i * k + s] = by_prob[m - 1];  // unreachable: the counts sum to k
+  }
+}
+
+// Phi^-1(p) by bisection on (1 + erf(x / sqrt 2)) / 2, odd-symmetric (sampling.normal_quantile).
+static double normal_quantile(double p) {
+  if (p >= 0.5) return p == 0.5 ? 0.0 : -normal_quantile(1.0 - p);
+  double lo = -40.0, hi = 40.0;
+  while (hi - lo > 1e-12) {
+    const double mid = 0.5 * (lo + hi);
+    if (0.5 * (1.0 + std::erf(mid / std::sqrt(2.0))) < p) lo = mid; else hi = mid;
+  }
+  return 0.5 * (lo + hi);
+}
+
+void latin_hypercube(const float* z, const int64_t* modes, int64_t b, int64_t k, float* out) {
+  // table[n * k + r] = Phi^-1((r + 0.5) / n) as float32 (sampling.stratum_table)
+  std::vector<float> table((k + 1) * k, 0.0f);
+  for (int64_t n = 1; n <= k; ++n)
+    for (int64_t r = 0; r < n; ++r)
+      table[n * k + r] = static_cast<float>(normal_quantile((static_cast<double>(r) + 0.5) / static_cast<double>(n)));
+  std::vector<int64_t> idx(k);
+  for (int64_t i = 0; i < b; ++i) {
+    const int64_t* mo = modes + i * k;
+    for (int64_t c = 0; c < 2; ++c) {
+      for (int64_t j = 0; j < k; ++j) idx[j] = j;
+      std::stable_sort(idx.begin(), idx.end(), [&](int64_t a, int64_t e) {
+        if (mo[a] != mo[e]) return mo[a] < mo[e];
+        return z[(i * k + a) * 2 + c] < z[(i * k + e) * 2 + c];
+      });
+      for (int64_t start = 0; start < k;) {
+        int64_t end = start;
+        while (end < k && mo[idx[end]] == mo[idx[start]]) ++end;
+        const int64_t n = end - start;
+        for (int64_t r = 0; r < n; ++r) out[(i * k + idx[start + r]) * 2 + c] = table[n * k + r];
+        start = end;
+      }
+    }
+  }
 }
 
 void reverse_step(float* y, const float* eps, int64_t n, float a, float b, float c, const float* noise) {

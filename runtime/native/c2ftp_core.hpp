@@ -57,6 +57,16 @@ void target_normal(uint64_t seed, uint32_t stream, uint64_t first_target, int64_
 // gauss [B, T, 5], z [B, K, T, 2] -> out [B, K, T, 2].
 void sample_bivariate(const float* gauss, const float* z, int64_t b, int64_t k, int64_t t, float* out);
 
+// sampling.py sample_modes(..., "by_probability"): probs [B, M] -> out [B, K] int64, mode m
+// gets round(K p_m) samples by largest remainders (ties to the lower mode), the modes in
+// order of probability (ties to the lower mode).
+void sample_modes_by_probability(const float* probs, int64_t b, int64_t m, int64_t k, int64_t* out);
+
+// sampling.py latin_hypercube: z [B, K, 2] normal pairs, modes [B, K] -> out [B, K, 2]: on
+// each axis the n samples of a (target, mode) group take Phi^-1((r + 0.5) / n), r the rank of
+// their own draw (ties by sample index).
+void latin_hypercube(const float* z, const int64_t* modes, int64_t b, int64_t k, float* out);
+
 // In place: y <- a*y - b*eps (+ c*noise when noise != nullptr), float32 arithmetic.
 void reverse_step(float* y, const float* eps, int64_t n, float a, float b, float c, const float* noise);
 
