@@ -4,14 +4,15 @@ from __future__ import annotations
 
 FAST = "python -m pytest -x -q -p no:cacheprovider --no-header"
 RUNTIME = ["tests/test_runtime_core.py", "tests/test_scheduler.py", "tests/test_native.py",
-           "tests/test_frames.py", "tests/test_placement_metrics.py", "tests/test_boundaries.py"]
+           "tests/test_frames.py", "tests/test_placement_metrics.py", "tests/test_noise.py",
+           "tests/test_boundaries.py"]
 TESTS = {
     "runtime/featurize.py": ["tests/test_featurize.py", "tests/test_frames.py", "tests/test_native.py"],
     "runtime/frames.py": ["tests/test_frames.py", "tests/test_native.py", "tests/test_boundaries.py"],
     "runtime/scheduler.py": ["tests/test_scheduler.py", "tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/philox.py": ["tests/test_native.py", "tests/test_runtime_core.py"],
-    "runtime/sampling.py": ["tests/test_native.py", "tests/test_placement_metrics.py", "tests/test_runtime_core.py",
-                            "tests/test_boundaries.py"],
+    "runtime/sampling.py": ["tests/test_noise.py", "tests/test_native.py", "tests/test_placement_metrics.py",
+                            "tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/slots.py": ["tests/test_native.py", "tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/manifest.py": ["tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/plausibility.py": ["tests/test_runtime_core.py", "tests/test_frames.py"],

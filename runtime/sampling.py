@@ -123,8 +123,8 @@ def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
         pos = np.arange(k)[None, :]
         start = np.maximum.accumulate(np.where(first, pos, 0), axis=1)  # group start in the order
         rank = pos - start
-        ends = np.where(np.roll(first, -1, axis=1), pos, k)  # last index of each group
-        ends[:, -1] = k - 1
+        # last index of each group (the roll wraps first[:, 0], always True, onto the end)
+        ends = np.where(np.roll(first, -1, axis=1), pos, k)
         end = np.minimum.accumulate(ends[:, ::-1], axis=1)[:, ::-1]
         size = end - start + 1
         out[rows, order, c] = table[size, rank]
