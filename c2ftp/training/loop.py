@@ -116,7 +116,7 @@ def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, 
     n = len(train)
     for epoch in range(start, epochs):
         if patience and epochs_since_best(rows, select_from_epoch) >= patience:
-            if rank == 0 and not quiet:
+            if rank == 0:  # said even with --quiet: the log alone would just end
                 print(f"{stage}: stopped early after epoch {epoch} (no better validation metric "
                       f"in {patience} epochs)", flush=True)
             break
