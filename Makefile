@@ -26,67 +26,70 @@ test: $(STAMP)
 clean:
 	rm -rf $(VENV)
 
-# Reproduce the two shipped edge models from ../shared (CPU, 2 cores: about 100 minutes;
-# the stages of a column run in parallel, one core each):
-#   highway (c2ftp-edge):        coarse on US-101 (NGSIM + CommonRoad), joint on US-101
-#   urban   (c2ftp-edge-urban):  coarse on US-101 + MONA, joint on US-101 + MONA
-#   both share one denoiser trained on all three domains.
-# Mixing MONA into the coarse stage costs the US-101 validation splits 11-22 % (README,
-# "Domains"), hence two models. Every stage runs its whole schedule (full passes over the
-# training split for coarse and joint) with a cosine learning rate and early stopping on
-# val; `--resume` continues an interrupted stage. The weights below, the sample placement
-# and the noise were chosen on the validation splits (README, "Training recipe").
+# Reproduce the shipped edge model from ../shared (CPU, 2 cores: about 90 minutes; run
+# `make -j2 train-edge` to train the denoiser and the coarse module side by side, one core
+# each): denoiser, vanilla-LSTM baseline, coarse module and joint stage on all three
+# domains (NGSIM US-101, CommonRoad US-101, MONA). Every stage runs its whole schedule
+# (full passes over the training split for coarse and joint) with a cosine learning rate
+# and early stopping on val; `--resume` continues an interrupted stage. The weights, the
+# sample placement and the noise were chosen on the validation splits, and so was one model
+# for all roads over a US-101-only coarse + joint stage (`make train-ablation`; README,
+# "Domains"). The 1.2 release shipped two bundles (highway and urban); this one ships one.
 SHARED ?= ../shared/data
 MSE_W ?= 0.05
 JOINT_MSE_W ?= 3.0
-HW_W ?= 0.0
-URBAN_W ?= 0.0
-HW_PLACEMENT ?= by_probability
-URBAN_PLACEMENT ?= by_probability
+JOINT_W ?= 0.0
+PLACEMENT ?= by_probability
 NOISE ?= latin_hypercube
 US101 := data/metric data/commonroad
 ALL := data/metric data/commonroad data/mona
-HW ?= models/edge
-URBAN ?= models/edge-urban
+EDGE ?= models/edge
+ABLATION ?= models/edge-us101-only
 TRAIN := $(BIN)/c2ftp train --preset edge --resume --quiet
 SCHED := --train-set lr_schedule=cosine
 COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W)
 JOINT := --epochs 4 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=2 --train-set joint_mse_weight=$(JOINT_MSE_W) \
-	--train-set joint_noise=$(NOISE)
-.PHONY: data train-edge ship-edge
+	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W)
+.PHONY: data train-edge train-ablation ship-edge train-denoiser train-coarse
 data: $(STAMP)
 	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/ngsim/chenshimao_us101_partial --out data/metric
 	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/ngsim/commonroad_us101 --out data/commonroad
 	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/mona/east --out data/mona
 
-train-edge: data
-	$(TRAIN) denoiser --data $(ALL) --out $(URBAN) $(SCHED) --train-set early_stop_patience=10
-	$(TRAIN) vlstm --data $(ALL) --out $(URBAN) $(SCHED)
-	$(TRAIN) coarse --data $(ALL) --out $(URBAN) $(COARSE)
-	$(TRAIN) coarse --data $(US101) --out $(HW) $(COARSE)
-	cp $(URBAN)/denoiser.pt $(HW)/denoiser.pt
-	$(TRAIN) joint --data $(ALL) --out $(URBAN) $(JOINT) --train-set joint_coarse_weight=$(URBAN_W)
-	$(TRAIN) joint --data $(US101) --out $(HW) $(JOINT) --train-set joint_coarse_weight=$(HW_W)
+# the vanilla-LSTM baseline's validation MSE jumps from epoch to epoch (early stopping
+# stopped it at epoch 7 of 30, val 17.0 against 13.6 at the end), so it runs all 30 epochs
+train-denoiser: data
+	$(TRAIN) denoiser --data $(ALL) --out $(EDGE) $(SCHED) --train-set early_stop_patience=10
+	$(TRAIN) vlstm --data $(ALL) --out $(EDGE) $(SCHED)
+train-coarse: data
+	$(TRAIN) coarse --data $(ALL) --out $(EDGE) $(COARSE)
+train-edge: train-denoiser train-coarse
+	$(TRAIN) joint --data $(ALL) --out $(EDGE) $(JOINT)
+
+# the US-101-only ablation (coarse + joint on NGSIM + CommonRoad, the shipped denoiser)
+train-ablation: train-denoiser
+	mkdir -p $(ABLATION) && cp $(EDGE)/denoiser.pt $(ABLATION)/denoiser.pt
+	$(TRAIN) coarse --data $(US101) --out $(ABLATION) $(COARSE)
+	$(TRAIN) joint --data $(US101) --out $(ABLATION) $(JOINT)
 
 EVAL = $(BIN)/c2ftp evaluate --seeds 0,1,2 --threads 1
+EXPORT = $(BIN)/c2ftp export --check --data data/metric/test.npz --placement $(PLACEMENT) --noise $(NOISE)
+# evaluate RUN with BUNDLE on the three test splits: $(call evaluate,BUNDLE,RUN)
+define evaluate
+	$(EVAL) --bundle $(1) --data data/metric/test.npz --grid-val data/metric/val.npz --vlstm $(EDGE)/vlstm.pt \
+		--json $(2)/eval_ngsim_metric.json --plot $(2)/cases_ngsim_metric.png
+	$(EVAL) --bundle $(1) --data data/commonroad/test.npz --grid-val data/metric/val.npz --vlstm $(EDGE)/vlstm.pt \
+		--json $(2)/eval_commonroad.json --plot $(2)/cases_commonroad.png
+	$(EVAL) --bundle $(1) --data data/mona/test.npz --grid-val data/mona/val.npz --vlstm $(EDGE)/vlstm.pt \
+		--json $(2)/eval_mona.json --plot $(2)/cases_mona.png
+endef
+METRICS = --metrics ngsim_metric=$(EDGE)/eval_ngsim_metric.json,commonroad=$(EDGE)/eval_commonroad.json,mona=$(EDGE)/eval_mona.json
 ship-edge: $(STAMP)
-	$(BIN)/c2ftp export --checkpoint $(HW) --out c2ftp/assets/c2ftp-edge --check --data data/metric/test.npz \
-		--placement $(HW_PLACEMENT) --noise $(NOISE) --roads highway
-	$(BIN)/c2ftp export --checkpoint $(URBAN) --out c2ftp/assets/c2ftp-edge-urban --check --data data/mona/test.npz \
-		--placement $(URBAN_PLACEMENT) --noise $(NOISE) --roads "highway and urban"
-	for m in c2ftp-edge:$(HW) c2ftp-edge-urban:$(URBAN); do b=$${m%%:*}; r=$${m#*:}; \
-		$(EVAL) --bundle c2ftp/assets/$$b --data data/metric/test.npz --grid-val data/metric/val.npz --vlstm $(URBAN)/vlstm.pt \
-			--json $$r/eval_ngsim_metric.json --plot $$r/cases_ngsim_metric.png || exit 1; \
-		$(EVAL) --bundle c2ftp/assets/$$b --data data/commonroad/test.npz --grid-val data/metric/val.npz --vlstm $(URBAN)/vlstm.pt \
-			--json $$r/eval_commonroad.json --plot $$r/cases_commonroad.png || exit 1; \
-		$(EVAL) --bundle c2ftp/assets/$$b --data data/mona/test.npz --grid-val data/mona/val.npz --vlstm $(URBAN)/vlstm.pt \
-			--json $$r/eval_mona.json --plot $$r/cases_mona.png || exit 1; done
-	$(BIN)/c2ftp export --checkpoint $(HW) --out c2ftp/assets/c2ftp-edge --check --data data/metric/test.npz \
-		--placement $(HW_PLACEMENT) --noise $(NOISE) --roads highway \
-		--metrics ngsim_metric=$(HW)/eval_ngsim_metric.json,commonroad=$(HW)/eval_commonroad.json,mona=$(HW)/eval_mona.json
-	$(BIN)/c2ftp export --checkpoint $(URBAN) --out c2ftp/assets/c2ftp-edge-urban --check --data data/mona/test.npz \
-		--placement $(URBAN_PLACEMENT) --noise $(NOISE) --roads "highway and urban" \
-		--metrics ngsim_metric=$(URBAN)/eval_ngsim_metric.json,commonroad=$(URBAN)/eval_commonroad.json,mona=$(URBAN)/eval_mona.json
+	$(EXPORT) --checkpoint $(EDGE) --out c2ftp/assets/c2ftp-edge --roads "highway and urban"
+	$(call evaluate,c2ftp/assets/c2ftp-edge,$(EDGE))
+	$(EXPORT) --checkpoint $(EDGE) --out c2ftp/assets/c2ftp-edge --roads "highway and urban" $(METRICS)
+	$(EXPORT) --checkpoint $(ABLATION) --out runs/ablation-bundle --roads highway
+	$(call evaluate,runs/ablation-bundle,$(ABLATION))
 
 # Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and the masking code, each
 # file with its fast tests (mutmut_config.py), in a copy of the tree (tests/run_mutation.sh).

@@ -1,8 +1,12 @@
 """README accuracy tables from `c2ftp evaluate --seeds ... --json` files: one block per
 test split, the shipped models and every baseline on the same samples.
 
-    python benchmarks/accuracy_table.py "NGSIM US-101" highway=models/edge/eval_ngsim_metric.json \
-        urban=models/edge-urban/eval_ngsim_metric.json previous=models/edge/baseline_1_1_eval_ngsim_metric.json
+    python benchmarks/accuracy_table.py "NGSIM US-101" edge=models/edge/eval_ngsim_metric.json \
+        "US-101 only"=models/edge-us101-only/eval_ngsim_metric.json \
+        "previous (1.2)"=models/edge/baseline_1_2_eval_ngsim_metric.json
+
+The RMSE column is the coarse mixture mean's (sum_m P(m) mu_m) at 1-5 s, or the most
+probable mode's mean where a JSON predates the mixture mean.
 """
 from __future__ import annotations
 
@@ -21,6 +25,16 @@ def spread(rep, model, metric):
     return f" ({s['min'][-1]:.3f}-{s['max'][-1]:.3f})"
 
 
+def rmse(vals):
+    return " / ".join(f"{x:.2f}" for x in vals)
+
+
+def point(coarse: dict) -> str:
+    if "rmse_mixture" in coarse:
+        return rmse(coarse["rmse_mixture"]) + " (mixture mean)"
+    return rmse(coarse["rmse"]) + " (top mode's mean)"
+
+
 def rows(split: str, entries: list[tuple[str, dict]]) -> list[str]:
     out = []
     first = entries[0][1]
@@ -31,7 +45,7 @@ def rows(split: str, entries: list[tuple[str, dict]]) -> list[str]:
         c = m["c2ftp"]
         out.append(f"| {label} | **C2F-TP {name}** | {fmt(c['minADE'])}{spread(rep, 'c2ftp', 'minADE')} | "
                    f"{c['minFDE'][-1]:.3f}{spread(rep, 'c2ftp', 'minFDE')} | {100 * mr['c2ftp']:.1f} % | "
-                   f"{m['c2ftp_coarse']['rmse'][0]:.2f} / {m['c2ftp_coarse']['rmse'][-1]:.2f} (coarse mean) |")
+                   f"{point(m['c2ftp_coarse'])} |")
         label = ""
         cs = m["c2ftp_coarse"]
         out.append(f"| | {name}: coarse samples | {fmt(cs['minADE'])} | {cs['minFDE'][-1]:.3f} | "
@@ -40,11 +54,11 @@ def rows(split: str, entries: list[tuple[str, dict]]) -> list[str]:
     out.append(f"| | kinematic grid, 20 samples | {fmt(g['minADE'])} | {g['minFDE'][-1]:.3f} | "
                f"{100 * first['miss_rate_2m']['cv_grid']:.1f} % | |")
     out.append(f"| | constant velocity | {fmt(cv['minADE'])} | {cv['minFDE'][-1]:.3f} | | "
-               f"{cv['rmse'][0]:.2f} / {cv['rmse'][-1]:.2f} |")
+               f"{rmse(cv['rmse'])} |")
     if "vlstm" in first["models"]:
         v = first["models"]["vlstm"]
         out.append(f"| | vanilla LSTM | {fmt(v['minADE'])} | {v['minFDE'][-1]:.3f} | | "
-                   f"{v['rmse'][0]:.2f} / {v['rmse'][-1]:.2f} |")
+                   f"{rmse(v['rmse'])} |")
     return out
 
 
