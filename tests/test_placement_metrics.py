@@ -37,7 +37,7 @@ def test_predictor_draws_each_sample_from_its_mode():
     hist[:, -1] = 0.0
     nbrs = np.zeros((b, 39, 16, 2), np.float32)
     mask = np.zeros((b, 39), bool)
-    p = Predictor(SHIPPED, steps=3, k=20, seed=3, placement="by_probability")
+    p = Predictor(SHIPPED, steps=3, k=20, seed=3, placement="by_probability", noise="independent")
     out = p.predict(hist, nbrs, mask)
     sm = sample_modes(out.mode_probs, 20, "by_probability")
     z = trajectory_noise(3, b, 20, 25)
@@ -45,7 +45,7 @@ def test_predictor_draws_each_sample_from_its_mode():
         for j in (0, 7, 19):
             want = sample_bivariate(out.coarse[i:i + 1, sm[i, j]], z[i:i + 1, j:j + 1])[0, 0]
             assert np.allclose(out.coarse_samples[i, j], want, atol=1e-5)
-    top = Predictor(SHIPPED, steps=3, k=20, seed=3, placement="top_mode").predict(hist, nbrs, mask)
+    top = Predictor(SHIPPED, steps=3, k=20, seed=3, placement="top_mode", noise="independent").predict(hist, nbrs, mask)
     assert np.array_equal(top.coarse_samples[:, 0], out.coarse_samples[:, 0])  # sample 0: the top mode
     mixed = sm != sm[:, :1]  # samples of the targets' other modes differ from top-mode samples
     assert mixed.any() and not np.allclose(top.coarse_samples[mixed], out.coarse_samples[mixed])
