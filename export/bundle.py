@@ -1,12 +1,10 @@
 """Write one bundle directory: three ONNX graphs + manifest.json + MODEL_CARD.md."""
 from __future__ import annotations
 
-import json
 import time
 import warnings
 from pathlib import Path
 
-import numpy as np
 import onnx
 import onnxruntime as ort
 import torch
@@ -14,8 +12,8 @@ import torch
 from c2ftp.io import atomic_dir, atomic_write_json
 from c2ftp.training import checkpoint
 from c2ftp_runtime.featurize import FeatureSpec
-from c2ftp_runtime.sampling import NOISES, PLACEMENTS
 from c2ftp_runtime.manifest import FORMAT_VERSION, GRAPH_FILES, MANIFEST_FILE, sha256_file
+from c2ftp_runtime.sampling import NOISES, PLACEMENTS
 
 from .graphs import CoarseGraph, ContextGraph, EstimatorGraph
 from .model_card import model_card
