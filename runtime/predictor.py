@@ -10,7 +10,7 @@ from .errors import BundleError, InputError
 from . import backends as bk
 from .featurize import FeatureSpec
 from .manifest import graph_path, load_manifest
-from .sampling import NOISES, PLACEMENTS, trajectory_noise
+from .sampling import NOISES, PLACEMENTS, mixture_mean, trajectory_noise
 from .scheduler import Scheduler
 from .frames import from_frame
 from .plausibility import check_inputs, check_tracks
@@ -44,7 +44,7 @@ class Prediction:
     def coarse_mean(self) -> np.ndarray:
         """[B, 25, 2] float32, m, target frame: the mean of the coarse mixture,
         sum_m P(m) mu_m -- the point forecast (the squared-error-optimal one under the model)."""
-        return np.einsum("bm,bmtc->btc", self.mode_probs, self.coarse[..., :2]).astype(np.float32)
+        return mixture_mean(self.coarse, self.mode_probs).astype(np.float32)
 
     @property
     def mode_mean(self) -> np.ndarray:

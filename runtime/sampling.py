@@ -73,6 +73,11 @@ def sample_modes(probs: np.ndarray, k: int, placement: str = "top_mode") -> np.n
 NOISES = ("independent", "latin_hypercube")
 
 
+def mixture_mean(gauss: np.ndarray, probs: np.ndarray) -> np.ndarray:
+    """The coarse mixture's mean sum_m P(m) mu_m: gauss [B, M, T, 5], probs [B, M] -> [B, T, 2]."""
+    return np.einsum("bm,bmtc->btc", probs, gauss[..., :2])
+
+
 def normal_quantile(p: float) -> float:
     """Phi^-1(p) for 0 < p < 1 by bisection on Phi(x) = (1 + erf(x / sqrt 2)) / 2 (to 1e-12)."""
     if not 0.0 < p < 1.0:

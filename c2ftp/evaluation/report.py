@@ -6,6 +6,7 @@ import numpy as np
 from c2ftp.metrics.trajectory import (constant_velocity, deterministic_report, maneuver_accuracy, min_ade_fde,
                                      mixture_nll, rmse_by_horizon)
 from c2ftp_runtime.featurize import DEFAULT_SPEC
+from c2ftp_runtime.sampling import mixture_mean
 
 PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0.32/0.92/1.62/2.44/3.45 m; "
               "refined minADE / minFDE (K = 20) averaged over the horizon 0.79 / 1.09 m, at 5 s 1.45 / 1.36 m")
@@ -30,8 +31,7 @@ def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k:
               "cv": deterministic_report(constant_velocity(hist, fut.shape[1]), fut)}
     if coarse is not None:
         # the mixture's own mean sum_m P(m) mu_m, beside the most probable mode's mean
-        mixture_mean = np.einsum("nm,nmtc->ntc", coarse[1], coarse[0][..., :2])
-        models["c2ftp_coarse"]["rmse_mixture"] = rmse_by_horizon(mixture_mean, fut)
+        models["c2ftp_coarse"]["rmse_mixture"] = rmse_by_horizon(mixture_mean(coarse[0], coarse[1]), fut)
         models["c2ftp_coarse"]["nll"] = mixture_nll(coarse[0], coarse[1], fut)
     if vlstm is not None:
         models["vlstm"] = deterministic_report(vlstm, fut)

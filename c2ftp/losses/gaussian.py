@@ -40,10 +40,16 @@ def min_of_k_ade(pred, target):
     return d.min(dim=1).values.mean()
 
 
+def mixture_mean(gauss, probs):
+    """sum_m P(m) mu_m: gauss [B, M, T, 5], probs [B, M] -> [B, T, 2] (torch twin of
+    c2ftp_runtime.sampling.mixture_mean)."""
+    return (probs[:, :, None, None] * gauss[..., :2]).sum(1)
+
+
 def mixture_mean_sq_error(gauss, probs, target):
     """Mean squared error in m^2 of the mixture mean sum_m P(m) mu_m: gauss [B, M, T, 5],
     probs [B, M], target [B, T, 2] (unscaled, as the RMSE it is judged by)."""
-    mean = (probs[:, :, None, None] * gauss[..., :2]).sum(1)
+    mean = mixture_mean(gauss, probs)
     return ((mean - target) ** 2).sum(-1).mean()
 
 
@@ -53,7 +59,7 @@ def mean_error_vs_cv(gauss, probs, target, cv, steps=None):
     mean_t [sum_b ||mean_bt - y_bt||^2 / sum_b ||cv_bt - y_bt||^2] (the denominator a
     constant of the batch). 1 = level with constant velocity on average; each horizon weighs
     alike, where plain m^2 is dominated by 5 s."""
-    mean = (probs[:, :, None, None] * gauss[..., :2]).sum(1)
+    mean = mixture_mean(gauss, probs)
     if steps is not None:
         mean, target, cv = mean[:, steps], target[:, steps], cv[:, steps]
     num = ((mean - target) ** 2).sum(-1).sum(0)  # [T]

@@ -274,11 +274,17 @@ static double normal_quantile(double p) {
 }
 
 void latin_hypercube(const float* z, const int64_t* modes, int64_t b, int64_t k, float* out) {
-  // table[n * k + r] = Phi^-1((r + 0.5) / n) as float32 (sampling.stratum_table)
-  std::vector<float> table((k + 1) * k, 0.0f);
-  for (int64_t n = 1; n <= k; ++n)
-    for (int64_t r = 0; r < n; ++r)
-      table[n * k + r] = static_cast<float>(normal_quantile((static_cast<double>(r) + 0.5) / static_cast<double>(n)));
+  // table[n * k + r] = Phi^-1((r + 0.5) / n) as float32 (sampling.stratum_table), built once
+  // per thread and K (k (k + 1) / 2 bisections: not per call)
+  thread_local std::vector<float> table;
+  thread_local int64_t table_k = -1;
+  if (table_k != k) {
+    table.assign((k + 1) * k, 0.0f);
+    for (int64_t n = 1; n <= k; ++n)
+      for (int64_t r = 0; r < n; ++r)
+        table[n * k + r] = static_cast<float>(normal_quantile((static_cast<double>(r) + 0.5) / static_cast<double>(n)));
+    table_k = k;
+  }
   std::vector<int64_t> idx(k);
   for (int64_t i = 0; i < b; ++i) {
     const int64_t* mo = modes + i * k;
