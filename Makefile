@@ -10,8 +10,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 
-$(STAMP): $(BIN)/python pyproject.toml
-	$(BIN)/pip install --quiet torch==2.13.0
+# both distributions, editable: the runtime (runtime/, c2ftp-runtime, with its native core)
+# first, then the training project that depends on it
+$(STAMP): $(BIN)/python pyproject.toml runtime/pyproject.toml
+	$(BIN)/pip install --quiet torch==2.13.0 pybind11 "setuptools>=68" wheel
+	$(BIN)/pip install --quiet -e runtime/ --no-build-isolation
 	$(BIN)/pip install --quiet -e '.[train,dev]'
 	touch $(STAMP)
 
@@ -21,7 +24,13 @@ demo: $(STAMP)
 	$(BIN)/c2ftp demo
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q tests
+	$(BIN)/python -m pytest -q tests runtime/tests
+
+# the runtime's wheel (default bundle inside) for a vehicle computer: dist/c2ftp_runtime-*.whl
+.PHONY: wheel
+wheel: $(STAMP)
+	$(BIN)/pip wheel --quiet --no-deps --wheel-dir dist runtime/
+	@ls -l dist/c2ftp_runtime-*.whl
 
 clean:
 	rm -rf $(VENV)
@@ -85,9 +94,9 @@ define evaluate
 endef
 METRICS = --metrics ngsim_metric=$(EDGE)/eval_ngsim_metric.json,commonroad=$(EDGE)/eval_commonroad.json,mona=$(EDGE)/eval_mona.json
 ship-edge: $(STAMP)
-	$(EXPORT) --checkpoint $(EDGE) --out c2ftp/assets/c2ftp-edge --roads "highway and urban"
-	$(call evaluate,c2ftp/assets/c2ftp-edge,$(EDGE))
-	$(EXPORT) --checkpoint $(EDGE) --out c2ftp/assets/c2ftp-edge --roads "highway and urban" $(METRICS)
+	$(EXPORT) --checkpoint $(EDGE) --out runtime/c2ftp_runtime/bundles/c2ftp-edge --roads "highway and urban"
+	$(call evaluate,runtime/c2ftp_runtime/bundles/c2ftp-edge,$(EDGE))
+	$(EXPORT) --checkpoint $(EDGE) --out runtime/c2ftp_runtime/bundles/c2ftp-edge --roads "highway and urban" $(METRICS)
 	$(EXPORT) --checkpoint $(ABLATION) --out runs/ablation-bundle --roads highway
 	$(call evaluate,runs/ablation-bundle,$(ABLATION))
 

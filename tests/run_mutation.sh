@@ -10,10 +10,9 @@ mkdir -p "$WORK"
 # the sources and tests (+ the built native core and the shipped bundle), not data or runs
 tar -C "$ROOT" --exclude=.venv --exclude=.git --exclude=data --exclude=runs --exclude=models \
     --exclude=demo_out --exclude=benchmarks/baselines --exclude=.mutmut-cache -cf - . | tar -C "$WORK" -xf -
-# import the copy: its runtime/ and export/ under their package names
-ln -sfn runtime "$WORK/c2ftp_runtime"
+# import the copy: runtime/c2ftp_runtime is a package of its own; export/ under its package name
 ln -sfn export "$WORK/c2ftp_export"
-export PYTHONPATH="$WORK" C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"
+export PYTHONPATH="$WORK:$WORK/runtime" C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"
 cd "$WORK"
 start=$(date +%s)
 # one file per run: mutmut 2.5.1 can crash mid-file (pony "Attribute Mutant.line is

@@ -15,7 +15,7 @@ from c2ftp_runtime.sampling import sample_modes, standard_normal
 from c2ftp_runtime.scheduler import Scheduler, linear_betas
 from c2ftp_runtime.slots import dense_to_slots
 
-from .test_runtime_core import bundle_copy, edit_manifest
+from bundle_edits import SHIPPED, bundle_copy, edit_manifest  # runtime/tests (pytest pythonpath)
 
 
 def test_headings_along_x_give_exact_unit_vectors():
@@ -212,7 +212,6 @@ def test_session_checks_feeds_by_default_and_binds_only_writeable_outputs():
     import json
 
     from c2ftp_runtime.session import Session
-    from .test_runtime_core import SHIPPED
     m = json.loads((SHIPPED / "manifest.json").read_text())
     s = Session(SHIPPED / "context.onnx", m["graphs"]["context"], threads=1)
     bad = {"hist": np.zeros((1, 16, 2), np.float64), "slot_nbrs": np.zeros((1, 1, 16, 2), np.float32),
@@ -249,7 +248,6 @@ def test_predictor_accepts_every_boundary_value_and_refuses_the_next():
     from c2ftp_runtime import Predictor
     from c2ftp_runtime.predictor import SEED_MAX
     from .conftest import scene_inputs
-    from .test_runtime_core import SHIPPED
     assert SEED_MAX == 2 ** 64 - 1
     p = Predictor(SHIPPED)
     assert (p.steps, p.k, p.seed, p.max_batch) == (10, 20, 0, 128)  # the documented defaults
@@ -270,7 +268,6 @@ def test_predictor_accepts_every_boundary_value_and_refuses_the_next():
 def test_to_caller_takes_one_point_per_target_and_refuses_flat_input():
     from c2ftp_runtime import Predictor
     from .test_frames import sample_scene
-    from .test_runtime_core import SHIPPED
     sc = sample_scene()
     tp = Predictor(SHIPPED, steps=3, k=2).predict_tracks(sc["vehicle_id"], sc["t_s"], sc["x_m"], sc["y_m"])
     assert np.allclose(tp.to_caller(np.zeros((tp.vehicle_ids.size, 2))), tp.origin_xy)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from c2ftp_runtime import DEFAULT_BUNDLE
+
 from c2ftp_runtime import DEFAULT_SPEC
 from c2ftp_runtime.featurize import featurize_scene
 from c2ftp_runtime.frames import forward_from_heading, from_frame, to_frame
@@ -12,7 +14,7 @@ from c2ftp_runtime.frames import forward_from_heading, from_frame, to_frame
 from .conftest import ROOT
 
 T = np.round(np.arange(-3.0, 1e-9, 0.2), 1)  # 16 steps ending now
-SHIPPED = ROOT / "c2ftp" / "assets" / "c2ftp-edge"
+SHIPPED = DEFAULT_BUNDLE
 
 
 def test_to_frame_known_values_and_inverse():
@@ -209,7 +211,9 @@ def test_feature_spec_defaults_are_the_documented_ones_and_the_shipped_bundles()
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.cell_m = 5.0
     # the shipped bundles were built with exactly these rules: training and runtime agree
-    for b in sorted((ROOT / "c2ftp" / "assets").glob("c2ftp-edge*")):
+    shipped = sorted(DEFAULT_BUNDLE.parent.glob("c2ftp-edge*"))
+    assert shipped, DEFAULT_BUNDLE.parent
+    for b in shipped:
         spec = json.loads((b / "manifest.json").read_text())["feature_spec"]
         assert spec == s.to_dict(), b.name
 

@@ -5,11 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from c2ftp_runtime import DEFAULT_BUNDLE
+
 from c2ftp_runtime.sampling import latin_hypercube, normal_quantile, stratum_table
 
 from .conftest import ROOT
 
-SHIPPED = ROOT / "c2ftp" / "assets" / "c2ftp-edge"
+SHIPPED = DEFAULT_BUNDLE
 Q_5_6 = 0.9674215661017  # Phi^-1(5/6), from tables
 Q_3_4 = 0.6744897501960817  # Phi^-1(3/4)
 

@@ -7,6 +7,8 @@ import sys
 
 import pytest
 
+from c2ftp_runtime import DEFAULT_BUNDLE
+
 from .conftest import ROOT
 
 
@@ -37,7 +39,7 @@ def test_help_and_demo_run_without_torch(base_venv, tmp_path):
     r = subprocess.run([str(exe), "train", "coarse", "--data", "x", "--out", "y"], capture_output=True,
                        text=True, timeout=120)
     assert r.returncode != 0 and "c2ftp[train]" in r.stderr
-    if not (ROOT / "c2ftp" / "assets" / "c2ftp-edge" / "manifest.json").exists():
+    if not (DEFAULT_BUNDLE / "manifest.json").exists():
         pytest.skip("no shipped bundle in c2ftp/assets/c2ftp-edge yet")
     r = subprocess.run([str(exe), "demo", "--repeats", "2", "--out", str(tmp_path / "demo")],
                        capture_output=True, text=True, timeout=600, cwd=tmp_path)

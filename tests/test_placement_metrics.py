@@ -5,11 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from c2ftp_runtime import DEFAULT_BUNDLE
+
 from c2ftp_runtime.sampling import sample_modes
 
 from .conftest import ROOT
 
-SHIPPED = ROOT / "c2ftp" / "assets" / "c2ftp-edge"
+SHIPPED = DEFAULT_BUNDLE
 
 
 def test_sample_modes_largest_remainders_in_probability_order():

@@ -7,9 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from c2ftp_runtime import DEFAULT_BUNDLE
+
 from .conftest import ROOT
 
-SHIPPED = ROOT / "c2ftp" / "assets" / "c2ftp-edge"
+SHIPPED = DEFAULT_BUNDLE
 
 
 @pytest.fixture(scope="module")

@@ -1,11 +1,14 @@
-"""Embedded defaults: the shipped edge bundle and a public-domain NGSIM sample."""
+"""Embedded defaults: a public-domain NGSIM sample, and the shipped edge bundle (which lives in
+c2ftp-runtime, ``c2ftp_runtime.default_bundle()``)."""
 from __future__ import annotations
 
 from pathlib import Path
 
+from c2ftp_runtime import DEFAULT_BUNDLE, default_bundle
+
 HERE = Path(__file__).resolve().parent
 SAMPLE_CSV = HERE / "ngsim_us101_sample.csv"
-BUNDLE_DIR = HERE / "c2ftp-edge"
+BUNDLE_DIR = DEFAULT_BUNDLE  # ships with c2ftp-runtime
 # the trained edge run (torch checkpoints) the bundle was exported from; repository only
 RUN_DIR = HERE.parents[1] / "models" / "edge"
 
@@ -22,6 +25,4 @@ def sample_samples():
 
 
 def bundle_dir() -> Path:
-    if not (BUNDLE_DIR / "manifest.json").exists():
-        raise FileNotFoundError(f"{BUNDLE_DIR}: the shipped edge bundle is missing from this install")
-    return BUNDLE_DIR
+    return default_bundle()

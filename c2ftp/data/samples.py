@@ -89,7 +89,7 @@ def _labels(g, av, as_, v_hist, v_fut, spec: FeatureSpec):
 def build_recording(recording: str, vehicle_id, t_s, x_m, y_m, lane,
                     spec: FeatureSpec = DEFAULT_SPEC, heading_rad=None) -> SampleSet:
     """All samples of one recording: every (vehicle, step) with full history and future,
-    each in its target's frame (runtime/frames.py)."""
+    each in its target's frame (c2ftp_runtime/frames.py)."""
     steps, keep = on_grid(np.asarray(t_s, np.float64), spec.dt_s)
     g = grid_tracks(vehicle_id[keep], steps[keep], x_m[keep], y_m[keep], lane[keep],
                     None if heading_rad is None else np.asarray(heading_rad)[keep])

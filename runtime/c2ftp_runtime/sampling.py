@@ -6,6 +6,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from .errors import InputError
+
 
 def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:
     """gauss [B, T, 5] = (mu_x, mu_y, sigma_x, sigma_y, rho), z [B, K, T, 2] standard normal
@@ -48,7 +50,7 @@ def sample_modes(probs: np.ndarray, k: int, placement: str = "top_mode") -> np.n
     most probable mode and a 30 % lane change gets 6 of 20 samples instead of none.
     """
     if placement not in PLACEMENTS:
-        raise ValueError(f"placement {placement!r}; expected one of {PLACEMENTS}")
+        raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
     probs = np.asarray(probs, dtype=np.float64)
     b, m = probs.shape
     top = probs.argmax(axis=1)
@@ -81,7 +83,7 @@ def mixture_mean(gauss: np.ndarray, probs: np.ndarray) -> np.ndarray:
 def normal_quantile(p: float) -> float:
     """Phi^-1(p) for 0 < p < 1 by bisection on Phi(x) = (1 + erf(x / sqrt 2)) / 2 (to 1e-12)."""
     if not 0.0 < p < 1.0:
-        raise ValueError(f"p={p!r}; expected 0 < p < 1")
+        raise InputError(f"p={p!r}; expected 0 < p < 1")
     if p >= 0.5:  # odd symmetry: exact 0 at the median, equal magnitudes either side
         return 0.0 if p == 0.5 else -normal_quantile(1.0 - p)
     lo, hi = -40.0, 40.0
@@ -116,7 +118,7 @@ def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
     modes = np.asarray(modes)
     b, k, _ = z.shape
     if modes.shape != (b, k):
-        raise ValueError(f"modes have shape {modes.shape}; expected {(b, k)}")
+        raise InputError(f"modes have shape {modes.shape}; expected {(b, k)}")
     table = stratum_table(k)
     rows = np.arange(b)[:, None]
     out = np.empty_like(z)
@@ -134,3 +136,39 @@ def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
         size = end - start + 1
         out[rows, order, c] = table[size, rank]
     return out
+
+
+def draw_samples(gauss: np.ndarray, probs: np.ndarray, k: int, placement: str, noise: str, seed: int,
+                 first_target: int = 0, backend=None) -> np.ndarray:
+    """The K coarse samples of each target, the one chain every caller uses (Predictor,
+    parity, evaluation, the benchmark, the refinement stage's training):
+
+    (1) modes: which mode each sample comes from (``sample_modes``: all from the top mode, or
+        by probability); (2) one standard-normal pair per sample from Philox (seed, target
+        first_target + i) alone, shared by its 25 steps; (3) with "latin_hypercube" the pairs
+        stratified within each mode's samples; (4) x = mu + L z of the sample's mode.
+
+    gauss [B, M, T, 5], probs [B, M] -> [B, K, T, 2] float32 (metres, target frame).
+    ``backend``: the module holding sample_modes / latin_hypercube / sample_bivariate /
+    target_normal (None: c2ftp_runtime.backends, the native core when built, else numpy;
+    both give the same numbers)."""
+    if placement not in PLACEMENTS:
+        raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
+    if noise not in NOISES:
+        raise InputError(f"noise={noise!r}; expected one of {list(NOISES)}")
+    if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
+        raise InputError(f"k={k!r}; expected a positive integer")
+    if backend is None:
+        from . import backends as backend
+    bk = backend
+    b, _, tf, _ = gauss.shape
+    z = trajectory_noise(seed, b, k, tf, first_target, normal=bk.target_normal)
+    sm = None if placement == "top_mode" else bk.sample_modes(probs, k, placement)  # [B, K]
+    if noise == "latin_hypercube":
+        groups = sm if sm is not None else np.zeros((b, k), dtype=np.int64)
+        z = np.ascontiguousarray(np.broadcast_to(bk.latin_hypercube(z[:, :, 0], groups)[:, :, None], z.shape))
+    if sm is None:
+        g = gauss[np.arange(b), probs.argmax(axis=1)]  # [B, T, 5]
+        return bk.sample_bivariate(np.ascontiguousarray(g), z)
+    g = gauss[np.arange(b)[:, None], sm].reshape(b * k, tf, 5)
+    return bk.sample_bivariate(np.ascontiguousarray(g), z.reshape(b * k, 1, tf, 2)).reshape(b, k, tf, 2)

@@ -1,4 +1,4 @@
-"""Builds the optional native core (runtime/native) with the system C++ compiler.
+"""Builds the optional native core (c2ftp_runtime/native) with the system C++ compiler.
 
 Everything else is declared in pyproject.toml. When the compiler or pybind11 is missing,
 the extension is skipped and c2ftp_runtime falls back to numpy (c2ftp_runtime.backend()).
@@ -7,13 +7,13 @@ from setuptools import Extension, setup
 
 try:
     import pybind11
-    include = [pybind11.get_include(), "runtime/native"]
+    include = [pybind11.get_include(), "c2ftp_runtime/native"]
 except ImportError:  # the build requirement normally provides it
-    include = ["runtime/native"]
+    include = ["c2ftp_runtime/native"]
 
 ext = Extension(
     "c2ftp_runtime._native",
-    sources=["runtime/native/c2ftp_core.cpp", "runtime/native/bindings.cpp"],
+    sources=["c2ftp_runtime/native/c2ftp_core.cpp", "c2ftp_runtime/native/bindings.cpp"],
     include_dirs=include,
     language="c++",
     extra_compile_args=["-std=c++17", "-O2", "-ffp-contract=off", "-fvisibility=hidden"],

@@ -10,7 +10,7 @@ from .errors import BundleError, InputError
 from . import backends as bk
 from .featurize import FeatureSpec
 from .manifest import graph_path, load_manifest
-from .sampling import NOISES, PLACEMENTS, mixture_mean, trajectory_noise
+from .sampling import NOISES, PLACEMENTS, draw_samples, mixture_mean
 from .scheduler import Scheduler
 from .frames import from_frame
 from .plausibility import check_inputs, check_tracks
@@ -210,22 +210,7 @@ class Predictor:
         (chi,) = self.context.run(ctx_feeds, check=False)  # once per prediction
         b = hist.shape[0]
         mode = probs.argmax(axis=1)
-        tf = self.spec.num_fut_steps
-        z = trajectory_noise(rng_seed, b, self.k, tf, first_target, normal=bk.target_normal)
-        sm = None
-        if self.placement != "top_mode":
-            sm = bk.sample_modes(probs, self.k, self.placement)  # [B, K]
-        if self.noise == "latin_hypercube":
-            groups = sm if sm is not None else np.zeros((b, self.k), dtype=np.int64)
-            z = np.ascontiguousarray(np.broadcast_to(bk.latin_hypercube(z[:, :, 0], groups)[:, :, None],
-                                                     z.shape))
-        if self.placement == "top_mode":
-            g = gauss[np.arange(b), mode]  # [B, 25, 5]
-            samples = bk.sample_bivariate(np.ascontiguousarray(g), z)
-        else:  # each sample from its own mode (sampling.sample_modes)
-            g = gauss[np.arange(b)[:, None], sm].reshape(b * self.k, tf, 5)
-            samples = bk.sample_bivariate(np.ascontiguousarray(g), z.reshape(b * self.k, 1, tf, 2)
-                                          ).reshape(b, self.k, tf, 2)
+        samples = draw_samples(gauss, probs, self.k, self.placement, self.noise, rng_seed, first_target, backend=bk)
         y = samples / self.scale  # y_tau in the diffusion space; updated in place below
         beta = np.empty(b, dtype=np.float32)
         eps = np.empty_like(y)

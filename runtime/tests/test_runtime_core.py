@@ -5,28 +5,23 @@ Uses the shipped bundle, whatever its weights."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 import shutil
 
 import numpy as np
 import onnxruntime as ort
 import pytest
 
+from c2ftp_runtime import DEFAULT_BUNDLE
+
 from c2ftp_runtime import BundleError, InputError, Predictor
 from c2ftp_runtime.philox import target_normal
 
-from .conftest import ROOT, scene_inputs
+from c2ftp_runtime.synthetic import scene_inputs
 
-SHIPPED = ROOT / "c2ftp" / "assets" / "c2ftp-edge"
+ROOT = Path(__file__).resolve().parents[2]
 
-
-def bundle_copy(tmp_path, name="b"):
-    return shutil.copytree(SHIPPED, tmp_path / name)
-
-
-def edit_manifest(b, fn):
-    m = json.loads((b / "manifest.json").read_text())
-    fn(m)
-    (b / "manifest.json").write_text(json.dumps(m))
+from bundle_edits import SHIPPED, bundle_copy, edit_manifest  # noqa: E402
 
 
 def independent_loop(bundle, pred, start_m, chi, tau, eta, seed):
@@ -191,7 +186,10 @@ def test_max_batch_refused():
 
 def sample_tracks():
     import csv
-    rows = list(csv.DictReader(open(ROOT / "c2ftp" / "assets" / "ngsim_us101_sample.csv")))
+    path = ROOT / "c2ftp" / "assets" / "ngsim_us101_sample.csv"
+    if not path.is_file():
+        pytest.skip(f"{path}: the embedded NGSIM sample lives in the repository beside runtime/")
+    rows = list(csv.DictReader(open(path)))
     cols = {k: np.array([float(r[k]) for r in rows]) for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane")}
     now = 300.0
     sel = (cols["t_s"] <= now + 1e-6) & (cols["t_s"] > now - 3.5)

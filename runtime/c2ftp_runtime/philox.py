@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .errors import InputError
+
 M0, M1 = np.uint64(0xD2511F53), np.uint64(0xCD9E8D57)
 W0, W1 = np.uint32(0x9E3779B9), np.uint32(0xBB67AE85)
 ROUNDS = 10
@@ -52,7 +54,7 @@ def _box_muller(ctr: np.ndarray, seed: int) -> np.ndarray:
 def _check_seed(seed: int) -> int:
     seed = int(seed)
     if not 0 <= seed < 2 ** 64:
-        raise ValueError(f"seed={seed}; expected an integer in [0, 2^64)")
+        raise InputError(f"seed={seed}; expected an integer in [0, 2^64)")
     return seed
 
 
