@@ -71,13 +71,15 @@ class TorchPredictor:
 
     ``all_cells=True`` feeds all 39 grid cells as slots: what a format 1.0 graph computed."""
 
-    def __init__(self, run_dir, steps: int, k: int, all_cells: bool = False):
+    def __init__(self, run_dir, steps: int, k: int, all_cells: bool = False, placement: str = "by_probability",
+                 noise: str = "latin_hypercube"):
         import torch
 
         from c2ftp.training.checkpoint import load_run
         self.torch = torch
         self.coarse, self.denoiser, self.preset = load_run(run_dir)
         self.steps, self.k, self.all_cells = steps, k, all_cells
+        self.placement, self.noise = placement, noise  # the bundle's (sampling.draw_samples)
 
     def _slots(self, nb, m):
         from c2ftp.modules.slots import dense_to_slots
@@ -87,18 +89,16 @@ class TorchPredictor:
         return nb * m[..., None, None], cells, m
 
     def predict(self, hist, nbrs, mask, seed=0):
-        from c2ftp.losses.gaussian import sample_bivariate
-        from c2ftp_runtime.sampling import trajectory_noise
+        from c2ftp_runtime.sampling import draw_samples
         torch = self.torch
         with torch.inference_mode():
             h, nb, m = torch.from_numpy(hist), torch.from_numpy(nbrs), torch.from_numpy(mask)
             s_nb, s_cell, s_mask = self._slots(nb, m)
             gauss, p_lat, p_lon = self.coarse.forward_slots(h, s_nb, s_cell, s_mask)
-            mode = self.coarse.mode_probs(p_lat, p_lon).argmax(-1)
-            g = gauss[torch.arange(gauss.shape[0]), mode]
-            z = torch.from_numpy(trajectory_noise(seed, g.shape[0], self.k, g.shape[1]))
+            probs = self.coarse.mode_probs(p_lat, p_lon)
+            smp = draw_samples(gauss.numpy(), probs.numpy(), self.k, self.placement, self.noise, seed)
             chi = self.denoiser.context(h, s_nb, s_mask)
-            return self.denoiser.refine(sample_bivariate(g, z), chi, self.steps)
+            return self.denoiser.refine(torch.from_numpy(smp), chi, self.steps)
 
     def flops(self, hist, nbrs, mask) -> float:
         torch = self.torch
@@ -144,7 +144,7 @@ def bench_config(bundle, run_dir, tau, batch, threads, inputs, calls, warmup, ba
     same loop (its FLOPs counted as a format 1.0 graph computes them: all 39 cells)."""
     import torch
     p, clock = _timed_predictor(bundle, tau, threads, providers)
-    tp = TorchPredictor(run_dir, tau, K) if with_torch else None
+    tp = TorchPredictor(run_dir, tau, K, placement=p.placement, noise=p.noise) if with_torch else None
     bp = _timed_predictor(baseline[0], tau, threads, providers)[0] if baseline else None
     h, nb, m = (x[:batch] for x in inputs)
     torch.set_num_threads(threads)
@@ -176,7 +176,7 @@ def bench_config(bundle, run_dir, tau, batch, threads, inputs, calls, warmup, ba
                 timed(bp.predict, bt)
         done += n
     inside = inside[0]
-    flops = (tp or TorchPredictor(run_dir, tau, K)).flops(h, nb, m)
+    flops = (tp or TorchPredictor(run_dir, tau, K, placement=p.placement, noise=p.noise)).flops(h, nb, m)
     r = percentiles(rt)
     out = {"tau": tau, "batch": batch, "threads": threads, "runtime_ms": r,
            "per_target_ms": r["p50"] / batch, "flops": flops, "flops_per_target": flops / batch,
@@ -289,7 +289,7 @@ def run_bench_cli(a) -> None:
     if a.baseline:
         base_run = Path(a.baseline) / "run"
         baseline = (Path(a.baseline), base_run if (base_run / "denoiser.pt").exists() else None)
-    batches = tuple(int(b) for b in a.batches.split(",")) if a.batches else BATCHES
+    batches = tuple(a.batches) if a.batches else BATCHES
     providers = a.providers.split(",") if a.providers else None
     with tempfile.TemporaryDirectory() as tmp:
         bundles = {"edge": (bundle, run_dir, True)}

@@ -8,6 +8,8 @@ from pathlib import Path
 
 
 from c2ftp.extras import MissingExtra, need_torch  # noqa: F401  (MissingExtra: re-exported)
+from c2ftp_runtime.cli import (OneLineParser, add_predict_args, int_list, nonneg_int, positive_float, positive_int,
+                               positive_int_list, run)
 
 
 def _prepare(a):
@@ -35,16 +37,13 @@ def _export(a):
 
 
 def _predict(a):
-    from c2ftp.demo import run_predict
-    run_predict(a)
+    from c2ftp_runtime.cli import predict_file
+    predict_file(a)
 
 
 def _inspect(a):
-    from c2ftp_runtime.inspect_bundle import format_inspection, inspect_bundle
-    r = inspect_bundle(a.bundle)
-    print(json.dumps(r, indent=1) if a.json else format_inspection(r))
-    if not r["ok"]:
-        raise SystemExit(3)
+    from c2ftp_runtime.cli import inspect_cmd
+    return inspect_cmd(a)
 
 
 def _demo(a):
@@ -61,9 +60,9 @@ def _bench(a):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="c2ftp", description="C2F-TP Edge: coarse-to-fine "
-                                "diffusion trajectory prediction, torch-free runtime.")
-    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    p = OneLineParser(prog="c2ftp", description="C2F-TP Edge: coarse-to-fine diffusion trajectory "
+                      "prediction: data, training, evaluation, export (the runtime: c2ftp-runtime).")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
 
     s = sub.add_parser("prepare", help="recordings -> train/val/test sample sets (.npz)")
     s.add_argument("--source", required=True, choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
@@ -74,15 +73,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_prepare)
 
     s = sub.add_parser("train", help="train a stage (needs the train extra)")
-    s.add_argument("stage", choices=["coarse", "denoiser", "joint", "vlstm"])
+    s.add_argument("stage", choices=["coarse", "denoiser", "joint", "refine", "vlstm"])
     s.add_argument("--data", required=True, nargs="+", help="prepared directories (train.npz, val.npz)")
     s.add_argument("--preset", default="edge", choices=["edge", "reference"])
     s.add_argument("--out", required=True, help="run directory")
-    s.add_argument("--init", help="for joint: run directory with coarse.pt and denoiser.pt")
-    s.add_argument("--epochs", type=int, help="override the preset's epoch count")
-    s.add_argument("--batch-size", type=int)
-    s.add_argument("--max-train-samples", type=int, help="training samples per epoch (a new random subset each epoch; 0: the whole split; default: the preset's)")
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--init", help="for joint / refine: run directory with coarse.pt (joint.pt) and denoiser.pt")
+    s.add_argument("--epochs", type=positive_int, help="override the preset's epoch count")
+    s.add_argument("--batch-size", type=positive_int)
+    s.add_argument("--max-train-samples", type=nonneg_int, help="training samples per epoch (a new random subset each epoch; 0: the whole split; default: the preset's)")
+    s.add_argument("--seed", type=nonneg_int, default=0)
     s.add_argument("--resume", action="store_true", help="continue from RUN_DIR/<stage>.last.pt")
     s.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
     s.add_argument("--quiet", action="store_true")
@@ -101,21 +100,21 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--data", nargs="+", help="prepared .npz file(s)")
     s.add_argument("--source", choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
     s.add_argument("paths", nargs="*", help="raw files for --source")
-    s.add_argument("--steps", type=int, default=10)
-    s.add_argument("--k", type=int, default=20)
-    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--steps", type=positive_int, default=None, help="tau (default: the bundle's, with --checkpoint 10)")
+    s.add_argument("--k", type=positive_int, default=None, help="samples per target (default: the bundle's, with --checkpoint 20)")
+    s.add_argument("--seed", type=nonneg_int, default=0)
     s.add_argument("--json", help="write the metrics JSON here")
     s.add_argument("--plot", help="write a PNG of a few test cases here")
     s.add_argument("--vlstm", help="vlstm.pt for the learned baseline (bundle mode; needs torch)")
     s.add_argument("--placement", default=None, choices=["top_mode", "by_probability"],
-                   help="which modes the K samples come from (bundle mode; default: the bundle's)")
+                   help="which modes the K samples come from (default: the bundle's; with --checkpoint: by_probability)")
     s.add_argument("--noise", default=None, choices=["independent", "latin_hypercube"],
-                   help="how the K samples' noise is drawn (bundle mode; default: the bundle's)")
-    s.add_argument("--threads", type=int, default=None, help="onnxruntime threads (bundle mode; default: all)")
+                   help="how the K samples' noise is drawn (default: the bundle's; with --checkpoint: latin_hypercube)")
+    s.add_argument("--threads", type=positive_int, default=None, help="onnxruntime threads (bundle mode; default: all)")
     s.add_argument("--split", default="test", choices=["test", "all", "train", "val"],
                    help="with --source: which split of the files' samples (default test)")
     s.add_argument("--no-plausibility", action="store_true", help="skip the unit / frame sanity checks")
-    s.add_argument("--seeds", default=None,
+    s.add_argument("--seeds", type=int_list, default=None,
                    help="comma-separated sampling seeds (e.g. 0,1,2): mean and spread over them")
     s.add_argument("--grid-val", default=None,
                    help="prepared validation split (.npz) to choose the kinematic-grid baseline's values on "
@@ -136,19 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="the road types the model is meant for, recorded in the manifest and model card")
     s.set_defaults(func=_export)
 
-    s = sub.add_parser("predict", help="predict from a prepared .npz or a raw track CSV")
-    s.add_argument("--bundle", default=None, help="bundle directory (default: the shipped edge bundle)")
-    s.add_argument("--input", required=True)
-    s.add_argument("--out", required=True, help="output .npz")
-    s.add_argument("--steps", type=int, default=10)
-    s.add_argument("--k", type=int, default=20)
-    s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--threads", type=int, default=None)
-    s.add_argument("--format", default=None, choices=["npz", "json", "csv"],
-                   help="output format (default: from the --out suffix, else npz)")
-    s.add_argument("--providers", default=None,
-                   help="comma-separated onnxruntime execution providers (default CPUExecutionProvider)")
-    s.add_argument("--no-plausibility", action="store_true", help="skip the unit / frame sanity checks")
+    s = sub.add_parser("predict", help="predict from a prepared .npz or a raw track CSV (c2ftp-runtime predict)")
+    add_predict_args(s)
     s.set_defaults(func=_predict)
 
     s = sub.add_parser("bench", help="latency at scene scale: runtime vs torch eager (and a baseline "
@@ -158,52 +146,42 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", required=True)
     s.add_argument("--plot", default=None, help="PNG of latency against tau")
     s.add_argument("--quick", action="store_true", help="a few calls per configuration (for tests)")
-    s.add_argument("--calls", type=int, default=100, help="timed calls per configuration")
-    s.add_argument("--max-seconds", type=float, default=120.0,
+    s.add_argument("--calls", type=positive_int, default=100, help="timed calls per configuration")
+    s.add_argument("--max-seconds", type=positive_float, default=120.0,
                    help="cap per configuration: fewer calls (>= 10) when one call is slow")
     s.add_argument("--edge-only", action="store_true", help="skip the (untrained) reference preset")
     s.add_argument("--baseline", default=None,
                    help="another bundle timed beside it in the same run (e.g. benchmarks/baselines/c2ftp-edge-1.0); "
                         "its run/ subdirectory, when present, gives its FLOPs")
-    s.add_argument("--batches", default=None, help="comma-separated targets per call (default 1,8,32,64)")
+    s.add_argument("--batches", type=positive_int_list, default=None, help="comma-separated targets per call (default 1,8,32,64)")
     s.add_argument("--inputs", default=None,
                    help="prepared split to draw the targets from (e.g. data/metric/test.npz; "
                         "default: the embedded NGSIM sample)")
     s.add_argument("--markdown", default=None, help="write the table to this file too")
     s.add_argument("--providers", default=None,
                    help="comma-separated onnxruntime execution providers for the runtime (default CPU)")
-    s.add_argument("--block", type=int, default=None,
+    s.add_argument("--block", type=positive_int, default=None,
                    help="interleave runtime / torch / baseline in turns of this many calls (default 10; 1: call by call)")
     s.set_defaults(func=_bench)
 
     s = sub.add_parser("inspect", help="what a bundle holds (version, graphs, shapes, tau, metrics) and "
                        "whether it is sound; exit 3 when broken")
-    s.add_argument("bundle")
+    s.add_argument("bundle", nargs="?", default=None, help="bundle directory (default: the shipped one)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_inspect)
 
     s = sub.add_parser("demo", help="the shipped bundle on the shipped NGSIM sample")
     s.add_argument("--bundle", default=None)
     s.add_argument("--out", default="demo_out", help="directory for the PNG and JSON")
-    s.add_argument("--repeats", type=int, default=20, help="latency calls per tau")
+    s.add_argument("--repeats", type=positive_int, default=20, help="latency calls per tau")
     s.set_defaults(func=_demo)
     return p
 
 
 def main(argv=None) -> int:
-    p = build_parser()
-    a = p.parse_args(argv)
-    if not getattr(a, "func", None):
-        p.print_help()
-        return 0
-    from c2ftp.data.tracks import DataFormatError
-    from c2ftp_runtime.errors import C2FTPError
-    try:
-        a.func(a)
-    except (DataFormatError, C2FTPError, FileNotFoundError) as e:
-        print(f"c2ftp {a.command}: error: {e}", file=sys.stderr)
-        return 2
-    return 0
+    """Every refusal (C2FTPError: bad data, config, input, bundle; a missing file) ends in one
+    line on stderr and exit 2 (c2ftp_runtime.cli.run)."""
+    return run(argv, build_parser())
 
 
 if __name__ == "__main__":

@@ -3,11 +3,14 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields, replace
 
+from c2ftp_runtime.errors import C2FTPError
 from c2ftp_runtime.sampling import NOISES as JOINT_NOISES
+from c2ftp_runtime.sampling import PLACEMENTS as REFINE_PLACEMENTS
 
 
-class ConfigError(ValueError):
-    pass
+class ConfigError(C2FTPError, ValueError):
+    """A preset, override or training setting that is not allowed; names the value and the
+    allowed ones."""
 
 
 def _strict(cls, d: dict):
@@ -57,6 +60,12 @@ class ModelConfig:
     eps_ff_dim: int = 512
     eps_layers: int = 2
     eps_head_dims: tuple = (256, 128)
+    # smooth basis of the estimator's output (both kinds): 0 = none; r = eps projected onto r
+    # smooth functions of each axis over the future steps, so that no reverse step can add
+    # roughness outside them (c2ftp/modules/denoiser.py, basis_projection): "dct" (the lowest
+    # DCT-II components) or "poly" (polynomials t^1..t^r, zero at the present)
+    eps_basis: int = 0
+    eps_basis_kind: str = "dct"
     # diffusion
     num_diffusion_steps: int = 100
     beta_start: float = 1e-4
@@ -96,6 +105,21 @@ class TrainConfig:
     # the joint stage's sample noise: "independent" draws or "latin_hypercube" (stratified,
     # c2ftp_runtime.sampling.latin_hypercube); train with the noise the bundle samples with
     joint_noise: str = "independent"
+    # refinement stage (c2ftp train refine): the denoiser fine-tuned where it is used, through
+    # the unrolled tau-step loop started from the runtime's coarse samples (placement and
+    # noise as the bundle will sample), coarse module frozen
+    refine_epochs: int = 6
+    refine_lr: float = 3e-4
+    refine_samples_per_epoch: int = 0  # 0: the whole training split
+    refine_taus: tuple = (3, 10, 15)  # each batch runs one of these, in turn
+    refine_placement: str = "by_probability"
+    refine_noise: str = "latin_hypercube"
+    # loss = min-of-K ADE + refine_fde_weight x min-of-K FDE + refine_sample_weight x the mean
+    # ADE of all K samples (each sample towards the truth, not only the best one) +
+    # refine_jerk_weight x the samples' mean |third difference| (m per step^3)
+    refine_fde_weight: float = 1.0
+    refine_sample_weight: float = 0.1
+    refine_jerk_weight: float = 1.0
     vlstm_epochs: int = 8
     vlstm_lr: float = 1e-3
     lr_schedule: str = "step"  # "step" (lr_decay every lr_decay_every epochs) or "cosine"
@@ -153,7 +177,14 @@ def check_train_config(tc: TrainConfig) -> None:
         raise ConfigError(f"joint_noise={tc.joint_noise!r}; expected one of {JOINT_NOISES}")
     if tc.early_stop_patience < 0:
         raise ConfigError(f"early_stop_patience={tc.early_stop_patience}; expected >= 0 (0: off)")
-    for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight"):
+    if tc.refine_placement not in REFINE_PLACEMENTS:
+        raise ConfigError(f"refine_placement={tc.refine_placement!r}; expected one of {REFINE_PLACEMENTS}")
+    if tc.refine_noise not in JOINT_NOISES:
+        raise ConfigError(f"refine_noise={tc.refine_noise!r}; expected one of {JOINT_NOISES}")
+    if not tc.refine_taus or any(t < 1 for t in tc.refine_taus):
+        raise ConfigError(f"refine_taus={tc.refine_taus}; expected one or more step counts >= 1")
+    for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight", "refine_fde_weight",
+                 "refine_sample_weight", "refine_jerk_weight"):
         if getattr(tc, name) < 0:
             raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 
@@ -163,6 +194,10 @@ def check_model_config(mc: ModelConfig) -> None:
         raise ConfigError(f"social={mc.social!r}; expected one of {SOCIAL_KINDS}")
     if mc.eps_kind not in ESTIMATOR_KINDS:
         raise ConfigError(f"eps_kind={mc.eps_kind!r}; expected one of {ESTIMATOR_KINDS}")
+    if mc.eps_basis_kind not in ("dct", "poly"):
+        raise ConfigError(f"eps_basis_kind={mc.eps_basis_kind!r}; expected 'dct' or 'poly'")
+    if not 0 <= mc.eps_basis <= 25:
+        raise ConfigError(f"eps_basis={mc.eps_basis}; expected 0 (none) .. 25 DCT components per axis")
 
 
 def get_preset(name: str) -> Preset:

@@ -12,7 +12,9 @@ import torch
 from c2ftp.io import atomic_dir, atomic_write_json
 from c2ftp.training import checkpoint
 from c2ftp_runtime.featurize import FeatureSpec
-from c2ftp_runtime.manifest import FORMAT_VERSION, GRAPH_FILES, MANIFEST_FILE, sha256_file
+from c2ftp_runtime.errors import InputError
+from c2ftp_runtime.manifest import (FORMAT_VERSION, GRAPH_FILES, MANIFEST_FILE, Diffusion, Manifest, schedule_from,
+                                    sha256_file)
 from c2ftp_runtime.sampling import NOISES, PLACEMENTS
 
 from .graphs import CoarseGraph, ContextGraph, EstimatorGraph
@@ -20,6 +22,7 @@ from .model_card import model_card
 
 OPSET = 17
 TAUS = (3, 10, 15)
+DEFAULT_TAU = 10  # the Predictor's default tau (manifest diffusion.default_steps)
 # Neighbours enter the graphs as S slots (the occupied cells, S >= 1 by construction, see
 # c2ftp_runtime/slots.py); every slot goes through the LSTM and unused ones are zeroed, so no
 # graph holds a NonZero / ScatterND whose output can be empty (onnxruntime 1.32 aborted the
@@ -76,16 +79,16 @@ def _export_one(module, args, path: Path, io: dict) -> None:
 
 
 def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
-                  placement: str = "top_mode", roads: str = "highway", noise: str = "independent") -> dict:
+                  placement: str = "top_mode", roads: str = "highway", noise: str = "independent") -> Manifest:
     """Export the run's coarse (joint.pt when present) and denoiser to ``out``."""
     run_dir = Path(run_dir)
     coarse, denoiser, preset = checkpoint.load_run(run_dir)
-    dck = checkpoint.load(run_dir / "denoiser.pt")
+    dck = checkpoint.load(checkpoint.denoiser_file(run_dir))
     cfile = "joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt"
     if placement not in PLACEMENTS:
-        raise ValueError(f"placement {placement!r}; expected one of {PLACEMENTS}")
+        raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
     if noise not in NOISES:
-        raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
+        raise InputError(f"noise={noise!r}; expected one of {list(NOISES)}")
     cck = checkpoint.load(run_dir / cfile)
     spec = FeatureSpec.from_dict(cck["feature_spec"])
     mc = preset.model
@@ -103,52 +106,50 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
                   for role, fname in GRAPH_FILES.items()}
         n_params = {"coarse": sum(p.numel() for p in coarse.parameters()),
                     "denoiser": sum(p.numel() for p in denoiser.parameters())}
-        manifest = {
-            "format_version": FORMAT_VERSION,
-            "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-            "preset": {"name": preset.name, "model": preset.to_dict()["model"], "parameters": n_params},
-            "estimator_kind": mc.eps_kind,
-            "social_pooling": mc.social,
-            "neighbour_encoding": {
-                "kind": NEIGHBOUR_ENCODING,
-                "rule": "the occupied grid cells in ascending cell index, padded with zeros, cell 0 and "
-                        "mask False to S = max(1, most occupied cells of a target in the call)"},
-            "units": {"position": "m", "time": "s",
-                      "frame": "target frame: origin at the target's position at the prediction "
-                               "time; y along its direction of travel (the row's heading, else its motion), "
-                               "x to the right of it (docs/FRAMES.md)"},
-            "feature_spec": spec.to_dict(),
-            "grid": {"rows": spec.grid_rows, "cols": spec.grid_cols, "cell_m": spec.cell_m,
-                     "cell_index": "col * rows + row; cols = left, own, right lane (lane ids when both "
-                                   "rows have one, else floor(dx / lane_width_m + 0.5)); "
-                                   "row = floor((dy + half_range_m) / cell_m + 0.5)",
-                     "half_range_m": spec.half_range_m, "target_cell": spec.target_cell},
-            "modes": {"count": mc.num_modes, "index": "lat * num_lon + lon",
-                      "lat": ["keep", "left", "right"], "lon": ["normal", "braking"]},
-            "scale": [float(v) for v in denoiser.scale.tolist()],
-            "domain": {"roads": roads},
-            "sampling": {"placement": placement,
-                         "rule": "top_mode: all K samples from the most probable mode (Algorithm 1); "
-                                 "by_probability: round(K p_m) from mode m by largest remainders, "
-                                 "modes in order of probability",
-                         "noise": noise,
-                         "noise_rule": "independent: one standard-normal pair per sample (Philox, shared by its "
-                                       "25 steps); latin_hypercube: those pairs stratified within each mode's "
-                                       "samples, per axis the n samples take Phi^-1((r + 0.5) / n) by the rank r "
-                                       "of their own draw"},
-            "diffusion": {"num_steps": sched.num_steps, "schedule": "linear",
-                          "beta_start": mc.beta_start, "beta_end": mc.beta_end,
-                          "betas": sched.betas.tolist(), "eta": sched.eta, "k": mc.k,
-                          "default_steps": 10,
-                          "schedules": {str(t): sched.table(t) for t in TAUS},
-                          "update": "y <- a*y - b*eps + c*z per tabulated step (t = tau-1 .. 0)"},
-            "graphs": graphs,
-            "opset": OPSET,
-            "provenance": {"run_dir": str(run_dir), "coarse_checkpoint": cfile,
-                           "data": cck.get("data"), "training_history": {
-                               "coarse": len(cck.get("history", [])), "denoiser": len(dck.get("history", []))}},
-            "metrics": metrics or {},
-        }
-        atomic_write_json(tmp / MANIFEST_FILE, manifest)
-        (tmp / "MODEL_CARD.md").write_text(model_card(manifest))
+        dfile = checkpoint.denoiser_file(run_dir)
+        diffusion = Diffusion(betas=tuple(sched.betas.tolist()), eta=sched.eta, k=mc.k, default_steps=DEFAULT_TAU,
+                              schedules={t: schedule_from(sched, t) for t in TAUS}, schedule="linear",
+                              beta_start=mc.beta_start, beta_end=mc.beta_end, eps_basis=mc.eps_basis,
+                              refined=dfile.name == "refine.pt")
+        manifest = Manifest(
+            format_version=FORMAT_VERSION,
+            created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+            preset={"name": preset.name, "model": preset.to_dict()["model"], "parameters": n_params},
+            estimator_kind=mc.eps_kind, social_pooling=mc.social, neighbour_encoding=NEIGHBOUR_ENCODING,
+            neighbour_rule="the occupied grid cells in ascending cell index, padded with zeros, cell 0 and "
+                           "mask False to S = max(1, most occupied cells of a target in the call)",
+            units={"position": "m", "time": "s",
+                   "frame": "target frame: origin at the target's position at the prediction "
+                            "time; y along its direction of travel (the row's heading, else its motion), "
+                            "x to the right of it (docs/FRAMES.md)"},
+            feature_spec=spec,
+            grid={"rows": spec.grid_rows, "cols": spec.grid_cols, "cell_m": spec.cell_m,
+                  "cell_index": "col * rows + row; cols = left, own, right lane (lane ids when both "
+                                "rows have one, else floor(dx / lane_width_m + 0.5)); "
+                                "row = floor((dy + half_range_m) / cell_m + 0.5)",
+                  "half_range_m": spec.half_range_m, "target_cell": spec.target_cell},
+            modes={"count": mc.num_modes, "index": "lat * num_lon + lon",
+                   "lat": ["keep", "left", "right"], "lon": ["normal", "braking"]},
+            scale=tuple(float(v) for v in denoiser.scale.tolist()),
+            roads=roads,
+            placement=placement,
+            placement_rule="top_mode: all K samples from the most probable mode (Algorithm 1); "
+                           "by_probability: round(K p_m) from mode m by largest remainders, "
+                           "modes in order of probability",
+            noise=noise,
+            noise_rule="independent: one standard-normal pair per sample (Philox, shared by its "
+                       "25 steps); latin_hypercube: those pairs stratified within each mode's "
+                       "samples, per axis the n samples take Phi^-1((r + 0.5) / n) by the rank r "
+                       "of their own draw",
+            diffusion=diffusion,
+            graphs=graphs,
+            opset=OPSET,
+            provenance={"run_dir": str(run_dir), "coarse_checkpoint": cfile, "denoiser_checkpoint": dfile.name,
+                        "data": cck.get("data"), "training_history": {
+                            "coarse": len(cck.get("history", [])), "denoiser": len(dck.get("history", []))}},
+            metrics=metrics or {},
+        )
+        manifest.check(str(tmp / MANIFEST_FILE))
+        atomic_write_json(tmp / MANIFEST_FILE, manifest.to_json())
+        (tmp / "MODEL_CARD.md").write_text(model_card(manifest.to_json()))
     return manifest

@@ -45,8 +45,8 @@ def run_export(a) -> None:
                       placement=getattr(a, "placement", None) or "top_mode",
                       roads=getattr(a, "roads", None) or "highway",
                       noise=getattr(a, "noise", None) or "independent")
-    size = sum(g["bytes"] for g in m["graphs"].values())
-    print(f"wrote {a.out}: 3 graphs, {size / 1e6:.2f} MB, preset {m['preset']['name']}")
+    size = sum(g["bytes"] for g in m.graphs.values())
+    print(f"wrote {a.out}: 3 graphs, {size / 1e6:.2f} MB, preset {m.preset['name']}, format {m.format_version}")
     if a.check:
         rep = parity(Path(a.checkpoint), Path(a.out), *parity_inputs(a.data))
         print(format_report(rep))

@@ -46,7 +46,7 @@ class EstimatorGraph(nn.Module):
 
     def __init__(self, denoiser: Denoiser):
         super().__init__()
-        self.estimator = denoiser.estimator
+        self.denoiser = denoiser
 
     def forward(self, y, context, beta):
-        return self.estimator(y, context, beta)
+        return self.denoiser.eps(y, context, beta)

@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from c2ftp.losses.gaussian import sample_bivariate
 from c2ftp.training import checkpoint
+from c2ftp_runtime.errors import InputError
 from c2ftp_runtime.predictor import Predictor
-from c2ftp_runtime.sampling import latin_hypercube, sample_modes, standard_normal, trajectory_noise
+from c2ftp_runtime.sampling import draw_samples, standard_normal
 
 REL_FLOOR = 1e-3  # relative error is |a - b| / max(|a|, REL_FLOOR)
 
@@ -19,7 +19,7 @@ def compare(ref: np.ndarray, got: np.ndarray) -> dict:
     ref = np.asarray(ref, np.float64)
     got = np.asarray(got, np.float64)
     if ref.shape != got.shape:
-        raise ValueError(f"shape {got.shape} != reference {ref.shape}")
+        raise InputError(f"shape {got.shape} != reference {ref.shape}")
     err = np.abs(ref - got)
     rel = err / np.maximum(np.abs(ref), REL_FLOOR)
     worst = np.unravel_index(int(np.argmax(err)), err.shape)
@@ -38,7 +38,7 @@ def closed_form_refine(denoiser, samples_m, chi, tau: int, beta_start: float, be
     alpha_bars = torch.cumprod(alphas, 0)
     y = samples_m / denoiser.scale
     for t in range(tau - 1, -1, -1):
-        eps = denoiser.estimator(y, chi, betas[t].float().expand(y.shape[0]))
+        eps = denoiser.eps(y, chi, betas[t].float().expand(y.shape[0]))
         a = float(1.0 / alphas[t].sqrt())
         b = float((1.0 - alphas[t]) / ((1.0 - alpha_bars[t]).sqrt() * alphas[t].sqrt()))
         y = a * y - b * eps
@@ -51,7 +51,7 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
     coarse, denoiser, preset = checkpoint.load_run(run_dir)
     mc = preset.model
     if mc.eta != 0.0:
-        raise ValueError(f"parity compares the deterministic loop; the preset has eta={mc.eta}")
+        raise InputError(f"eta={mc.eta}: parity compares the deterministic loop; expected eta = 0")
     # the training path (dense grid in, only occupied slots encoded), to check that it matches
     # the exported one (packed slots, every slot encoded)
     th = {n: torch.from_numpy(a) for n, a in (("hist", hist), ("nbrs", nbrs), ("mask", nbrs_mask))}
@@ -69,23 +69,16 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
         rep["graphs"]["context"] = compare(chi.numpy(), o_chi)
         y = standard_normal(seed + 7, (hist.shape[0], k, 25, 2))
         beta = np.full(hist.shape[0], 0.01, np.float32)
-        eps_t = denoiser.estimator(torch.from_numpy(y), chi, torch.from_numpy(beta)).numpy()
+        eps_t = denoiser.eps(torch.from_numpy(y), chi, torch.from_numpy(beta)).numpy()
         (eps_o,) = pred.estimator.run({"y": y, "context": chi.numpy(), "beta": beta})
         rep["graphs"]["estimator"] = compare(eps_t, eps_o)
         for tau in steps:
             p_tau = Predictor(bundle_dir, steps=tau, k=k, seed=seed)
             out = p_tau.predict(hist, nbrs, nbrs_mask)
             mode = probs.argmax(-1)
-            z = trajectory_noise(seed, hist.shape[0], k, 25)
-            # each sample from its mode under the bundle's placement (sampling.sample_modes),
-            # its noise under the bundle's noise kind (sampling.latin_hypercube)
-            sm_np = sample_modes(probs.numpy(), k, p_tau.placement)  # [B, K]
-            if p_tau.noise == "latin_hypercube":
-                z = np.ascontiguousarray(np.broadcast_to(latin_hypercube(z[:, :, 0], sm_np)[:, :, None], z.shape))
-            z = torch.from_numpy(z)
-            sm = torch.from_numpy(sm_np)
-            g = gauss[torch.arange(gauss.shape[0])[:, None], sm]  # [B, K, 25, 5]
-            smp = sample_bivariate(g.reshape(-1, 25, 5), z.reshape(-1, 1, 25, 2)).reshape(z.shape)
+            # the runtime's sample chain (sampling.draw_samples) on torch's coarse outputs: the
+            # bundle's placement and noise, target i from (seed, i)
+            smp = torch.from_numpy(draw_samples(gauss.numpy(), probs.numpy(), k, p_tau.placement, p_tau.noise, seed))
             ref = closed_form_refine(denoiser, smp, chi, tau, mc.beta_start,
                                      mc.beta_end, mc.num_diffusion_steps).numpy()
             rep["loop"][str(tau)] = compare(ref, out.trajectories)

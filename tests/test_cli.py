@@ -46,8 +46,10 @@ def test_evaluate_bundle_and_checkpoint_agree(tiny_bundle, test_npz, tmp_path, c
     check_report_shape(rb, 60, 3, 20, with_vlstm=False)
     assert (tmp_path / "b.png").stat().st_size > 5000
     pytest.importorskip("torch")
+    # the tiny bundle samples as exported by default (top mode, independent noise); the
+    # checkpoint path defaults to the shipped recipe's chain, so it is told the bundle's
     assert main(["evaluate", "--checkpoint", str(run), "--data", str(test_npz), "--steps", "3",
-                 "--json", str(tmp_path / "c.json")]) == 0
+                 "--placement", "top_mode", "--noise", "independent", "--json", str(tmp_path / "c.json")]) == 0
     rc = json.loads((tmp_path / "c.json").read_text())
     for name in ("c2ftp", "c2ftp_coarse"):
         assert np.allclose(rc["models"][name]["minADE"], rb["models"][name]["minADE"], atol=1e-3)
@@ -145,9 +147,7 @@ def test_inspect_ok_and_broken(tiny_bundle, tmp_path, capsys):
     b = shutil.copytree(bundle, tmp_path / "b")
     with open(b / "estimator.onnx", "ab") as f:
         f.write(b"\0")
-    with pytest.raises(SystemExit) as e:
-        main(["inspect", str(b)])
-    assert e.value.code == 3
+    assert main(["inspect", str(b)]) == 3
     assert "estimator.onnx: sha256 does not match" in capsys.readouterr().out
 
 

@@ -103,7 +103,7 @@ def test_export_records_the_noise_and_the_runtime_and_parity_follow_it(tiny_bund
     from .conftest import scene_inputs
     run, _ = tiny_bundle
     export_bundle(run, tmp_path / "b", placement="by_probability", noise="latin_hypercube")
-    assert load_manifest(tmp_path / "b")["sampling"]["noise"] == "latin_hypercube"
+    assert load_manifest(tmp_path / "b").noise == "latin_hypercube"
     assert Predictor(tmp_path / "b").noise == "latin_hypercube"
     assert Predictor(tmp_path / "b", noise="independent").noise == "independent"
     assert "Latin hypercube" in (tmp_path / "b" / "MODEL_CARD.md").read_text()

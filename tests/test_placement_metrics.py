@@ -97,7 +97,7 @@ def test_export_records_placement_and_roads_and_the_runtime_honours_them(tiny_bu
     run, _ = tiny_bundle
     export_bundle(run, tmp_path / "b", placement="by_probability", roads="highway and urban")
     m = load_manifest(tmp_path / "b")
-    assert m["sampling"]["placement"] == "by_probability" and m["domain"]["roads"] == "highway and urban"
+    assert m.placement == "by_probability" and m.roads == "highway and urban"
     assert Predictor(tmp_path / "b").placement == "by_probability"
     assert Predictor(tmp_path / "b", placement="top_mode").placement == "top_mode"
     card = (tmp_path / "b" / "MODEL_CARD.md").read_text()

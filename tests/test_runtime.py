@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from c2ftp_runtime import BundleError, InputError, Predictor
-from c2ftp_runtime.manifest import load_manifest
+from c2ftp_runtime.manifest import Manifest, load_manifest
 
 from .conftest import ROOT, scene_inputs
 
@@ -37,16 +37,19 @@ def test_parity_torch_vs_onnxruntime_within_1e4(tiny_bundle, metric_samples):
 def test_manifest_contents(tiny_bundle):
     _, bundle = tiny_bundle
     m = load_manifest(bundle)
-    assert m["format_version"] == "1.3"
-    assert m["sampling"]["noise"] in ("independent", "latin_hypercube")
+    raw = json.loads((bundle / "manifest.json").read_text())
+    assert m.format_version == raw["format_version"] == "1.4"
+    assert m.noise in ("independent", "latin_hypercube")
     for key in ("lane_width_m", "heading_window_s", "min_motion_m", "max_heading_diff_deg"):
-        assert key in m["feature_spec"]  # the frame rule travels with the bundle
-    assert m["estimator_kind"] == "mlp" and m["social_pooling"] == "sparse"
-    assert m["neighbour_encoding"]["kind"] == "slots"
-    assert [i["name"] for i in m["graphs"]["coarse"]["inputs"]] == ["hist", "slot_nbrs", "slot_cell", "slot_mask"]
-    assert set(m["diffusion"]["schedules"]) == {"3", "10", "15"}
-    assert len(m["diffusion"]["betas"]) == 100
-    assert m["feature_spec"]["num_hist_steps"] == 16 and len(m["scale"]) == 2
+        assert key in raw["feature_spec"]  # the frame rule travels with the bundle
+    assert m.estimator_kind == "mlp" and m.social_pooling == "sparse"
+    assert m.neighbour_encoding == raw["neighbour_encoding"]["kind"] == "slots"
+    assert [i["name"] for i in m.graphs["coarse"]["inputs"]] == ["hist", "slot_nbrs", "slot_cell", "slot_mask"]
+    assert set(raw["diffusion"]["schedules"]) == {"3", "10", "15"} and set(m.diffusion.schedules) == {3, 10, 15}
+    assert len(m.diffusion.betas) == 100 and m.diffusion.default_steps == 10 and m.diffusion.k == 20
+    assert m.feature_spec.num_hist_steps == 16 and len(m.scale) == 2
+    assert m.diffusion.eps_basis == 0 and m.diffusion.refined is False  # an untrained stage-1 run
+    assert Manifest.from_json(m.to_json()) == m  # export writes what the runtime reads
     assert (bundle / "MODEL_CARD.md").read_text().startswith("# C2F-TP Edge model card")
 
 
@@ -87,7 +90,7 @@ def test_format_1_0_bundle_still_loads_and_matches_its_checkpoints(metric_sample
     pytest.importorskip("torch")
     from c2ftp_export.parity import parity
     p = Predictor(BASELINE_1_0, steps=3)
-    assert p.manifest["format_version"] == "1.0" and p.neighbour_encoding == "dense"
+    assert p.manifest.format_version == "1.0" and p.neighbour_encoding == "dense"
     assert p.estimator_kind == "transformer"
     s = metric_samples
     idx = np.random.default_rng(1).choice(len(s), 8, replace=False)
@@ -162,7 +165,7 @@ def test_bundle_errors(tiny_bundle, tmp_path):
     m = json.loads((b / "manifest.json").read_text())
     m["format_version"] = "2.0"
     (b / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(BundleError, match=r"2\.0.*1\.3"):
+    with pytest.raises(BundleError, match=r"2\.0.*1\.4"):
         Predictor(b)
     b = copy_bundle(bundle, tmp_path / "missing")
     (b / "estimator.onnx").unlink()

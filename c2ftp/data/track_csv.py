@@ -5,38 +5,26 @@ e.g. the lane direction from a map) and ``recording``. Metres and seconds in any
 frame; without headings each target's frame comes from its own motion (docs/FRAMES.md)."""
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 
 import numpy as np
 
-from .tracks import TrackTable, check_monotonic, column_index, load_numeric, read_header
+from .tracks import DataFormatError, TrackTable, check_monotonic
 
-COLUMNS = ["vehicle_id", "t_s", "x_m", "y_m"]
-OPTIONAL = ["lane", "heading_rad"]
 
 
 def read_track_csv(path: Path) -> TrackTable:
-    path = Path(path)
-    header = read_header(path, ",")
-    lower = [h.lower() for h in header]
-    extra = [c for c in OPTIONAL if c in lower]
-    idx = column_index(path, header, COLUMNS + extra)
-    d = load_numeric(path, idx, ",", 1)
-    col = {c: d[:, len(COLUMNS) + i] for i, c in enumerate(extra)}
-    if "recording" in lower:
-        ri = lower.index("recording")
-        with open(path, newline="") as f:
-            r = csv.reader(f)
-            next(r)
-            rec = np.array([row[ri] for row in r])
-    else:
-        rec = np.full(d.shape[0], path.stem)
-    vid = d[:, 0].astype(np.int64)
-    check_monotonic(path, vid, d[:, 1])
-    lane = col["lane"].astype(np.int64) if "lane" in col else np.full(vid.shape[0], -1, np.int64)
-    return TrackTable(recording=rec, vehicle_id=vid, t_s=d[:, 1], x_m=d[:, 2], y_m=d[:, 3],
-                      lane=lane, heading_rad=col.get("heading_rad"))
+    """The runtime's reader (c2ftp_runtime.io.read_tracks_csv) as a TrackTable, with the
+    readers' rule that time strictly increases within a vehicle in file order."""
+    from c2ftp_runtime.errors import InputError
+    from c2ftp_runtime.io import read_tracks_csv
+    try:
+        t = read_tracks_csv(path)
+    except InputError as e:
+        raise DataFormatError(str(e)) from None
+    check_monotonic(Path(path), t.vehicle_id, t.t_s)
+    return TrackTable(recording=t.recording, vehicle_id=t.vehicle_id, t_s=t.t_s, x_m=t.x_m, y_m=t.y_m,
+                      lane=t.lane, heading_rad=t.heading_rad)
 
 
 def write_track_csv(path: Path, t: TrackTable) -> None:

@@ -6,11 +6,13 @@ from pathlib import Path
 
 import numpy as np
 
+from c2ftp_runtime.errors import C2FTPError
+
 FEET_TO_M = 0.3048
 ALONG_Y_RAD = float(np.pi / 2)  # heading of traffic driving along +y (road-frame readers)
 
 
-class DataFormatError(ValueError):
+class DataFormatError(C2FTPError, ValueError):
     """A source file does not match its format; the message names the file (and line)."""
 
 

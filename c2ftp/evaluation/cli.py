@@ -19,29 +19,34 @@ from .report import PAPER_NOTE, build_report, markdown, summary_ok
 CHUNK = 256
 
 
-def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, show=True):
+CHECKPOINT_PLACEMENT, CHECKPOINT_NOISE = "by_probability", "latin_hypercube"  # the shipped recipe's
+
+
+def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, show=True, placement=None,
+                       noise=None, chunk: int = CHUNK):
+    """The torch model doing what the runtime does: the same sample chain
+    (sampling.draw_samples: placement and noise, target j from (seed, j) whatever the chunk)."""
     import torch
 
-    from c2ftp.losses.gaussian import sample_bivariate
     from c2ftp.training.checkpoint import load_run
-    from c2ftp_runtime.sampling import trajectory_noise
+    from c2ftp_runtime.sampling import draw_samples
+    placement = placement or CHECKPOINT_PLACEMENT
+    noise = noise or CHECKPOINT_NOISE
     coarse, denoiser, _ = load_run(run_dir)
     refined, samples, means, gausses, probss = [], [], [], [], []
     n = len(s)
-    with torch.no_grad(), progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
-        for i, a in enumerate(range(0, n, CHUNK)):
-            h, nb, m = (torch.from_numpy(x[a:a + CHUNK]) for x in (s.hist, s.nbrs, s.nbrs_mask))
+    with torch.no_grad(), progress(total=(n + chunk - 1) // chunk, desc="evaluate", disable=not show) as bar:
+        for a in range(0, n, chunk):
+            h, nb, m = (torch.from_numpy(x[a:a + chunk]) for x in (s.hist, s.nbrs, s.nbrs_mask))
             gauss, p_lat, p_lon = coarse(h, nb, m)
             probs = coarse.mode_probs(p_lat, p_lon)
             mode = probs.argmax(-1)
             gausses.append(gauss.numpy())
             probss.append(probs.numpy())
-            g = gauss[torch.arange(gauss.shape[0]), mode]
-            z = torch.from_numpy(trajectory_noise(seed + i, g.shape[0], k, g.shape[1]))
-            smp = sample_bivariate(g, z)
+            smp = torch.from_numpy(draw_samples(gauss.numpy(), probs.numpy(), k, placement, noise, seed, first_target=a))
             refined.append(denoiser.refine(smp, denoiser.context(h, nb, m), steps).numpy())
             samples.append(smp.numpy())
-            means.append(g[..., :2].numpy())
+            means.append(gauss[torch.arange(gauss.shape[0]), mode][..., :2].numpy())
             bar.update(1)
     return _outputs(refined, samples, means, gausses, probss)
 
@@ -52,15 +57,17 @@ def _outputs(*parts) -> dict:
 
 
 def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=True, threads=None,
-                   plausibility=True, providers=None, placement=None, noise=None):
+                   plausibility=True, providers=None, placement=None, noise=None, chunk: int = CHUNK):
+    """The runtime on every sample; target j draws from (seed, j) whatever ``chunk`` is."""
     from c2ftp_runtime import Predictor
     p = Predictor(bundle, steps=steps, k=k, seed=seed, threads=threads, plausibility=plausibility,
                   providers=providers, placement=placement, noise=noise)
     refined, samples, means, gausses, probss = [], [], [], [], []
     n = len(s)
-    with progress(total=(n + CHUNK - 1) // CHUNK, desc="evaluate", disable=not show) as bar:
-        for i, a in enumerate(range(0, n, CHUNK)):
-            out = p.predict(s.hist[a:a + CHUNK], s.nbrs[a:a + CHUNK], s.nbrs_mask[a:a + CHUNK], seed=seed + i)
+    with progress(total=(n + chunk - 1) // chunk, desc="evaluate", disable=not show) as bar:
+        for a in range(0, n, chunk):
+            out = p.predict(s.hist[a:a + chunk], s.nbrs[a:a + chunk], s.nbrs_mask[a:a + chunk], seed=seed,
+                            first_target=a)
             refined.append(out.trajectories)
             samples.append(out.coarse_samples)
             means.append(out.coarse[np.arange(out.mode.size), out.mode, :, :2])
@@ -96,7 +103,24 @@ def load_eval_samples(a) -> SampleSet:
     raise DataFormatError("give --data FILE.npz or --source NAME PATH...")
 
 
+def resolve_steps_k(a) -> tuple[int, int]:
+    """tau and K: the flags, else the bundle's defaults (Manifest), else the exported
+    defaults of a checkpoint (tau 10, its preset's K)."""
+    if a.bundle:
+        from c2ftp_runtime.manifest import load_manifest
+        d = load_manifest(a.bundle, verify_hashes=False).diffusion
+        steps, k = d.default_steps, d.k
+    else:
+        from c2ftp.training.checkpoint import load_run
+        from c2ftp_export.bundle import DEFAULT_TAU
+        steps, k = DEFAULT_TAU, load_run(a.checkpoint)[2].model.k
+    return (steps if a.steps is None else a.steps), (k if a.k is None else a.k)
+
+
 def evaluate(a, show=True) -> dict:
+    import copy
+    a = copy.copy(a)
+    a.steps, a.k = resolve_steps_k(a)
     s = load_eval_samples(a)
     if len(s) == 0:
         raise DataFormatError("no samples to evaluate")
@@ -104,7 +128,8 @@ def evaluate(a, show=True) -> dict:
     if a.checkpoint:
         from c2ftp.extras import need_torch
         need_torch("evaluate --checkpoint")
-        out = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show)
+        out = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show, placement=getattr(a, "placement", None),
+                                 noise=getattr(a, "noise", None))
         vpath = Path(a.checkpoint) / "vlstm.pt"
         if vpath.exists():
             vlstm = predict_vlstm(vpath, s)
@@ -144,7 +169,7 @@ def run_evaluate(a) -> None:
     import copy
 
     from .report import aggregate_seeds
-    seeds = [int(v) for v in a.seeds.split(",")] if getattr(a, "seeds", None) else [a.seed]
+    seeds = list(a.seeds) if getattr(a, "seeds", None) else [a.seed]
     reports = []
     for i, seed in enumerate(seeds):
         b = copy.copy(a)

@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from c2ftp.metrics.trajectory import (constant_velocity, deterministic_report, maneuver_accuracy, min_ade_fde,
-                                     mixture_nll, rmse_by_horizon)
+from c2ftp.metrics.trajectory import (constant_velocity, deterministic_report, jerk, maneuver_accuracy,
+                                     min_ade_fde, mixture_nll, rmse_by_horizon)
 from c2ftp_runtime.featurize import DEFAULT_SPEC
 from c2ftp_runtime.sampling import mixture_mean
 
@@ -40,6 +40,9 @@ def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k:
                             "cv_grid": miss_rate(grid_samples, fut)},
            "cv_grid": {"spec": spec.to_dict(), "chosen_on": "validation split" if table else "default values",
                        "candidates": table}}
+    # roughness (mean |third difference|, m per step^3) of the samples beside the truth's
+    out["jerk"] = {"truth": float(jerk(fut).mean()), "c2ftp": float(jerk(refined).mean()),
+                   "c2ftp_coarse": float(jerk(coarse_samples).mean())}
     if coarse is not None and labels is not None:
         out["maneuver_accuracy"] = maneuver_accuracy(coarse[1], labels[0], labels[1])
     if vlstm_note:
@@ -56,6 +59,9 @@ def markdown(report: dict) -> str:
     if "miss_rate_2m" in report:
         rows += ["", "miss rate (minFDE at 5 s > 2 m): " + ", ".join(
             f"{m} {v:.3f}" for m, v in report["miss_rate_2m"].items())]
+    if "jerk" in report:
+        rows += ["jerk, mean |third difference| (m/step^3): " + ", ".join(
+            f"{m} {v:.4f}" for m, v in report["jerk"].items())]
     if "maneuver_accuracy" in report:
         rows += ["maneuver accuracy (most probable vs labels): " + ", ".join(
             f"{m} {v:.3f}" for m, v in report["maneuver_accuracy"].items() if v is not None)]
@@ -88,6 +94,8 @@ def aggregate_seeds(reports: list[dict], seeds: list[int]) -> dict:
     out["seeds"] = list(seeds)
     out["miss_rate_2m"] = {m: float(np.mean([r["miss_rate_2m"][m] for r in reports])) for m in reports[0]["miss_rate_2m"]}
     out["miss_rate_2m_per_seed"] = {m: [r["miss_rate_2m"][m] for r in reports] for m in reports[0]["miss_rate_2m"]}
+    if "jerk" in reports[0]:
+        out["jerk"] = {m: float(np.mean([r["jerk"][m] for r in reports])) for m in reports[0]["jerk"]}
     models, spread = {}, {}
     for name, mets in reports[0]["models"].items():
         models[name], spread[name] = {}, {}

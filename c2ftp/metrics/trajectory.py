@@ -30,6 +30,15 @@ def min_ade_fde(samples, fut, horizons=HORIZONS_S):
     return ade, fde
 
 
+def jerk(traj) -> np.ndarray:
+    """Mean |third difference| over the steps of trajectories [..., T, 2] (m per step^3) ->
+    [...]: the roughness a planner reading acceleration off a trajectory would see
+    (the torch twin for training: c2ftp.training.objectives.jerk)."""
+    t = np.asarray(traj, np.float64)
+    d3 = t[..., 3:, :] - 3 * t[..., 2:-1, :] + 3 * t[..., 1:-2, :] - t[..., :-3, :]
+    return np.linalg.norm(d3, axis=-1).mean(-1)
+
+
 def constant_velocity(hist, num_fut_steps: int = 25):
     """hist [N, T_h, 2] -> [N, num_fut_steps, 2]: the last displacement repeated."""
     v = hist[:, -1] - hist[:, -2]

@@ -99,6 +99,28 @@ class MlpNoiseEstimator(nn.Module):
         return x.view(y.shape)
 
 
+BASIS_KINDS = ("dct", "poly")
+
+
+def basis_projection(n: int, r: int, kind: str = "poly") -> torch.Tensor:
+    """[n, n] orthogonal projection P = Q Q^T onto r smooth functions of the n future steps
+    t = 1..n (Q: their orthonormalised basis, by QR):
+    "dct": the r lowest DCT-II components cos(pi (t - 0.5) j / n), j < r (j = 0 is a constant,
+    which moves the first steps as much as the last);
+    "poly": the anchored polynomials (t / n)^j, j = 1..r, zero at the present (t = 0), so that a
+    correction grows from the target's current position like the motion itself."""
+    t = torch.arange(1, n + 1, dtype=torch.float64)[:, None]
+    j = torch.arange(r, dtype=torch.float64)[None, :]
+    if kind == "dct":
+        d = torch.cos(torch.pi * (t - 0.5) * j / n)
+    elif kind == "poly":
+        d = (t / n) ** (j + 1)
+    else:
+        raise ValueError(f"basis kind {kind!r}; expected one of {BASIS_KINDS}")
+    q, _ = torch.linalg.qr(d)
+    return (q @ q.T).to(torch.float32)
+
+
 def build_estimator(cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC) -> nn.Module:
     check_model_config(cfg)
     return MlpNoiseEstimator(cfg, spec) if cfg.eps_kind == "mlp" else NoiseEstimator(cfg, spec)
@@ -115,9 +137,20 @@ class Denoiser(nn.Module):
         self.scheduler = Scheduler(linear_betas(cfg.num_diffusion_steps, cfg.beta_start, cfg.beta_end),
                                    eta=cfg.eta)
         self.register_buffer("scale", torch.tensor(scale, dtype=torch.float32))
+        # eps_basis > 0: every eps is projected onto the lowest DCT components (a buffer
+        # rebuilt from the config, not saved: the same weights load with and without it)
+        proj = basis_projection(spec.num_fut_steps, cfg.eps_basis, cfg.eps_basis_kind) if cfg.eps_basis else None
+        self.register_buffer("eps_proj", proj, persistent=False)
         self.register_buffer("betas", torch.tensor(self.scheduler.betas, dtype=torch.float32), persistent=False)
         self.register_buffer("alpha_bars", torch.tensor(self.scheduler.alpha_bars, dtype=torch.float32),
                              persistent=False)
+
+    def eps(self, y, chi, beta):
+        """The single-step noise estimate the bundle's estimator graph computes: [B, K, T, 2]."""
+        e = self.estimator(y, chi, beta)
+        if self.eps_proj is not None:
+            e = torch.matmul(self.eps_proj, e)  # [T, T] @ [B, K, T, 2]: along the steps
+        return e
 
     def noise_loss(self, fut, chi, draws: int, generator=None):
         """Stage 1: E ||eps - eps_hat(sqrt(ab) y0 + sqrt(1-ab) eps, chi, beta_t)||^2."""
@@ -127,7 +160,7 @@ class Denoiser(nn.Module):
         eps = torch.randn(y0.shape, device=fut.device, generator=generator)
         ab = self.alpha_bars[t][:, None, None, None]
         y_t = ab.sqrt() * y0 + (1 - ab).sqrt() * eps
-        return ((self.estimator(y_t, chi, self.betas[t]) - eps) ** 2).mean()
+        return ((self.eps(y_t, chi, self.betas[t]) - eps) ** 2).mean()
 
     def refine(self, samples_m, chi, steps: int, noise=None):
         """Reverse loop from y_tau = samples / scale. samples_m [B, K, 25, 2] (m) -> same."""
@@ -135,7 +168,7 @@ class Denoiser(nn.Module):
         b = y.shape[0]
         for i, t in enumerate(self.scheduler.timesteps(steps)):
             a, bc, c = self.scheduler.coefficients(int(t))
-            eps = self.estimator(y, chi, self.betas[int(t)].expand(b))
+            eps = self.eps(y, chi, self.betas[int(t)].expand(b))
             y = a * y - bc * eps
             if c != 0.0:
                 y = y + c * noise[i]

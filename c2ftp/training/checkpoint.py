@@ -14,7 +14,8 @@ from c2ftp.modules.denoiser import Denoiser
 from c2ftp.modules.vlstm import VanillaLSTM
 from c2ftp_runtime.featurize import FeatureSpec
 
-STAGE_FILES = {"coarse": "coarse.pt", "denoiser": "denoiser.pt", "joint": "joint.pt", "vlstm": "vlstm.pt"}
+STAGE_FILES = {"coarse": "coarse.pt", "denoiser": "denoiser.pt", "joint": "joint.pt", "refine": "refine.pt",
+               "vlstm": "vlstm.pt"}
 
 
 def save(path: Path, payload: dict) -> None:
@@ -52,16 +53,24 @@ def build_model(ck: dict):
 # denoiser checkpoint, the rest from its coarse checkpoint (the stages train separately)
 DENOISER_FIELDS = ("ctx_dim", "ctx_heads", "ctx_ff_dim", "ctx_layers", "eps_kind", "eps_mlp_dims", "eps_dim",
                    "eps_heads", "eps_ff_dim", "eps_layers", "eps_head_dims", "num_diffusion_steps",
-                   "beta_start", "beta_end", "k", "eta")
+                   "beta_start", "beta_end", "k", "eta", "eps_basis", "eps_basis_kind")
+
+
+def denoiser_file(run_dir: Path) -> Path:
+    """refine.pt (the denoiser fine-tuned through the reverse loop) when the run has one, else
+    denoiser.pt (stage 1)."""
+    run_dir = Path(run_dir)
+    return run_dir / ("refine.pt" if (run_dir / "refine.pt").exists() else "denoiser.pt")
 
 
 def load_run(run_dir: Path):
-    """(coarse, denoiser, preset) of a run: joint.pt's coarse weights when present; the
+    """(coarse, denoiser, preset) of a run: joint.pt's coarse weights when present, refine.pt's
+    denoiser when present (``denoiser_file``); the
     preset's model config is the coarse checkpoint's with the denoiser's refinement fields."""
     run_dir = Path(run_dir)
     cfile = run_dir / ("joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt")
     coarse, preset = build_model(load(cfile))
-    denoiser, d_preset = build_model(load(run_dir / "denoiser.pt"))
+    denoiser, d_preset = build_model(load(denoiser_file(run_dir)))
     model = replace(preset.model, **{f: getattr(d_preset.model, f) for f in DENOISER_FIELDS})
     return coarse, denoiser, replace(preset, model=model)
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from c2ftp.config import (check_model_config, check_train_config, get_preset, parse_model_overrides, parse_train_overrides,
+from c2ftp.config import (ConfigError, check_model_config, check_train_config, get_preset, parse_model_overrides, parse_train_overrides,
                           with_overrides)
 from c2ftp.data.batches import Batch, load_split
 from c2ftp.modules.coarse import CoarseModule
@@ -18,7 +18,7 @@ from c2ftp_runtime.featurize import DEFAULT_SPEC
 
 from . import checkpoint
 from .loop import dist_info, fit
-from .objectives import (CoarseObjective, DenoiserObjective, JointObjective, VlstmObjective,
+from .objectives import (CoarseObjective, DenoiserObjective, JointObjective, RefineObjective, VlstmObjective,
                          pick_mode, stratify_one_group, true_mode)
 
 VAL_MAX = 4000
@@ -53,7 +53,10 @@ def run_train(a) -> None:
     if train_overrides:
         preset = replace(preset, train=replace(preset.train, **train_overrides))
     check_train_config(preset.train)
-    device = torch.device(a.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    try:
+        device = torch.device(a.device or ("cuda" if torch.cuda.is_available() else "cpu"))
+    except RuntimeError:
+        raise ConfigError(f"--device {a.device!r}; expected cpu, cuda or cuda:N") from None
     torch.manual_seed(a.seed)
     train_set = load_split(a.data, "train")
     val_set = load_split(a.data, "val")
@@ -137,6 +140,9 @@ def run_train(a) -> None:
             epochs=epochs or tc.joint_epochs, lr=tc.joint_lr,
             payload=dict(payload, denoiser_file=str(init / "denoiser.pt")), **common)
 
+    elif a.stage == "refine":
+        run_refine(a, run_dir, val, tc, device, payload, common, epochs, model_overrides)
+
     elif a.stage == "vlstm":
         model = VanillaLSTM(mc.embed_dim, mc.enc_dim, DEFAULT_SPEC.num_fut_steps, mc.pos_scale_m)
         obj = VlstmObjective(model)
@@ -151,3 +157,48 @@ def run_train(a) -> None:
     rank, world = dist_info()
     if world > 1:
         torch.distributed.destroy_process_group()
+
+
+REFINE_VAL = 1500  # validation targets of the refinement stage (each at every tau)
+
+
+def run_refine(a, run_dir: Path, val: Batch, tc, device, payload: dict, common: dict, epochs, model_overrides):
+    """Stage 3: the stage-1 denoiser of RUN_DIR (or --init) fine-tuned through the reverse
+    loop from the frozen joint coarse module's samples -> RUN_DIR/refine.pt. Model overrides
+    of the refinement fields (e.g. --model-set eps_basis=8) apply to the denoiser."""
+    init = Path(a.init) if a.init else run_dir
+    cfile = init / ("joint.pt" if (init / "joint.pt").exists() else "coarse.pt")
+    coarse, _ = checkpoint.build_model(checkpoint.load(cfile))
+    dck = checkpoint.load(init / "denoiser.pt")
+    d_preset = checkpoint.Preset.from_dict(dck["preset"])
+    extra = {k: v for k, v in model_overrides.items() if k in checkpoint.DENOISER_FIELDS}
+    if extra:
+        d_preset = replace(d_preset, model=replace(d_preset.model, **extra))
+        check_model_config(d_preset.model)
+    denoiser = Denoiser(d_preset.model, DEFAULT_SPEC, scale=tuple(dck["scale"]))
+    denoiser.load_state_dict(dck["state_dict"])
+    obj = RefineObjective(coarse.to(device), denoiser, tc.joint_k, tc.refine_taus, tc.refine_placement,
+                          tc.refine_noise, tc.refine_fde_weight, tc.refine_sample_weight,
+                          tc.refine_jerk_weight, seed=a.seed)
+    vsub = val.index(slice(0, REFINE_VAL)).to(device)
+    v_samples = obj.coarse_samples(vsub.hist, vsub.nbrs, vsub.nbrs_mask, seed=4321)
+    base = obj.losses(v_samples, vsub.fut)
+
+    def validate(m):
+        chi = m.context(vsub.hist, vsub.nbrs, vsub.nbrs_mask)
+        tot, parts = 0.0, []
+        for tau in tc.refine_taus:
+            t = obj.losses(m.refine(v_samples, chi, tau), vsub.fut)
+            tot += float(t["min_ade"] + tc.refine_fde_weight * t["min_fde"] + tc.refine_sample_weight * t["mean_ade"]
+                         + tc.refine_jerk_weight * t["jerk"])
+            parts.append(f"tau {tau}: minADE {float(t['min_ade']):.3f} minFDE {float(t['min_fde']):.3f} "
+                         f"jerk {float(t['jerk']):.4f}")
+        print(f"refine val (coarse samples: minADE {float(base['min_ade']):.3f} minFDE {float(base['min_fde']):.3f} "
+              f"jerk {float(base['jerk']):.4f}) " + "; ".join(parts), flush=True)
+        return tot / len(tc.refine_taus)
+    common["samples_per_epoch"] = (a.max_train_samples if a.max_train_samples is not None
+                                   else tc.refine_samples_per_epoch)
+    fit(stage="refine", objective=obj, model=denoiser, model_kind="denoiser", validate=validate,
+        epochs=epochs or tc.refine_epochs, lr=tc.refine_lr,
+        payload=dict(payload, preset=dict(payload["preset"], model=d_preset.to_dict()["model"]),
+                     scale=list(dck["scale"]), init=str(init), coarse_file=str(cfile)), **common)

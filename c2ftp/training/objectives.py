@@ -139,3 +139,66 @@ class VlstmObjective(nn.Module):
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         return ((self.model(hist) - fut) ** 2).sum(-1).mean()
+
+
+def jerk(traj):
+    """Mean |third difference| of trajectories [..., T, 2] over their steps (m per step^3) ->
+    [...] (torch twin of c2ftp.metrics.trajectory.jerk, the reported metric)."""
+    d3 = traj[..., 3:, :] - 3 * traj[..., 2:-1, :] + 3 * traj[..., 1:-2, :] - traj[..., :-3, :]
+    return d3.norm(dim=-1).mean(-1)
+
+
+class RefineObjective(nn.Module):
+    """The denoiser fine-tuned where it is used (stage 3): the runtime's K coarse samples of
+    the frozen coarse module (c2ftp_runtime.sampling.draw_samples: the bundle's placement and
+    noise) are refined by the unrolled tau-step reverse loop, and the loss is
+
+        min_k ADE_k + fde_weight min_k FDE_k + sample_weight mean_k ADE_k + jerk_weight mean_k jerk_k
+
+    on the refined samples (metres). Stage 1 only taught the estimator to remove white
+    Gaussian noise from true futures; here it learns to correct the coarse samples it will
+    start from, and the jerk term keeps the steps from adding roughness. tau cycles through
+    ``taus`` batch by batch so that one estimator serves every tabulated schedule."""
+
+    def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, taus, placement: str, noise: str,
+                 fde_weight: float = 1.0, sample_weight: float = 0.1, jerk_weight: float = 1.0, seed: int = 0):
+        super().__init__()
+        self.coarse, self.denoiser, self.k = coarse, denoiser, int(k)
+        self.taus = tuple(int(t) for t in taus)
+        self.placement, self.noise = placement, noise
+        self.fde_weight, self.sample_weight, self.jerk_weight = float(fde_weight), float(sample_weight), float(jerk_weight)
+        self.seed = int(seed)
+        self.calls = 0
+        for p in self.coarse.parameters():
+            p.requires_grad_(False)
+        self.coarse.eval()
+
+    def train(self, mode: bool = True):
+        super().train(mode)
+        self.coarse.eval()  # frozen: its samples are the runtime's
+        return self
+
+    def coarse_samples(self, hist, nbrs, nbrs_mask, seed: int):
+        """[B, K, 25, 2] float32 tensor: the samples the runtime would start the loop from."""
+        from c2ftp_runtime.sampling import draw_samples
+        with torch.no_grad():
+            gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
+            probs = CoarseModule.mode_probs(p_lat, p_lon)
+        s = draw_samples(gauss.cpu().numpy(), probs.cpu().numpy(), self.k, self.placement, self.noise, seed)
+        return torch.from_numpy(s).to(hist.device)
+
+    def losses(self, pred, fut):
+        err = (pred - fut[:, None]).norm(dim=-1)  # [B, K, T]
+        ade, fde = err.mean(-1), err[..., -1]
+        return {"min_ade": ade.min(1).values.mean(), "min_fde": fde.min(1).values.mean(),
+                "mean_ade": ade.mean(), "jerk": jerk(pred).mean()}
+
+    def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
+        tau = self.taus[self.calls % len(self.taus)]
+        # a fresh Philox seed per batch (the runtime's noise chain, other draws each call)
+        samples = self.coarse_samples(hist, nbrs, nbrs_mask, self.seed * 1_000_003 + self.calls)
+        self.calls += 1
+        chi = self.denoiser.context(hist, nbrs, nbrs_mask)
+        t = self.losses(self.denoiser.refine(samples, chi, tau), fut)
+        return (t["min_ade"] + self.fde_weight * t["min_fde"] + self.sample_weight * t["mean_ade"]
+                + self.jerk_weight * t["jerk"])

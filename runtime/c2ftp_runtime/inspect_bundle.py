@@ -9,7 +9,7 @@ import json
 from pathlib import Path
 
 from .errors import BundleError, C2FTPError
-from .manifest import GRAPH_FILES, MANIFEST_FILE, graph_path, sha256_file
+from .manifest import MANIFEST_FILE, Manifest, graph_path, sha256_file
 
 
 def inspect_bundle(bundle_dir) -> dict:
@@ -19,29 +19,29 @@ def inspect_bundle(bundle_dir) -> dict:
     bundle_dir = Path(bundle_dir)
     out: dict = {"bundle": str(bundle_dir), "problems": []}
     try:
-        m = json.loads((bundle_dir / MANIFEST_FILE).read_text())
-    except (OSError, json.JSONDecodeError):
-        m = None
-    if isinstance(m, dict):
-        preset = m.get("preset", {})
-        d = m.get("diffusion", {})
-        out["format_version"] = m.get("format_version")
-        out["preset"] = {"name": preset.get("name"), "parameters": preset.get("parameters", {}),
-                         "estimator_kind": m.get("estimator_kind", "transformer"),
-                         "social_pooling": m.get("social_pooling", "dense"),
-                         "neighbour_encoding": m.get("neighbour_encoding", {"kind": "dense"}).get("kind")}
-        out["diffusion"] = {"num_steps": d.get("num_steps"), "tau_tabulated": sorted(int(t) for t in d.get("schedules", {})),
-                            "default_steps": d.get("default_steps"), "k": d.get("k"), "eta": d.get("eta")}
-        out["scale"] = m.get("scale")
-        out["placement"] = m.get("sampling", {}).get("placement", "top_mode")
-        out["noise"] = m.get("sampling", {}).get("noise", "independent")
-        out["roads"] = m.get("domain", {}).get("roads", "highway")
-        out["metrics"] = m.get("metrics", {})
+        raw = json.loads((bundle_dir / MANIFEST_FILE).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raw = None
+        out["problems"].append(f"{bundle_dir / MANIFEST_FILE}: {e}")
+    m = None
+    if raw is not None:
+        try:
+            m = Manifest.from_json(raw, str(bundle_dir / MANIFEST_FILE))
+        except C2FTPError as e:
+            out["problems"].append(str(e))
+    if m is not None:
+        d = m.diffusion
+        out["format_version"] = m.format_version
+        out["preset"] = {"name": m.preset.get("name"), "parameters": m.preset.get("parameters", {}),
+                         "estimator_kind": m.estimator_kind, "social_pooling": m.social_pooling,
+                         "neighbour_encoding": m.neighbour_encoding}
+        out["diffusion"] = {"num_steps": d.num_steps, "tau_tabulated": sorted(d.schedules),
+                            "default_steps": d.default_steps, "k": d.k, "eta": d.eta,
+                            "eps_basis": d.eps_basis, "refined": d.refined}
+        out["scale"] = list(m.scale)
+        out["placement"], out["noise"], out["roads"], out["metrics"] = m.placement, m.noise, m.roads, m.metrics
         out["graphs"] = {}
-        for role in GRAPH_FILES:
-            g = m.get("graphs", {}).get(role)
-            if g is None:
-                continue
+        for role, g in m.graphs.items():
             try:
                 p = graph_path(bundle_dir, g.get("file"), role)
                 ok = p.is_file() and sha256_file(p) == g.get("sha256")
@@ -51,10 +51,11 @@ def inspect_bundle(bundle_dir) -> dict:
                                    "outputs": g.get("outputs", []), "sha256": g.get("sha256"), "sha256_ok": ok}
     try:  # everything the runtime checks: version, keys, confinement, sha256, graph inputs
         from .predictor import Predictor
-        taus = out.get("diffusion", {}).get("tau_tabulated") or [1]
-        Predictor(bundle_dir, steps=min(taus), threads=1)
+        if m is not None:
+            Predictor(bundle_dir, threads=1)
     except C2FTPError as e:
-        out["problems"].append(str(e))
+        if str(e) not in out["problems"]:
+            out["problems"].append(str(e))
     out["ok"] = not out["problems"]
     return out
 
@@ -74,6 +75,8 @@ def format_inspection(r: dict) -> str:
         d = r.get("diffusion", {})
         lines.append(f"diffusion: T = {d.get('num_steps')}, tau tabulated {d.get('tau_tabulated')} "
                      f"(default {d.get('default_steps')}), K = {d.get('k')}, eta = {d.get('eta')}; scale {r.get('scale')}")
+        lines.append(f"estimator: eps on {d.get('eps_basis') or 'all'} DCT components per axis; "
+                     f"{'fine-tuned through the reverse loop' if d.get('refined') else 'denoising-trained only'}")
         lines.append(f"samples placed: {r.get('placement')}, noise {r.get('noise')}; meant for {r.get('roads')} roads")
         for role, g in r.get("graphs", {}).items():
             sha = "sha256 ok" if g.get("sha256_ok") else "sha256 MISMATCH"

@@ -6,12 +6,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BundleError, InputError
+from .errors import InputError
 from . import backends as bk
-from .featurize import FeatureSpec
-from .manifest import graph_path, load_manifest
+from .manifest import graph_path, load_manifest, schedule_from
 from .sampling import NOISES, PLACEMENTS, draw_samples, mixture_mean
-from .scheduler import Scheduler
 from .frames import from_frame
 from .plausibility import check_inputs, check_tracks
 from .session import Session, check_providers
@@ -88,36 +86,36 @@ class Predictor:
     noise of every call (override per call with ``predict(..., seed=...)``); target i of a
     call draws its noise from (seed, i) alone. ``max_batch`` bounds the targets per internal
     chunk of a call. ``placement`` says which modes the K samples come from
-    (sampling.sample_modes); None takes the bundle's ``sampling.placement`` (else top_mode).
+    (sampling.sample_modes); None takes the bundle's (Manifest.placement).
     ``noise`` says how the K samples' standard-normal pairs are drawn: "independent", or
     "latin_hypercube" (sampling.latin_hypercube: stratified within each mode's samples);
-    None takes the bundle's ``sampling.noise`` (else independent).
+    None takes the bundle's (Manifest.noise). ``steps`` (tau) and ``k``: None takes the
+    bundle's ``diffusion.default_steps`` and ``diffusion.k``.
     """
 
-    def __init__(self, bundle_dir, steps: int = 10, k: int = 20, threads: int | None = None,
+    def __init__(self, bundle_dir, steps: int | None = None, k: int | None = None, threads: int | None = None,
                  seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
                  plausibility: bool = True, providers=None, placement: str | None = None,
                  noise: str | None = None):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
-        if placement is None:
-            placement = m.get("sampling", {}).get("placement", "top_mode")
+        d = m.diffusion
+        placement = m.placement if placement is None else placement
         if placement not in PLACEMENTS:
             raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
         self.placement = placement
-        if noise is None:
-            noise = m.get("sampling", {}).get("noise", "independent")
+        noise = m.noise if noise is None else noise
         if noise not in NOISES:
             raise InputError(f"noise={noise!r}; expected one of {list(NOISES)}")
         self.noise = noise
-        d = m["diffusion"]
-        self.scheduler = Scheduler(np.asarray(d["betas"], dtype=np.float64), eta=float(d["eta"]))
-        allowed = sorted(int(s) for s in d["schedules"])
+        self.scheduler = d.scheduler()
+        steps = d.default_steps if steps is None else steps
+        k = d.k if k is None else k
         if not _is_int(steps) or not 1 <= steps <= self.scheduler.num_steps:
             raise InputError(f"steps={steps!r}; expected an integer in 1..{self.scheduler.num_steps} "
-                             f"(tabulated in the bundle: {allowed})")
+                             f"(tabulated in the bundle: {sorted(d.schedules)}, default {d.default_steps})")
         if not _is_int(k) or k < 1:
-            raise InputError(f"k={k!r}; expected a positive integer (bundle default {d['k']})")
+            raise InputError(f"k={k!r}; expected a positive integer (bundle default {d.k})")
         check_seed(seed)
         if not _is_int(max_batch) or max_batch < 1:
             raise InputError(f"max_batch={max_batch!r}; expected a positive integer (targets per internal chunk)")
@@ -126,27 +124,20 @@ class Predictor:
         if threads is not None and (not _is_int(threads) or threads < 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
         self.steps, self.k, self.seed = int(steps), int(k), int(seed)
-        self.spec = FeatureSpec.from_dict(m["feature_spec"])
-        self.scale = np.asarray(m["scale"], dtype=np.float32)
-        if str(self.steps) in d["schedules"]:
-            tab = d["schedules"][str(self.steps)]
-        else:
-            tab = self.scheduler.table(self.steps)
-        self._t = [int(t) for t in tab["t"]]
-        self._beta = np.asarray(tab["beta"], dtype=np.float32)
-        self._a = [np.float32(v) for v in tab["a"]]
-        self._b = [np.float32(v) for v in tab["b"]]
-        self._c = [np.float32(v) for v in tab["c"]]
-        g = m["graphs"]
+        self.spec = m.feature_spec
+        self.scale = np.asarray(m.scale, dtype=np.float32)
+        tab = d.schedules.get(self.steps) or schedule_from(self.scheduler, self.steps)
+        self._t = [int(t) for t in tab.t]
+        self._beta = np.asarray(tab.beta, dtype=np.float32)
+        self._a = [np.float32(v) for v in tab.a]
+        self._b = [np.float32(v) for v in tab.b]
+        self._c = [np.float32(v) for v in tab.c]
         # 1.0 bundles take the dense 39-cell grid; 1.1 bundles the packed slots (slots.py)
-        self.neighbour_encoding = m.get("neighbour_encoding", {"kind": "dense"})["kind"]
-        if self.neighbour_encoding not in ("dense", "slots"):
-            raise BundleError(f"neighbour_encoding {self.neighbour_encoding!r}; this runtime reads "
-                              "'dense' (format 1.0) or 'slots' (1.1)")
-        self.estimator_kind = m.get("estimator_kind", "transformer")
+        self.neighbour_encoding = m.neighbour_encoding
+        self.estimator_kind = m.estimator_kind
         self.providers = check_providers(providers)
         self.coarse, self.context, self.estimator = (
-            Session(graph_path(self.bundle_dir, g[role]["file"], role), g[role], threads, self.providers)
+            Session(graph_path(self.bundle_dir, m.graphs[role]["file"], role), m.graphs[role], threads, self.providers)
             for role in ("coarse", "context", "estimator"))
 
     def _validate(self, hist, nbrs, nbrs_mask):
@@ -184,22 +175,26 @@ class Predictor:
         return feeds, feeds
 
     def predict(self, hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray,
-                seed: int | None = None) -> Prediction:
+                seed: int | None = None, first_target: int = 0) -> Prediction:
         """hist [B,16,2] f32, nbrs [B,39,16,2] f32, nbrs_mask [B,39] bool (metres, target
         frame) -> Prediction with trajectories [B,K,25,2].
 
         Calls of more than ``max_batch`` targets run in chunks (bounded memory); target i's
-        noise comes from (seed, i) alone, so a target's prediction does not depend on the
-        batch it is in or on the chunking."""
+        noise comes from (seed, first_target + i) alone, so a target's prediction does not
+        depend on the batch it is in or on the chunking (a caller that feeds a long list in
+        pieces passes each piece's offset as ``first_target``)."""
         self._validate(hist, nbrs, nbrs_mask)
         if self.plausibility:
             check_inputs(hist, nbrs, nbrs_mask, self.spec)
         rng_seed = self.seed if seed is None else check_seed(seed)
+        if not _is_int(first_target) or not 0 <= first_target <= SEED_MAX:
+            raise InputError(f"first_target={first_target!r}; expected an integer >= 0 (the noise index of target 0)")
+        first = int(first_target)
         b = hist.shape[0]
         if b <= self.max_batch:
-            return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, 0)
+            return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, first)
         parts = [self._predict_chunk(hist[a:a + self.max_batch], nbrs[a:a + self.max_batch],
-                                     nbrs_mask[a:a + self.max_batch], rng_seed, a)
+                                     nbrs_mask[a:a + self.max_batch], rng_seed, first + a)
                  for a in range(0, b, self.max_batch)]
         return Prediction(**{f: np.concatenate([getattr(p, f) for p in parts])
                              for f in ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples")})
