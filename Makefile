@@ -26,6 +26,17 @@ demo: $(STAMP)
 test: $(STAMP)
 	$(BIN)/python -m pytest -q tests runtime/tests
 
+# (re)build the runtime's native core in place, loudly: a compile error fails here (setup.py
+# otherwise skips a failed build and the runtime falls back to numpy), and so does a core
+# that is not the one the sources on disk give (c2ftp_runtime.backends.native_stale)
+.PHONY: native
+native: $(BIN)/python
+	$(BIN)/pip install --quiet pybind11 "setuptools>=68" wheel
+	C2FTP_NATIVE_REQUIRED=1 $(BIN)/pip install -e runtime/ --no-build-isolation
+	C2FTP_BACKEND=native $(BIN)/python -c "import sys, c2ftp_runtime.backends as b; i = b.backend_info(); \
+		print(i); sys.exit(0 if i['backend'] == 'native' and not i['stale'] else \
+		'make native: the native core is not in use or stale: ' + str(b.native_stale() or i))"
+
 # the runtime's wheel (default bundle inside) for a vehicle computer: dist/c2ftp_runtime-*.whl
 .PHONY: wheel
 wheel: $(STAMP)
@@ -42,7 +53,7 @@ clean:
 # (full passes over the training split for coarse and joint) with a cosine learning rate
 # and early stopping on val; `--resume` continues an interrupted stage. The weights, the
 # sample placement and the noise were chosen on the validation splits, and so was one model
-# for all roads over a US-101-only coarse + joint stage (`make train-ablation`; README,
+# for all roads over a US-101-only coarse + joint stage (`make train-ablation`; docs/RESULTS.md,
 # "Domains"). The 1.2 release shipped two bundles (highway and urban); this one ships one.
 SHARED ?= ../shared/data
 MSE_W ?= 0.05

@@ -1,4 +1,4 @@
-"""Latency benchmark (DESIGN.md §8) at scene scale.
+"""Latency benchmark (docs/DESIGN.md §8) at scene scale.
 
 For every bundle, tau in {3, 10, 15}, 1 / 8 / 32 / 64 targets, 1 and 2 threads: the
 runtime's calls (and torch eager of the same weights, and optionally a baseline bundle)

@@ -1,4 +1,4 @@
-"""Presets: frozen dataclass configs saved inside every checkpoint (DESIGN.md §4)."""
+"""Presets: frozen dataclass configs saved inside every checkpoint (docs/DESIGN.md §4)."""
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields, replace
@@ -154,7 +154,7 @@ EDGE = Preset(
     name="edge",
     # estimator widths: 192-384-192 was more accurate on the NGSIM validation split but
     # misses the latency budget (1 target 3.0 ms, 32 targets 52 ms); 128-256-128 meets it
-    # (README, "Choosing the edge sizes")
+    # (docs/RESULTS.md, "Choosing the edge sizes")
     model=ModelConfig(social="sparse", ctx_dim=64, ctx_heads=2, ctx_ff_dim=128, eps_kind="mlp",
                       eps_mlp_dims=(128, 256, 128)),
     train=TrainConfig(samples_per_epoch=20000, coarse_epochs=9, denoiser_epochs=60,

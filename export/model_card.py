@@ -41,7 +41,7 @@ def model_card(m: dict) -> str:
     else:
         parts += ["No metrics were recorded for this bundle.", ""]
     parts += ["## Latency", "",
-              "See `c2ftp bench --bundle DIR` on the target machine; the project README lists the "
+              "See `c2ftp-runtime bench --bundle DIR` on the target machine; docs/RESULTS.md of the project lists the "
               "figures measured on its development machine.", "",
               "## Intended use and limits", "",
               f"- Research and integration testing of trajectory prediction on {roads} roads; **not** a "

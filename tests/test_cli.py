@@ -204,3 +204,28 @@ def test_predict_no_plausibility_flag(tiny_bundle, test_npz, tmp_path, capsys):
     assert main(base + ["--out", str(tmp_path / "a.npz")]) == 2
     assert "likely cause" in capsys.readouterr().err and not (tmp_path / "a.npz").exists()
     assert main(base + ["--out", str(tmp_path / "b.npz"), "--no-plausibility"]) == 0
+
+
+def test_evaluation_draws_each_target_from_seed_and_index_whatever_the_chunk(tiny_bundle, test_npz):
+    """evaluate feeds the runtime in chunks; target j must draw from (seed, j) all the same, so
+    the reported numbers do not depend on the chunk size (the bundle path and the torch path)."""
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.evaluation.cli import predict_bundle, predict_checkpoint
+    run, bundle = tiny_bundle
+    s = SampleSet.load(test_npz)
+    a = predict_bundle(bundle, s, steps=3, k=6, seed=4, show=False, chunk=7)
+    b = predict_bundle(bundle, s, steps=3, k=6, seed=4, show=False, chunk=256)
+    # the same noise; the graphs' float sums may differ in the last bits between batch sizes
+    # (kernel choice, slot count), a different seed rule by metres
+    assert np.allclose(a["samples"], b["samples"], atol=1e-4)
+    assert np.allclose(a["refined"], b["refined"], atol=1e-4)
+    one = predict_bundle(bundle, s.subset(np.arange(20, 21)), steps=3, k=6, seed=4, show=False)
+    assert not np.array_equal(one["samples"][0], a["samples"][20])  # alone it is target 0 of its call
+    pytest.importorskip("torch")
+    c = predict_checkpoint(run, s, steps=3, k=6, seed=4, show=False, placement="top_mode",
+                           noise="independent", chunk=9)
+    d = predict_checkpoint(run, s, steps=3, k=6, seed=4, show=False, placement="top_mode",
+                           noise="independent", chunk=64)
+    assert np.allclose(c["samples"], d["samples"], atol=1e-4)
+    assert np.allclose(c["refined"], d["refined"], atol=1e-4)
+    assert np.allclose(c["samples"], a["samples"], atol=1e-4)  # and they are the runtime's samples

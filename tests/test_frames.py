@@ -202,7 +202,7 @@ def test_feature_spec_defaults_are_the_documented_ones_and_the_shipped_bundles()
     import dataclasses
     import json
     s = DEFAULT_SPEC
-    # CS-LSTM grid: 13 cells of 15 ft by 3 lanes, 3 s history / 5 s future at 5 Hz (DESIGN.md)
+    # CS-LSTM grid: 13 cells of 15 ft by 3 lanes, 3 s history / 5 s future at 5 Hz (docs/DESIGN.md §1)
     assert (s.grid_rows, s.grid_cols, s.cell_m, s.dt_s) == (13, 3, 15 * 0.3048, 0.2)
     assert (s.num_hist_steps, s.num_fut_steps) == (16, 25)
     # frame rule (docs/FRAMES.md)

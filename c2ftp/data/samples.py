@@ -1,4 +1,4 @@
-"""Track table -> samples (CS-LSTM protocol, DESIGN.md §1), vectorised per recording."""
+"""Track table -> samples (CS-LSTM protocol, docs/DESIGN.md §1), vectorised per recording."""
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -35,6 +35,6 @@ def sinusoidal_positions(length: int, dim: int) -> torch.Tensor:
 
 
 def time_embedding(beta: torch.Tensor) -> torch.Tensor:
-    """[B] -> [B, 3]: [beta, sin beta, cos beta] (DESIGN.md §3)."""
+    """[B] -> [B, 3]: [beta, sin beta, cos beta] (docs/DESIGN.md §3)."""
     b = beta[:, None]
     return torch.cat([b, torch.sin(b), torch.cos(b)], dim=-1)

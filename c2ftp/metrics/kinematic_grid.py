@@ -1,4 +1,4 @@
-"""The K-sample kinematic grid: the bar any min-of-K model must clear (DESIGN.md §5).
+"""The K-sample kinematic grid: the bar any min-of-K model must clear (docs/DESIGN.md §5).
 
 K constant-velocity futures over a grid of longitudinal accelerations x lateral offsets,
 from the velocity over the last second; the lateral velocity is kept for ``lat_keep_s`` and

@@ -1,4 +1,4 @@
-"""Coarse stage: the spatial-temporal interaction module (DESIGN.md §2).
+"""Coarse stage: the spatial-temporal interaction module (docs/DESIGN.md §2).
 
 Neighbours enter as slots (``c2ftp.modules.slots``): only occupied cells are encoded, and
 with ``social="sparse"`` the Wave-MLP block is evaluated at the target's cell only, from the

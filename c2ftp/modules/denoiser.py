@@ -1,4 +1,4 @@
-"""Refinement stage: context encoder + single-step noise estimator (DESIGN.md §3)."""
+"""Refinement stage: context encoder + single-step noise estimator (docs/DESIGN.md §3)."""
 from __future__ import annotations
 
 import numpy as np

@@ -78,12 +78,12 @@ class DenoiserObjective(nn.Module):
 
 class JointObjective(nn.Module):
     """Coarse trained through the frozen denoiser: min-of-K ADE of the refined samples of the
-    true mode's Gaussian + maneuver cross-entropy (DESIGN.md §3, stage 2), plus
+    true mode's Gaussian + maneuver cross-entropy (docs/DESIGN.md §3, stage 2), plus
     ``coarse_weight`` x the NLL of the truth under the true mode's Gaussian + ``mse_weight`` x
     the mixture mean's squared error relative to constant velocity's at 1, 2, .. 5 s
     (``mean_error_vs_cv``). The latter keeps the coarse mean a point forecast
-    (min-of-K alone lets it drift: RMSE@1s 0.71 -> 2.14 m, MEASUREMENTS.md) without pulling
-    the sigmas towards calibration, which costs min-of-K (README, "Training recipe")."""
+    (min-of-K alone lets it drift: RMSE@1s 0.71 -> 2.14 m, docs/RESULTS.md, "Bundle 1.0") without pulling
+    the sigmas towards calibration, which costs min-of-K (docs/RESULTS.md, "Training recipe")."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
                  coarse_weight: float = 0.0, mse_weight: float = 0.0, noise: str = "independent"):

@@ -3,11 +3,13 @@
 The default bundle ships inside the package (``default_bundle()``); nothing is fetched."""
 from pathlib import Path as _Path
 
-from .backends import backend
+from .backends import backend, backend_info
 from .errors import BundleError, C2FTPError, InputError
 from .featurize import DEFAULT_SPEC, FeatureSpec, featurize_scene
 from .manifest import FORMAT_VERSION, load_manifest
 from .predictor import Prediction, Predictor, TrackPrediction
+from .resample import ResampleRule, resample_tracks
+from .scene import ScenePrediction, ScenePredictor
 from .scheduler import Scheduler
 
 # the shipped edge bundle (format in its manifest.json); c2ftp-runtime's wheel carries it
@@ -22,7 +24,8 @@ def default_bundle() -> _Path:
     return DEFAULT_BUNDLE
 
 
-__all__ = ["DEFAULT_BUNDLE", "default_bundle", "backend", "BundleError", "C2FTPError", "InputError", "DEFAULT_SPEC", "FeatureSpec",
+__all__ = ["DEFAULT_BUNDLE", "default_bundle", "backend", "backend_info", "BundleError", "C2FTPError", "InputError", "DEFAULT_SPEC", "FeatureSpec",
            "featurize_scene", "FORMAT_VERSION", "load_manifest", "Prediction", "Predictor",
-           "TrackPrediction", "Scheduler"]
+           "TrackPrediction", "Scheduler", "ResampleRule", "resample_tracks", "ScenePredictor",
+           "ScenePrediction"]
 __version__ = "0.2.0"

@@ -2,10 +2,15 @@
 built (``pip install .`` compiles it), else numpy. Both give the same numbers (tests).
 
 Set ``C2FTP_BACKEND=numpy`` to force the numpy path.
+
+The built core records the sha256 of the C++ sources it was compiled from;
+``native_stale()`` says when the sources on disk differ (rebuild: ``make native``).
 """
 from __future__ import annotations
 
+import hashlib
 import os
+from pathlib import Path
 
 import numpy as np
 
@@ -27,6 +32,52 @@ if os.environ.get("C2FTP_BACKEND", "").lower() != "numpy":
 def backend() -> str:
     """'native' or 'numpy'."""
     return "native" if _native is not None else "numpy"
+
+
+NATIVE_SOURCES = Path(__file__).resolve().parent / "native"
+REBUILD = "rebuild it: `make native` (or `pip install -e runtime/ --no-build-isolation`)"
+
+
+def sources_sha256(native_dir: Path = NATIVE_SOURCES) -> str | None:
+    """sha256 over the sorted native/*.cpp and *.hpp (name, NUL, bytes, NUL each; the same
+    function as runtime/setup.py's), None when the sources are not on disk."""
+    files = sorted([*native_dir.glob("*.cpp"), *native_dir.glob("*.hpp")], key=lambda p: p.name)
+    if not files:
+        return None
+    h = hashlib.sha256()
+    for p in files:
+        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
+    return h.hexdigest()
+
+
+def built_sha256() -> str | None:
+    """The sources' sha256 the loaded native core was compiled from ('' for a core built
+    before it recorded one); None when the numpy path is in use."""
+    if _native is None:
+        return None
+    f = getattr(_native, "sources_sha256", None)
+    return f() if f is not None else ""
+
+
+def native_stale() -> str | None:
+    """Why the loaded native core does not match the C++ sources on disk, or None (it
+    matches, no native core is loaded, or the sources are absent)."""
+    built, on_disk = built_sha256(), sources_sha256()
+    if built is None or on_disk is None or built == on_disk:
+        return None
+    where = getattr(_native, "__file__", "c2ftp_runtime._native")
+    if not built:
+        return f"the native core {where} records no source hash (built before it did, or not by setup.py); {REBUILD}"
+    return (f"the native core {where} was built from other sources (sha256 {built[:12]}...) than those in "
+            f"{NATIVE_SOURCES} ({on_disk[:12]}...); {REBUILD}")
+
+
+def backend_info() -> dict:
+    """{"backend": 'native' | 'numpy', "stale": whether the loaded native core was built from
+    sources other than those on disk, "sources_sha256": of the sources on disk (None: absent),
+    "built_sha256": the loaded core's (None: numpy)}."""
+    return {"backend": backend(), "stale": native_stale() is not None,
+            "sources_sha256": sources_sha256(), "built_sha256": built_sha256()}
 
 
 def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:

@@ -265,16 +265,10 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
                          origin_xy=np.stack([ox, oy], axis=-1), forward_xy=np.stack([fx, fy], axis=-1))
 
 
-def featurize_scene(vehicle_id, t_s, x_m, y_m, lane=None, spec: FeatureSpec = DEFAULT_SPEC,
-                    tol_s: float = 1e-3, heading_rad=None):
-    """Raw tracks of one scene -> features of every vehicle with a full history at the
-    latest time.
-
-    Inputs are 1-D arrays of equal length (any order, any rate whose samples fall on the
-    dt grid counted back from the latest time), x/y in any planar frame (metres). ``lane``
-    (ids ascending to the right, < 0: none) and ``heading_rad`` (radians from +x, NaN: none)
-    are optional. Returns ``(vehicle_ids [A], SceneFeatures)``.
-    """
+def check_track_arrays(vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None) -> dict:
+    """Raw track rows: 1-D arrays of equal length, finite times and positions, strictly
+    increasing times within each vehicle (in input order) -> the arrays by name (lane and
+    heading_rad only when given). InputError naming the first bad row."""
     arrays = {"vehicle_id": vehicle_id, "t_s": t_s, "x_m": x_m, "y_m": y_m}
     if lane is not None:
         arrays["lane"] = lane
@@ -301,6 +295,21 @@ def featurize_scene(vehicle_id, t_s, x_m, y_m, lane=None, spec: FeatureSpec = DE
         i = int(order[bad[0] + 1])
         raise InputError(f"vehicle {vid[i]}: t_s[{i}] = {t[i]} does not increase after "
                          f"{t[order][bad[0]]}: expected strictly increasing times within a vehicle")
+    return arrays
+
+
+def featurize_scene(vehicle_id, t_s, x_m, y_m, lane=None, spec: FeatureSpec = DEFAULT_SPEC,
+                    tol_s: float = 1e-3, heading_rad=None):
+    """Raw tracks of one scene -> features of every vehicle with a full history at the
+    latest time.
+
+    Inputs are 1-D arrays of equal length (any order, any rate whose samples fall on the
+    dt grid counted back from the latest time), x/y in any planar frame (metres). ``lane``
+    (ids ascending to the right, < 0: none) and ``heading_rad`` (radians from +x, NaN: none)
+    are optional. Returns ``(vehicle_ids [A], SceneFeatures)``.
+    """
+    arrays = check_track_arrays(vehicle_id, t_s, x_m, y_m, lane, heading_rad)
+    t = arrays["t_s"].astype(np.float64)
     t_now = float(t.max())
     steps, keep = on_grid(t - t_now, spec.dt_s, tol_s)
     keep &= steps > -spec.num_hist_steps

@@ -10,13 +10,19 @@ from .errors import InputError
 from . import backends as bk
 from .manifest import graph_path, load_manifest, schedule_from
 from .sampling import NOISES, PLACEMENTS, draw_samples, mixture_mean
+from .featurize import check_track_arrays
 from .frames import from_frame
+from .resample import TOO_SHORT, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
 from .session import Session, check_providers
 
 
-# targets per internal chunk of a call: bounds the memory of big calls (see README, memory)
+# targets per internal chunk of a call: bounds the memory of big calls (docs/RESULTS.md, "Memory")
 DEFAULT_MAX_BATCH = 128
+# raw tracks (predict_tracks, ScenePredictor; resample.py): gaps up to this long are bridged
+# by interpolation, longer ones split a track; histories of at least this long are predicted
+DEFAULT_MAX_GAP_S = 0.5
+DEFAULT_MIN_HISTORY_S = 0.4
 SEED_MAX = 0xFFFF_FFFF_FFFF_FFFF  # Philox4x32 keys are 64 bits (2**64 - 1)
 
 
@@ -56,11 +62,15 @@ class TrackPrediction:
     """Predictions of a scene's vehicles: ``prediction`` in each target's frame, and the
     same trajectories in the caller's frame through ``to_caller`` / ``trajectories_xy``."""
 
-    vehicle_ids: np.ndarray  # [B] the vehicles predicted (those with a full history)
+    vehicle_ids: np.ndarray  # [B] the vehicles predicted (present, with enough history)
     prediction: Prediction
     hist: np.ndarray  # [B, 16, 2] the featurized inputs, target frame
     origin_xy: np.ndarray  # [B, 2] float64, each target's position now, caller's frame
     forward_xy: np.ndarray  # [B, 2] float64, its unit direction of travel, caller's frame
+    status: np.ndarray | None = None  # [B] "full" or "short" (resample.py)
+    history_s: np.ndarray | None = None  # [B] seconds of history its track covered
+    too_short_ids: np.ndarray | None = None  # present vehicles not predicted (< min_history_s)
+    t_now: float | None = None  # the time predicted from
 
     def to_caller(self, points: np.ndarray) -> np.ndarray:
         """Target-frame points [B, ..., 2] -> the caller's frame (float64)."""
@@ -91,12 +101,14 @@ class Predictor:
     "latin_hypercube" (sampling.latin_hypercube: stratified within each mode's samples);
     None takes the bundle's (Manifest.noise). ``steps`` (tau) and ``k``: None takes the
     bundle's ``diffusion.default_steps`` and ``diffusion.k``.
+    ``max_gap_s`` and ``min_history_s``: the resampling rule of raw tracks (resample.py).
     """
 
     def __init__(self, bundle_dir, steps: int | None = None, k: int | None = None, threads: int | None = None,
                  seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
                  plausibility: bool = True, providers=None, placement: str | None = None,
-                 noise: str | None = None):
+                 noise: str | None = None, max_gap_s: float = DEFAULT_MAX_GAP_S,
+                 min_history_s: float = DEFAULT_MIN_HISTORY_S):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m.diffusion
@@ -125,6 +137,8 @@ class Predictor:
             raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
         self.steps, self.k, self.seed = int(steps), int(k), int(seed)
         self.spec = m.feature_spec
+        self.max_gap_s, self.min_history_s = float(max_gap_s), float(min_history_s)
+        self.resample_rule()  # refuses bad limits now, naming them
         self.scale = np.asarray(m.scale, dtype=np.float32)
         tab = d.schedules.get(self.steps) or schedule_from(self.scheduler, self.steps)
         self._t = [int(t) for t in tab.t]
@@ -225,36 +239,57 @@ class Predictor:
                           coarse_samples=samples)
 
     def predict_tracks(self, vehicle_id, t_s, x_m, y_m, lane=None, seed: int | None = None,
-                       heading_rad=None) -> TrackPrediction:
-        """Raw tracks of a scene -> predictions for every vehicle with a full history at the
-        latest time, by the data pipeline's featurizer rules (docs/FRAMES.md).
+                       heading_rad=None, t_now: float | None = None, max_gap_s: float | None = None,
+                       min_history_s: float | None = None) -> TrackPrediction:
+        """Raw tracks of a scene -> predictions for every vehicle present at ``t_now`` (default:
+        the latest row) with enough history, by the data pipeline's featurizer rules
+        (docs/FRAMES.md) after resampling onto the model's grid (resample.py: any rate, any
+        jitter; linear interpolation, gaps up to ``max_gap_s`` bridged, histories of at least
+        ``min_history_s`` predicted with status "short"; defaults: the Predictor's).
 
-        1-D arrays of equal length: seconds, metres in any planar frame (world, map or ego),
-        at least the last 3 s. Optional per row: ``lane`` (ids ascending to the right of
-        travel, < 0: none) and ``heading_rad`` (direction of travel, radians counter-clockwise
-        from +x, e.g. the lane direction from a map; NaN: none, from the vehicle's motion).
-        The result holds the trajectories in each target's frame and in the caller's frame.
+        1-D arrays of equal length: seconds, metres in any planar frame (world, map or ego).
+        Optional per row: ``lane`` (ids ascending to the right of travel, < 0: none) and
+        ``heading_rad`` (direction of travel, radians counter-clockwise from +x, e.g. the lane
+        direction from a map; NaN: none, from the vehicle's motion). The result holds the
+        trajectories in each target's frame and in the caller's frame, each target's status
+        and every present vehicle left out for too short a history.
         """
-        ids, f = bk.featurize_scene(vehicle_id, t_s, x_m, y_m, lane, self.spec, heading_rad=heading_rad)
-        if ids.size == 0:
-            vid = np.asarray(vehicle_id, dtype=np.int64)
-            t = np.asarray(t_s, dtype=np.float64)
+        arrays = check_track_arrays(vehicle_id, t_s, x_m, y_m, lane, heading_rad)
+        rule = self.resample_rule(max_gap_s, min_history_s)
+        if t_now is not None and not (np.isfinite(t_now) and float(t_now) <= float(np.max(arrays["t_s"])) + 1e-6):
+            raise InputError(f"t_now={t_now!r}; expected a finite time at or before the latest row "
+                             f"({float(np.max(arrays['t_s'])):.3f} s)")
+        r = resample_tracks(arrays["vehicle_id"], arrays["t_s"], arrays["x_m"], arrays["y_m"], arrays.get("lane"),
+                            arrays.get("heading_rad"), t_now, rule)
+        too_short = r.present_ids[r.status == TOO_SHORT]
+        if r.vehicle_id.size == 0:
+            t = arrays["t_s"].astype(np.float64)
+            vid = arrays["vehicle_id"].astype(np.int64)
             order = np.lexsort((t, vid))
             gaps = np.diff(t[order])[vid[order][1:] == vid[order][:-1]]
             typical = f"; the rows are a median {float(np.median(gaps)):.3g} s apart" if gaps.size else ""
-            raise InputError(f"no vehicle has the full {self.spec.num_hist_steps}-step history "
-                             f"at dt {self.spec.dt_s} s ending at the latest time{typical} (expected "
-                             f"{self.spec.dt_s} s or finer, t_s in seconds)")
+            raise InputError(f"no vehicle present at t = {r.t_now:.3f} s has {rule.min_history_s:g} s of history "
+                             f"(gaps of at most {rule.max_gap_s:g} s){typical}; expected t_s in seconds and "
+                             f"tracks reaching back from the latest time")
+        lanes = None if lane is None else r.lane
+        heads = None if heading_rad is None else r.heading_rad
+        ids, f = bk.featurize_scene(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, self.spec, heading_rad=heads)
         if self.plausibility:
-            vid = np.asarray(vehicle_id, dtype=np.int64)
-            t = np.asarray(t_s, dtype=np.float64)
-            lanes = None if lane is None else np.asarray(lane, dtype=np.int64)
             target_lane = None
             if lanes is not None:
-                now = np.abs(t - t.max()) < 1e-3
-                target_lane = np.array([lanes[now & (vid == v)][0] for v in ids])
-            check_tracks(vid, t, np.asarray(x_m, np.float64), np.asarray(y_m, np.float64), lanes,
-                         f.origin_xy, f.forward_xy, target_lane)
+                last = r.t_s == r.t_now
+                target_lane = np.array([r.lane[last & (r.vehicle_id == v)][0] for v in ids])
+            check_tracks(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, f.origin_xy, f.forward_xy, target_lane)
         p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed)
+        pos = {int(v): i for i, v in enumerate(r.present_ids)}
+        idx = np.array([pos[int(v)] for v in ids], dtype=np.int64)
         return TrackPrediction(vehicle_ids=ids, prediction=p, hist=f.hist, origin_xy=f.origin_xy,
-                               forward_xy=f.forward_xy)
+                               forward_xy=f.forward_xy, status=r.status[idx].astype(str),
+                               history_s=r.history_s[idx], too_short_ids=too_short, t_now=r.t_now)
+
+    def resample_rule(self, max_gap_s=None, min_history_s=None) -> ResampleRule:
+        """The grid rule of this bundle (dt_s, history steps) with the gap and short-history
+        limits (None: the Predictor's ``max_gap_s`` / ``min_history_s``)."""
+        return ResampleRule(dt_s=self.spec.dt_s, num_steps=self.spec.num_hist_steps,
+                            max_gap_s=self.max_gap_s if max_gap_s is None else float(max_gap_s),
+                            min_history_s=self.min_history_s if min_history_s is None else float(min_history_s))

@@ -112,7 +112,7 @@ def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
     stratum midpoints Phi^-1((r + 0.5) / n), r = the rank of the sample's own draw in its
     group -- a random permutation per axis, so the pairing of the two axes stays random.
     The K samples then cover each mode's Gaussian evenly instead of clumping: K independent
-    draws leave gaps that a min-of-K metric pays for (README, "Sample noise"). A group of one
+    draws leave gaps that a min-of-K metric pays for (docs/RESULTS.md, "Sample noise"). A group of one
     sits at its mode's mean. -> [B, K, 2] float32."""
     z = np.asarray(z, dtype=np.float32)
     modes = np.asarray(modes)

@@ -1,4 +1,4 @@
-"""Diffusion schedule tables and the reverse step (DESIGN.md §3, paper Algorithm 1).
+"""Diffusion schedule tables and the reverse step (docs/DESIGN.md §3, paper Algorithm 1).
 
 The tables are computed once (here, at export time) and stored in the bundle's manifest;
 the runtime rebuilds a ``Scheduler`` from those stored numbers, never from constants of

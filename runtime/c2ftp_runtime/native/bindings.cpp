@@ -4,6 +4,12 @@
 
 #include "c2ftp_core.hpp"
 
+// sha256 of the native sources this module was compiled from (runtime/setup.py passes it;
+// c2ftp_runtime.backends.native_stale() compares it with the sources on disk)
+#ifndef C2FTP_SOURCES_SHA256
+#define C2FTP_SOURCES_SHA256 ""
+#endif
+
 namespace py = pybind11;
 using namespace c2ftp;
 
@@ -20,6 +26,8 @@ static void need_1d(const py::array& a, const char* name, py::ssize_t n) {
 
 PYBIND11_MODULE(_native, m) {
   m.doc() = "C2F-TP Edge native core (featurization, Philox sampling, reverse update)";
+  m.def("sources_sha256", []() { return std::string(C2FTP_SOURCES_SHA256); },
+        "sha256 of the C++ sources this module was compiled from (empty: built without runtime/setup.py)");
   m.def("featurize_scene",
         [](Arr<int64_t> vid, Arr<double> t, Arr<double> x, Arr<double> y, Arr<int64_t> lane,
            Arr<double> fwd_x, Arr<double> fwd_y, double dt_s, int num_hist_steps, int grid_rows,

@@ -1,0 +1,38 @@
+"""The manifest's format version (torch-free): one major version is read, older and newer
+majors are refused, any minor of the same major loads (manifest.check_version)."""
+from __future__ import annotations
+
+import pytest
+
+from c2ftp_runtime import FORMAT_VERSION, BundleError, load_manifest
+from c2ftp_runtime.manifest import check_version
+
+from bundle_edits import bundle_copy, edit_manifest  # noqa: E402
+
+MAJOR = int(FORMAT_VERSION.split(".")[0])
+
+
+def with_version(tmp_path, version):
+    b = bundle_copy(tmp_path, f"b{version}")
+    edit_manifest(b, lambda m: m.update(format_version=version))
+    return b
+
+
+@pytest.mark.parametrize("version", [f"{MAJOR - 1}.9", f"{MAJOR - 1}.0", f"{MAJOR + 1}.0"])
+def test_other_major_versions_refused(tmp_path, version):
+    with pytest.raises(BundleError, match="major versions differ"):
+        check_version(version)
+    with pytest.raises(BundleError, match=f"bundle format version {version} is not compatible"):
+        load_manifest(with_version(tmp_path, version))
+
+
+def test_older_major_refused_explicitly(tmp_path):
+    assert MAJOR == 1
+    with pytest.raises(BundleError, match="major versions differ"):
+        load_manifest(with_version(tmp_path, "0.9"))
+
+
+@pytest.mark.parametrize("version", [f"{MAJOR}.0", f"{MAJOR}.9"])
+def test_same_major_any_minor_loads(tmp_path, version):
+    check_version(version)
+    assert load_manifest(with_version(tmp_path, version)).format_version == version
