@@ -70,7 +70,12 @@ SCHED := --train-set lr_schedule=cosine
 COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W)
 JOINT := --epochs 4 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=2 --train-set joint_mse_weight=$(JOINT_MSE_W) \
 	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W)
-.PHONY: data train-edge train-ablation ship-edge train-denoiser train-coarse
+# stage 3 (docs/DESIGN.md §9): the denoiser fine-tuned through the unrolled loop from the joint
+# coarse module's samples (frozen), its eps on the 8 lowest DCT components per axis; chosen on
+# val (docs/RESULTS.md, "Fine stage")
+REFINE := --epochs 12 --max-train-samples 30000 $(SCHED) --train-set early_stop_patience=3 --train-set refine_lr=2e-4 \
+	--train-set refine_sample_weight=0.1 --model-set eps_basis=8 --model-set eps_basis_kind=dct
+.PHONY: data train-edge train-ablation ship-edge train-denoiser train-coarse train-refine
 data: $(STAMP)
 	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/ngsim/chenshimao_us101_partial --out data/metric
 	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/ngsim/commonroad_us101 --out data/commonroad
@@ -85,6 +90,9 @@ train-coarse: data
 	$(TRAIN) coarse --data $(ALL) --out $(EDGE) $(COARSE)
 train-edge: train-denoiser train-coarse
 	$(TRAIN) joint --data $(ALL) --out $(EDGE) $(JOINT)
+	$(TRAIN) refine --data $(ALL) --out $(EDGE) $(REFINE)
+train-refine: $(STAMP)
+	$(TRAIN) refine --data $(ALL) --out $(EDGE) $(REFINE)
 
 # the US-101-only ablation (coarse + joint on NGSIM + CommonRoad, the shipped denoiser)
 train-ablation: train-denoiser

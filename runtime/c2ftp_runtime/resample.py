@@ -78,6 +78,20 @@ def _heading_at(th, hd, g):
     return np.where(np.isnan(hd[j]) | np.isnan(hd[j - 1]), np.nan, out)
 
 
+def fill_history(xy: np.ndarray, n: int, dt_s: float) -> np.ndarray:
+    """Short histories [B, m, 2] (the last m grid steps, m >= 1) -> [B, n, 2]: the n - m
+    missing earlier steps continue the first covered position back at the velocity over the
+    first covered second (or what there is of it; standing when m = 1) -- rule (5)."""
+    xy = np.asarray(xy, dtype=np.float64)
+    b, m, _ = xy.shape
+    if not 1 <= m <= n:
+        raise InputError(f"history of {m} steps; expected 1 .. {n}")
+    k = min(m - 1, max(1, int(round(1.0 / dt_s))))
+    v = (xy[:, k] - xy[:, 0]) / (k * dt_s) if k else np.zeros((b, 2))
+    back = -dt_s * np.arange(n - m, 0, -1, dtype=np.float64)  # the missing steps' times before the first
+    return np.concatenate([xy[:, :1] + v[:, None, :] * back[None, :, None], xy], axis=1)
+
+
 def resample_tracks(vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None, t_now: float | None = None,
                     rule: ResampleRule = ResampleRule()) -> Resampled:
     """1-D arrays of equal length (validated by the caller: finite, per vehicle strictly
@@ -137,12 +151,8 @@ def resample_tracks(vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None, t_no
             gh = _heading_at(tv, hv, g) if tv.size > 1 else np.full(g.shape, hv[0])
             gh[exact] = hv[near[exact]]
         if m < n:  # (5) fill the earlier steps at the velocity over the first covered second
-            k = min(m - 1, max(1, int(round(1.0 / rule.dt_s))))
-            vx = (gx[k] - gx[0]) / (k * rule.dt_s) if k else 0.0
-            vy = (gy[k] - gy[0]) / (k * rule.dt_s) if k else 0.0
-            back = grid[~have] - g[0]  # negative
-            gx = np.r_[gx[0] + vx * back, gx]
-            gy = np.r_[gy[0] + vy * back, gy]
+            filled = fill_history(np.stack([gx, gy], axis=-1)[None], n, rule.dt_s)[0]
+            gx, gy = filled[:, 0], filled[:, 1]
             gl = np.r_[np.full(n - m, gl[0]), gl]
             if gh is not None:
                 gh = np.r_[np.full(n - m, gh[0]), gh]

@@ -2,6 +2,9 @@
 majors are refused, any minor of the same major loads (manifest.check_version)."""
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
 from c2ftp_runtime import FORMAT_VERSION, BundleError, load_manifest
@@ -36,3 +39,24 @@ def test_older_major_refused_explicitly(tmp_path):
 def test_same_major_any_minor_loads(tmp_path, version):
     check_version(version)
     assert load_manifest(with_version(tmp_path, version)).format_version == version
+
+
+def test_every_shipped_format_still_loads_and_predicts():
+    """The bundles kept in benchmarks/baselines (1.0: dense inputs, transformer estimator;
+    1.3: the previous default) and the shipped one load with their version's defaults and
+    predict finite trajectories of the manifest's K."""
+    from c2ftp_runtime import DEFAULT_BUNDLE, Predictor, load_manifest
+    from c2ftp_runtime.synthetic import scene_inputs
+    base = Path(__file__).resolve().parents[2] / "benchmarks" / "baselines"
+    bundles = sorted(base.glob("c2ftp-edge-1.*")) + [DEFAULT_BUNDLE]
+    if len(bundles) < 3:
+        pytest.skip(f"{base}: the older bundles live in the repository beside runtime/")
+    seen = set()
+    for b in bundles:
+        m = load_manifest(b)
+        seen.add(m.format_version)
+        out = Predictor(b, steps=3).predict(*scene_inputs(2, seed=1))
+        assert out.trajectories.shape == (2, m.diffusion.k, 25, 2) and np.all(np.isfinite(out.trajectories))
+        if m.format_version < "1.3":
+            assert m.noise == "independent"  # the default of bundles that predate sampling.noise
+    assert {"1.0", "1.3"} <= seen
