@@ -140,11 +140,16 @@ def main(argv=None) -> int:
     ap.add_argument("--json", required=True)
     ap.add_argument("--plot", default=None)
     ap.add_argument("--markdown", default=None)
+    ap.add_argument("--latency-from", default=None,
+                    help="a step-study JSON whose accuracy to keep: time the latency only (on a quiet machine)")
     a = ap.parse_args(argv)
     taus = [int(t) for t in a.taus.split(",")]
     seeds = [int(s) for s in a.seeds.split(",")]
     acc = {}
-    for d in a.data:
+    if a.latency_from:
+        import json
+        acc = json.loads(Path(a.latency_from).read_text())["accuracy"]
+    for d in ([] if a.latency_from else a.data):
         name = f"{Path(d).parent.name}/{Path(d).stem}"
         acc[name] = accuracy(a.bundle, SampleSet.load(d), taus, seeds, a.max_n)
         print(f"{name}: done", file=sys.stderr, flush=True)
