@@ -18,6 +18,7 @@ from . import featurize as _np_feat
 from . import frames as _frames
 from . import philox as _np_philox
 from . import sampling as _np_sampling
+from . import scheduler as _np_scheduler
 from . import slots as _np_slots
 from .errors import InputError
 
@@ -117,11 +118,7 @@ def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
 def reverse_step(y: np.ndarray, eps: np.ndarray, a, b, c, noise=None) -> None:
     """In place: y <- a*y - b*eps (+ c*noise), float32 (scheduler.py (5))."""
     if _native is None:
-        y *= np.float32(a)
-        eps *= np.float32(b)
-        y -= eps
-        if noise is not None:
-            y += np.float32(c) * noise
+        _np_scheduler.reverse_update(y, eps, a, b, c, noise, out=y)
         return
     if y.dtype != np.float32 or not y.flags.c_contiguous or not y.flags.writeable:
         raise InputError("reverse_step: y must be a writeable C-contiguous float32 array (updated in place)")

@@ -76,15 +76,24 @@ class Scheduler:
              out: np.ndarray | None = None) -> np.ndarray:
         """One reverse update (5); ``out`` may be ``y`` itself to update in place."""
         a, b, c = self.coefficients(t)
-        if eps.shape != y.shape:
-            raise InputError(f"eps shape {eps.shape} != y shape {y.shape}")
-        out = np.multiply(y, y.dtype.type(a), out=out)
-        out -= y.dtype.type(b) * eps
-        if c != 0.0:
-            if noise is None or noise.shape != y.shape:
-                raise InputError(f"eta={self.eta} needs noise of shape {y.shape}")
-            out += y.dtype.type(c) * noise
-        return out
+        if c != 0.0 and (noise is None or noise.shape != y.shape):
+            raise InputError(f"eta={self.eta} needs noise of shape {y.shape}")
+        return reverse_update(y, eps, a, b, c, noise if c != 0.0 else None, out=out)
+
+
+def reverse_update(y: np.ndarray, eps: np.ndarray, a, b, c, noise: np.ndarray | None = None,
+                   out: np.ndarray | None = None) -> np.ndarray:
+    """(5) with given coefficients, in y's dtype: out = a y - b eps (+ c z). The one numpy form
+    of the update (Scheduler.step, the Predictor's numpy path); the native core's
+    reverse_step computes the same float32 operations in the same order."""
+    if eps.shape != y.shape:
+        raise InputError(f"eps shape {eps.shape} != y shape {y.shape}")
+    f = y.dtype.type
+    out = np.multiply(y, f(a), out=out)
+    out -= f(b) * eps
+    if noise is not None:
+        out += f(c) * noise
+    return out
 
     def add_noise(self, y0: np.ndarray, eps: np.ndarray, t) -> np.ndarray:
         """(6) forward process q(y_t | y_0) = sqrt(alpha_bar_t) y0 + sqrt(1-alpha_bar_t) eps."""
