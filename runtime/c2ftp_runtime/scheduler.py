@@ -80,6 +80,12 @@ class Scheduler:
             raise InputError(f"eta={self.eta} needs noise of shape {y.shape}")
         return reverse_update(y, eps, a, b, c, noise if c != 0.0 else None, out=out)
 
+    def add_noise(self, y0: np.ndarray, eps: np.ndarray, t) -> np.ndarray:
+        """(6) forward process q(y_t | y_0) = sqrt(alpha_bar_t) y0 + sqrt(1-alpha_bar_t) eps."""
+        ab = self.alpha_bars[np.asarray(t)]
+        ab = ab.reshape(ab.shape + (1,) * (y0.ndim - ab.ndim))
+        return np.sqrt(ab) * y0 + np.sqrt(1.0 - ab) * eps
+
 
 def reverse_update(y: np.ndarray, eps: np.ndarray, a, b, c, noise: np.ndarray | None = None,
                    out: np.ndarray | None = None) -> np.ndarray:
@@ -94,9 +100,3 @@ def reverse_update(y: np.ndarray, eps: np.ndarray, a, b, c, noise: np.ndarray | 
     if noise is not None:
         out += f(c) * noise
     return out
-
-    def add_noise(self, y0: np.ndarray, eps: np.ndarray, t) -> np.ndarray:
-        """(6) forward process q(y_t | y_0) = sqrt(alpha_bar_t) y0 + sqrt(1-alpha_bar_t) eps."""
-        ab = self.alpha_bars[np.asarray(t)]
-        ab = ab.reshape(ab.shape + (1,) * (y0.ndim - ab.ndim))
-        return np.sqrt(ab) * y0 + np.sqrt(1.0 - ab) * eps
