@@ -10,6 +10,17 @@ def _table(models: dict) -> str:
     return "\n".join(rows)
 
 
+def _refinement(m: dict) -> str:
+    d = m.get("diffusion", {})
+    parts = []
+    if d.get("refined"):
+        parts.append("fine-tuned through the reverse loop from the coarse samples it starts from (stage 3)")
+    if d.get("eps_basis"):
+        kind = m.get("preset", {}).get("model", {}).get("eps_basis_kind", "dct")
+        parts.append(f"each step's correction restricted to {d['eps_basis']} smooth {kind} components per axis")
+    return (", " + "; ".join(parts)) if parts else ""
+
+
 def model_card(m: dict) -> str:
     p = m["preset"]
     met = m.get("metrics") or {}
@@ -29,7 +40,7 @@ def model_card(m: dict) -> str:
              "direction or motion; docs/FRAMES.md). "
              "A coarse module predicts a Gaussian per maneuver mode (3 lateral x 2 longitudinal); "
              f"{samples} are refined by a conditional denoiser in tau reverse "
-             "steps (3, 10 or 15 tabulated). Outputs are metres in the target's frame; "
+             "steps (3, 10 or 15 tabulated)" + _refinement(m) + ". Outputs are metres in the target's frame; "
              "`predict_tracks` also maps them back to the caller's frame.", "",
              "## Training data", "",
              "```", str(m["provenance"].get("data")), "```", "",
