@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_prepare)
 
     s = sub.add_parser("train", help="train a stage (needs the train extra)")
-    s.add_argument("stage", choices=["coarse", "denoiser", "joint", "refine", "vlstm"])
+    s.add_argument("stage", choices=["coarse", "denoiser", "joint", "refine", "vlstm", "wta"])
     s.add_argument("--data", required=True, nargs="+", help="prepared directories (train.npz, val.npz)")
     s.add_argument("--preset", default="edge", choices=["edge", "reference"])
     s.add_argument("--out", required=True, help="run directory")
@@ -106,6 +106,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="write the metrics JSON here")
     s.add_argument("--plot", help="write a PNG of a few test cases here")
     s.add_argument("--vlstm", help="vlstm.pt for the learned baseline (bundle mode; needs torch)")
+    s.add_argument("--wta", default=None,
+                   help="wta.pt of the winner-takes-all MLP peer (c2ftp train wta), or a comma-separated list of "
+                        "several training seeds' checkpoints: model wta_mlp (their mean) and wta_mlp_seedN (needs torch)")
     s.add_argument("--placement", default=None, choices=["top_mode", "by_probability"],
                    help="which modes the K samples come from (default: the bundle's; with --checkpoint: by_probability)")
     s.add_argument("--noise", default=None, choices=["independent", "latin_hypercube"],

@@ -122,6 +122,15 @@ class TrainConfig:
     refine_jerk_weight: float = 1.0
     vlstm_epochs: int = 8
     vlstm_lr: float = 1e-3
+    # the winner-takes-all MLP peer baseline (c2ftp train wta, c2ftp/modules/wta.py): K
+    # heads, wta_layers x wta_hidden ReLU; loss = the winning head's ADE (m) + wta_ce_weight x
+    # the cross-entropy of the logits on the winner's index
+    wta_epochs: int = 25
+    wta_lr: float = 1e-3
+    wta_k: int = 20
+    wta_hidden: int = 512
+    wta_layers: int = 3
+    wta_ce_weight: float = 1.0
     lr_schedule: str = "step"  # "step" (lr_decay every lr_decay_every epochs) or "cosine"
     lr_decay_every: int = 10  # epochs
     lr_decay: float = 0.5
@@ -183,8 +192,10 @@ def check_train_config(tc: TrainConfig) -> None:
         raise ConfigError(f"refine_noise={tc.refine_noise!r}; expected one of {JOINT_NOISES}")
     if not tc.refine_taus or any(t < 1 for t in tc.refine_taus):
         raise ConfigError(f"refine_taus={tc.refine_taus}; expected one or more step counts >= 1")
+    if min(tc.wta_k, tc.wta_hidden, tc.wta_layers) < 1:
+        raise ConfigError(f"wta_k={tc.wta_k}, wta_hidden={tc.wta_hidden}, wta_layers={tc.wta_layers}; expected >= 1")
     for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight", "refine_fde_weight",
-                 "refine_sample_weight", "refine_jerk_weight"):
+                 "refine_sample_weight", "refine_jerk_weight", "wta_ce_weight"):
         if getattr(tc, name) < 0:
             raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 

@@ -87,6 +87,32 @@ def predict_vlstm(path, s: SampleSet):
                                for a in range(0, len(s), 4096)])
 
 
+def predict_wta(path, s: SampleSet) -> np.ndarray:
+    """The winner-takes-all MLP peer (wta.pt) on every sample -> [N, K, 25, 2] metres."""
+    import torch
+
+    from c2ftp.training.checkpoint import build_model, load
+    model, _ = build_model(load(path))
+    with torch.no_grad():
+        return np.concatenate([model(*(torch.from_numpy(x[a:a + 2048]) for x in (s.hist, s.nbrs, s.nbrs_mask)))[0]
+                               .numpy() for a in range(0, len(s), 2048)])
+
+
+def wta_runs(spec: str, s: SampleSet) -> dict | np.ndarray:
+    """--wta PATH[,PATH...] -> one checkpoint's trajectories, or {"seedN": trajectories} of
+    several (N: the training seed each checkpoint records; its position if two share one)."""
+    from c2ftp.extras import need_torch
+    need_torch("evaluate --wta")
+    from c2ftp.training.checkpoint import load
+    paths = [p for p in spec.split(",") if p]
+    if len(paths) == 1:
+        return predict_wta(paths[0], s)
+    seeds = [load(p).get("seed") for p in paths]
+    if None in seeds or len(set(seeds)) < len(seeds):
+        seeds = list(range(len(paths)))
+    return {f"seed{sd}": predict_wta(p, s) for sd, p in zip(seeds, paths)}
+
+
 def load_eval_samples(a) -> SampleSet:
     if a.data:
         return SampleSet.concat([SampleSet.load(p) for p in a.data])
@@ -153,9 +179,10 @@ def evaluate(a, show=True) -> dict:
         from c2ftp.metrics.kinematic_grid import choose_grid
         v = SampleSet.load(a.grid_val)
         grid = choose_grid(v.hist, v.fut, DEFAULT_SPEC.dt_s)
+    wta = wta_runs(a.wta, s) if getattr(a, "wta", None) else None
     refined, means = out["refined"], out["means"]
     rep = build_report(s.fut, refined, out["samples"], means, s.hist, a.steps, a.k, vlstm, note, grid=grid,
-                       coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon))
+                       coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon), wta=wta)
     rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)]}
     if getattr(a, "plot", None):

@@ -14,11 +14,13 @@ PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0
 
 def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k: int, vlstm=None,
                  vlstm_note: str | None = None, grid=None, dt_s: float = DEFAULT_SPEC.dt_s,
-                 coarse=None, labels=None) -> dict:
+                 coarse=None, labels=None, wta=None) -> dict:
     """fut [N,25,2]; refined, coarse_samples [N,K,25,2]; coarse_mean [N,25,2]; hist [N,16,2];
     grid: (GridSpec, selection table or None) of the kinematic-grid baseline; coarse: (gauss
     [N,6,25,5], mode probs [N,6]) for the mixture NLL; labels: (lat [N], lon [N]) for the
-    maneuver accuracy."""
+    maneuver accuracy; wta: the winner-takes-all MLP peer's trajectories [N,K,25,2], or a dict
+    {label: [N,K,25,2]} of several training seeds' checkpoints (models "wta_mlp", their mean,
+    and "wta_mlp_<label>" each; their spread under "wta_mlp_training_seeds")."""
     from c2ftp.metrics.kinematic_grid import GridSpec, kinematic_grid, miss_rate
     ade, fde = min_ade_fde(refined, fut)
     c_ade, c_fde = min_ade_fde(coarse_samples, fut)
@@ -45,9 +47,30 @@ def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k:
                    "c2ftp_coarse": float(jerk(coarse_samples).mean())}
     if coarse is not None and labels is not None:
         out["maneuver_accuracy"] = maneuver_accuracy(coarse[1], labels[0], labels[1])
+    if wta is not None:
+        add_wta(out, wta, fut)
     if vlstm_note:
         out["notes"] = {"vlstm": vlstm_note}
     return out
+
+
+def add_wta(report: dict, wta, fut) -> None:
+    """The WTA MLP peer's minADE / minFDE per horizon and miss rate into ``report`` (in place)."""
+    from c2ftp.metrics.kinematic_grid import miss_rate
+    runs = wta if isinstance(wta, dict) else {None: wta}
+    per = {}
+    for label, smp in runs.items():
+        ade, fde = min_ade_fde(smp, fut)
+        per[label] = {"minADE": ade, "minFDE": fde, "miss_rate_2m": miss_rate(smp, fut)}
+    vals = {met: np.array([p[met] for p in per.values()]) for met in ("minADE", "minFDE", "miss_rate_2m")}
+    report["models"]["wta_mlp"] = {"minADE": vals["minADE"].mean(0).tolist(), "minFDE": vals["minFDE"].mean(0).tolist()}
+    report["miss_rate_2m"]["wta_mlp"] = float(vals["miss_rate_2m"].mean())
+    if len(per) > 1:
+        for label, p in per.items():
+            report["models"][f"wta_mlp_{label}"] = {"minADE": p["minADE"], "minFDE": p["minFDE"]}
+            report["miss_rate_2m"][f"wta_mlp_{label}"] = p["miss_rate_2m"]
+        report["wta_mlp_training_seeds"] = {
+            "checkpoints": [str(k) for k in per], **{f"{met}_std": vals[met].std(0).tolist() for met in vals}}
 
 
 def markdown(report: dict) -> str:

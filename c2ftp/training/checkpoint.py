@@ -12,10 +12,11 @@ from c2ftp.io import atomic_write_bytes
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
 from c2ftp.modules.vlstm import VanillaLSTM
+from c2ftp.modules.wta import WtaMlp
 from c2ftp_runtime.featurize import FeatureSpec
 
 STAGE_FILES = {"coarse": "coarse.pt", "denoiser": "denoiser.pt", "joint": "joint.pt", "refine": "refine.pt",
-               "vlstm": "vlstm.pt"}
+               "vlstm": "vlstm.pt", "wta": "wta.pt"}
 
 
 def save(path: Path, payload: dict) -> None:
@@ -43,10 +44,19 @@ def build_model(ck: dict):
     elif kind == "vlstm":
         m = VanillaLSTM(preset.model.embed_dim, preset.model.enc_dim, spec.num_fut_steps,
                         preset.model.pos_scale_m)
+    elif kind == "wta":
+        m = build_wta(preset, spec)
     else:
-        raise ValueError(f"model_kind {kind!r}; expected coarse, denoiser or vlstm")
+        raise ValueError(f"model_kind {kind!r}; expected coarse, denoiser, vlstm or wta")
     m.load_state_dict(ck["state_dict"])
     return m.eval(), preset
+
+
+def build_wta(preset: Preset, spec: FeatureSpec) -> WtaMlp:
+    """The winner-takes-all MLP peer of a preset (sizes: its TrainConfig wta_* fields)."""
+    tc = preset.train
+    return WtaMlp(k=tc.wta_k, hidden=tc.wta_hidden, layers=tc.wta_layers, spec=spec,
+                  pos_scale_m=preset.model.pos_scale_m)
 
 
 # ModelConfig fields that belong to the refinement stage: a run's preset takes them from its

@@ -1,4 +1,4 @@
-"""``c2ftp train {coarse,denoiser,joint,vlstm}``."""
+"""``c2ftp train {coarse,denoiser,joint,refine,vlstm,wta}``."""
 from __future__ import annotations
 
 import json
@@ -19,7 +19,7 @@ from c2ftp_runtime.featurize import DEFAULT_SPEC
 from . import checkpoint
 from .loop import dist_info, fit
 from .objectives import (CoarseObjective, DenoiserObjective, JointObjective, RefineObjective, VlstmObjective,
-                         pick_mode, stratify_one_group, true_mode)
+                         WtaObjective, pick_mode, stratify_one_group, true_mode)
 
 VAL_MAX = 4000
 
@@ -154,6 +154,19 @@ def run_train(a) -> None:
             return tot / len(val)
         fit(stage="vlstm", objective=obj, model=model, model_kind="vlstm", validate=validate,
             epochs=epochs or tc.vlstm_epochs, lr=tc.vlstm_lr, payload=payload, **common)
+
+    elif a.stage == "wta":
+        model = checkpoint.build_wta(preset, DEFAULT_SPEC)
+        obj = WtaObjective(model, tc.wta_ce_weight)
+
+        def validate(m):  # minADE + minFDE at 5 s over the validation subset (metres)
+            tot = 0.0
+            for b in _chunks(val, 1024, device):
+                d = (m(b.hist, b.nbrs, b.nbrs_mask)[0] - b.fut[:, None]).norm(dim=-1)  # [B, K, T]
+                tot += float(d.mean(-1).min(-1).values.sum() + d[..., -1].min(-1).values.sum())
+            return tot / len(val)
+        fit(stage="wta", objective=obj, model=model, model_kind="wta", validate=validate,
+            epochs=epochs or tc.wta_epochs, lr=tc.wta_lr, payload=payload, **common)
     rank, world = dist_info()
     if world > 1:
         torch.distributed.destroy_process_group()

@@ -202,3 +202,31 @@ class RefineObjective(nn.Module):
         t = self.losses(self.denoiser.refine(samples, chi, tau), fut)
         return (t["min_ade"] + self.fde_weight * t["min_fde"] + self.sample_weight * t["mean_ade"]
                 + self.jerk_weight * t["jerk"])
+
+
+class WtaObjective(nn.Module):
+    """Winner-takes-all for the K-head MLP peer (c2ftp/modules/wta.py): per sample the head
+    with the least ADE (mean Euclidean distance over the 25 steps, metres) is the winner; the
+    loss is the winner's ADE (the other heads get no regression gradient) + ``ce_weight`` x
+    the cross-entropy of the logits with the winner's index as the target."""
+
+    def __init__(self, model, ce_weight: float = 1.0):
+        super().__init__()
+        self.model = model
+        self.ce_weight = ce_weight
+
+    @staticmethod
+    def winner(traj, fut):
+        """traj [B, K, T, 2], fut [B, T, 2] -> (per-head ADE [B, K], winner index [B])."""
+        ade = (traj - fut[:, None]).norm(dim=-1).mean(-1)
+        return ade, ade.detach().argmin(-1)
+
+    def terms(self, traj, logits, fut) -> dict:
+        ade, best = self.winner(traj, fut)
+        reg = ade.gather(1, best[:, None])[:, 0]  # [B]
+        return {"reg": reg.mean(), "ce": F.cross_entropy(logits, best), "winner": best, "reg_per_sample": reg}
+
+    def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
+        traj, logits = self.model(hist, nbrs, nbrs_mask)
+        t = self.terms(traj, logits, fut)
+        return t["reg"] + self.ce_weight * t["ce"]
