@@ -17,7 +17,7 @@ import numpy as np
 import torch
 
 from c2ftp.data.batches import Batch, load_split
-from c2ftp.modules.denoiser import basis_projection
+from c2ftp.modules.denoiser import basis_projection, flat_projection
 from c2ftp.training import checkpoint
 from c2ftp.training.objectives import RefineObjective, jerk
 
@@ -39,7 +39,7 @@ def table(run, refine, bases, taus, data, n, seed, kind="dct"):
             chi = den.context(v.hist, v.nbrs, v.nbrs_mask)
             keep = den.eps_proj
             for r in bases:
-                den.eps_proj = basis_projection(25, r, kind) if r else keep
+                den.eps_proj = flat_projection(basis_projection(25, r, kind)) if r else keep
                 for tau in taus:
                     t = obj.losses(den.refine(s, chi, tau), v.fut)
                     rows.append({"data": d, "variant": f"{kind} basis {r}" if r else "as trained", "tau": tau,

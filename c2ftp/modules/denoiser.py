@@ -121,6 +121,13 @@ def basis_projection(n: int, r: int, kind: str = "poly") -> torch.Tensor:
     return (q @ q.T).to(torch.float32)
 
 
+def flat_projection(proj: torch.Tensor) -> torch.Tensor:
+    """[T, T] projection along the steps -> the same projection of a flattened future
+    [.., T * 2] (step-major, axis-minor, as y.flatten(-2)), transposed for ``x @ it``: one
+    [50, 50] GEMM per call instead of B * K tiny ones."""
+    return torch.kron(proj, torch.eye(2, dtype=proj.dtype)).T.contiguous()
+
+
 def build_estimator(cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC) -> nn.Module:
     check_model_config(cfg)
     return MlpNoiseEstimator(cfg, spec) if cfg.eps_kind == "mlp" else NoiseEstimator(cfg, spec)
@@ -140,7 +147,7 @@ class Denoiser(nn.Module):
         # eps_basis > 0: every eps is projected onto the lowest DCT components (a buffer
         # rebuilt from the config, not saved: the same weights load with and without it)
         proj = basis_projection(spec.num_fut_steps, cfg.eps_basis, cfg.eps_basis_kind) if cfg.eps_basis else None
-        self.register_buffer("eps_proj", proj, persistent=False)
+        self.register_buffer("eps_proj", None if proj is None else flat_projection(proj), persistent=False)
         self.register_buffer("betas", torch.tensor(self.scheduler.betas, dtype=torch.float32), persistent=False)
         self.register_buffer("alpha_bars", torch.tensor(self.scheduler.alpha_bars, dtype=torch.float32),
                              persistent=False)
@@ -148,8 +155,8 @@ class Denoiser(nn.Module):
     def eps(self, y, chi, beta):
         """The single-step noise estimate the bundle's estimator graph computes: [B, K, T, 2]."""
         e = self.estimator(y, chi, beta)
-        if self.eps_proj is not None:
-            e = torch.matmul(self.eps_proj, e)  # [T, T] @ [B, K, T, 2]: along the steps
+        if self.eps_proj is not None:  # along the steps, each axis: [B, K, T*2] @ [T*2, T*2]
+            e = torch.matmul(e.flatten(-2), self.eps_proj).view(e.shape)
         return e
 
     def noise_loss(self, fut, chi, draws: int, generator=None):
