@@ -46,6 +46,21 @@ def _inspect(a):
     return inspect_cmd(a)
 
 
+def _replay(a):
+    from c2ftp.data.prepare import read_tracks
+    from c2ftp.replay import replay
+    from c2ftp_runtime import Predictor, default_bundle
+    from c2ftp_runtime.io import atomic_write_json
+    p = Predictor(a.bundle or default_bundle(), steps=a.steps, threads=a.threads, seed=a.seed)
+    rep = replay(read_tracks(a.source, a.paths, show_progress=not a.quiet), p, recording=a.recording,
+                 rate_hz=a.rate_hz, jitter_ms=a.jitter_ms, dropout=a.dropout, cadence_hz=a.cadence_hz,
+                 duration_s=a.duration_s or None, seed=a.seed, video=a.video, show=not a.quiet)
+    print(json.dumps({k: rep[k] for k in ("recording", "ticks", "tick_ms", "objects_per_tick", "rss_mb",
+                                          "status_counts", "accuracy_5s")}, indent=1))
+    if a.json:
+        atomic_write_json(Path(a.json), rep)
+
+
 def _demo(a):
     from c2ftp.demo import run_demo
     run_demo(a)
@@ -172,6 +187,25 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("bundle", nargs="?", default=None, help="bundle directory (default: the shipped one)")
     s.add_argument("--json", action="store_true")
     s.set_defaults(func=_inspect)
+
+    s = sub.add_parser("replay", help="a real recording played to a ScenePredictor at a tracker's rate, jitter "
+                       "and dropouts: tick latency, memory, accuracy, optional GIF")
+    s.add_argument("--source", required=True, choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
+    s.add_argument("paths", nargs="+", help="files or directories of the source")
+    s.add_argument("--recording", default=None, help="which recording (default: the one with the most rows)")
+    s.add_argument("--bundle", default=None, help="bundle directory (default: the shipped one)")
+    s.add_argument("--steps", type=positive_int, default=None, help="tau (default: the bundle's)")
+    s.add_argument("--threads", type=positive_int, default=1)
+    s.add_argument("--rate-hz", type=positive_float, default=10.0, help="object lists per second")
+    s.add_argument("--jitter-ms", type=float, default=0.0, help="uniform jitter of each list's time (+-ms)")
+    s.add_argument("--dropout", type=float, default=0.0, help="probability an object misses a list")
+    s.add_argument("--cadence-hz", type=positive_float, default=10.0, help="predictions per second")
+    s.add_argument("--duration-s", type=positive_float, default=60.0, help="seconds of the recording to play")
+    s.add_argument("--seed", type=nonneg_int, default=0)
+    s.add_argument("--json", default=None, help="write the report here")
+    s.add_argument("--video", default=None, help="write a GIF of the scene with the predictions here")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=_replay)
 
     s = sub.add_parser("demo", help="the shipped bundle on the shipped NGSIM sample")
     s.add_argument("--bundle", default=None)

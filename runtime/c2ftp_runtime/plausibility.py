@@ -14,8 +14,9 @@ Bounds, in the target frame at dt = 0.2 s (the bundle's feature spec):
   |dx| at most MAX_MEDIAN_ADJACENT_DX_M (a lane is ~3.7 m; 12 ft reads as 12): feet.
 Raw tracks (``check_tracks``): no vehicle faster than MAX_SPEED_MPS between its rows, and
 (where rows carry lane ids) the lane width implied by the lateral offsets in the targets'
-frames and the lane differences (median |x'| / |lane difference|) at most MAX_LANE_WIDTH_M.
-Real NGSIM and CommonRoad histories pass (tests run them on the shared data).
+frames and the lane differences (the lower quartile of |x'| / |lane difference| over the rows
+within LANE_CHECK_RANGE_M along travel and LANE_CHECK_MAX_LANES lanes aside) at most
+MAX_LANE_WIDTH_M. Real NGSIM, CommonRoad and MONA tracks pass (tests run them on the shared data).
 """
 from __future__ import annotations
 
@@ -31,6 +32,10 @@ MAX_NBR_DX_M = 40.0  # CommonRoad lane assignment puts real neighbours up to ~20
 MAX_MEDIAN_ADJACENT_DX_M = 8.0  # real batches of 64: at most 5.6 m (NGSIM), 4.3 m (CommonRoad)
 MIN_ADJACENT = 8
 MAX_LANE_WIDTH_M = 7.0
+# the lane-width check reads the rows within this far along the target's travel and lanes aside
+LANE_CHECK_RANGE_M = 60.0
+LANE_CHECK_MAX_LANES = 2
+LANE_WIDTH_QUANTILE = 0.25
 
 
 def _first(bad: np.ndarray) -> tuple[int, ...]:
@@ -115,11 +120,16 @@ def check_tracks(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarray, y_m: 
     o, f, la = origin_xy, forward_xy, target_lane
     # each target (origin o, lane la) against every row now: its lateral offset x' in the frame
     lx = (x_m[have][None, :] - o[:, :1]) * f[:, 1:] - (y_m[have][None, :] - o[:, 1:]) * f[:, :1]
+    ly = (x_m[have][None, :] - o[:, :1]) * f[:, :1] + (y_m[have][None, :] - o[:, 1:]) * f[:, 1:]
     dl = lane[have][None, :] - la[:, None]
-    use = (la[:, None] >= 0) & (dl != 0)
+    # rows near the target only (along travel, and at most two lanes aside): far rows of other
+    # roads number their lanes on their own (urban maps), and would make any width
+    use = (la[:, None] >= 0) & (dl != 0) & (np.abs(dl) <= LANE_CHECK_MAX_LANES) & (np.abs(ly) <= LANE_CHECK_RANGE_M)
     if use.sum() < 2:
         return
-    width = float(np.median(np.abs(lx[use]) / np.abs(dl[use])))
+    # the lower quartile: true neighbours cluster at the lane width; rows of another road whose
+    # lanes are numbered on their own (urban maps) only add wider values
+    width = float(np.percentile(np.abs(lx[use]) / np.abs(dl[use]), LANE_WIDTH_QUANTILE * 100))
     if width > MAX_LANE_WIDTH_M:
         raise InputError(f"tracks: the lateral offsets and the lane ids imply lanes {width:.1f} m wide; expected "
                          f"about 3.7 m (at most {MAX_LANE_WIDTH_M:.0f} m); likely cause: feet instead of metres "

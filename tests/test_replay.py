@@ -1,0 +1,36 @@
+"""`c2ftp replay` on the embedded real NGSIM sample: a tracker's lists with jitter and
+dropouts drive a ScenePredictor; the report counts every tick, scores the predictions
+against the recording 5 s later, and the GIF is written."""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+
+def test_replay_of_the_embedded_sample(tmp_path):
+    from c2ftp import assets
+    from c2ftp.replay import replay
+    from c2ftp_runtime import Predictor, default_bundle
+    t = assets.sample_tracks()
+    p = Predictor(default_bundle(), steps=3, threads=1)
+    rep = replay(t, p, rate_hz=10, jitter_ms=5, dropout=0.05, cadence_hz=2, duration_s=8.0, seed=1,
+                 video=tmp_path / "r.gif", show=False)
+    assert rep["ticks"] >= 10 and rep["tick_ms"]["p50"] > 0
+    assert sum(rep["status_counts"].values()) >= rep["ticks"]  # every present object has a status
+    full = rep["accuracy_5s"]["full"]
+    assert full["n"] > 0 and 0 < full["minADE"] < 3.0 and full["minADE"] <= full["minFDE"] + 1e-9
+    assert (tmp_path / "r.gif").stat().st_size > 10_000
+    json.dumps(rep)  # the report is plain JSON
+
+
+def test_replay_refuses_bad_rates():
+    from c2ftp import assets
+    from c2ftp.data.tracks import DataFormatError
+    from c2ftp.replay import replay
+    from c2ftp_runtime import Predictor, default_bundle
+    p = Predictor(default_bundle(), steps=3, threads=1)
+    with pytest.raises(DataFormatError, match="cadence_hz"):
+        replay(assets.sample_tracks(), p, rate_hz=5, cadence_hz=10, show=False)
+    with pytest.raises(DataFormatError, match="recording"):
+        replay(assets.sample_tracks(), p, recording="nope", show=False)
