@@ -111,16 +111,17 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
             if out.tracks is None:
                 continue
             fut_t = ts + np.arange(1, 26) * 0.2
+            xy = out.tracks.trajectories_xy  # [B, K, 25, 2], caller's frame
             for i, v in enumerate(out.tracks.vehicle_ids):
                 tv, xv, yv = truth[int(v)]
                 if tv[-1] < fut_t[-1] - 1e-6:
                     continue
                 gt = np.stack([np.interp(fut_t, tv, xv), np.interp(fut_t, tv, yv)], -1)
-                d = np.linalg.norm(out.tracks.trajectories_xy[i] - gt[None], axis=-1)  # [K, 25]
+                d = np.linalg.norm(xy[i] - gt[None], axis=-1)  # [K, 25]
                 errs[str(out.tracks.status[i])].append((float(d.mean(1).min()), float(d[:, -1].min())))
             if video is not None:
                 frames.append((ts, ids.copy(), x.copy(), y.copy(), out.tracks.vehicle_ids.copy(),
-                               out.tracks.trajectories_xy.astype(np.float32)))
+                               xy.astype(np.float32)))
     if not ticks:
         raise DataFormatError(f"recording {rec!r}: no prediction tick (shorter than one list?)")
     ms = np.array([r["ms"] for r in ticks])

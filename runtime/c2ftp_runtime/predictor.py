@@ -12,7 +12,7 @@ from .manifest import graph_path, load_manifest, schedule_from
 from .sampling import NOISES, PLACEMENTS, draw_samples, mixture_mean
 from .featurize import check_track_arrays
 from .frames import from_frame
-from .resample import TOO_SHORT, ResampleRule, resample_tracks
+from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
 from .session import Session, check_providers
 
@@ -261,7 +261,6 @@ class Predictor:
                              f"({float(np.max(arrays['t_s'])):.3f} s)")
         r = resample_tracks(arrays["vehicle_id"], arrays["t_s"], arrays["x_m"], arrays["y_m"], arrays.get("lane"),
                             arrays.get("heading_rad"), t_now, rule)
-        too_short = r.present_ids[r.status == TOO_SHORT]
         if r.vehicle_id.size == 0:
             t = arrays["t_s"].astype(np.float64)
             vid = arrays["vehicle_id"].astype(np.int64)
@@ -271,8 +270,15 @@ class Predictor:
             raise InputError(f"no vehicle present at t = {r.t_now:.3f} s has {rule.min_history_s:g} s of history "
                              f"(gaps of at most {rule.max_gap_s:g} s){typical}; expected t_s in seconds and "
                              f"tracks reaching back from the latest time")
-        lanes = None if lane is None else r.lane
-        heads = None if heading_rad is None else r.heading_rad
+        return self.predict_resampled(r, with_lanes=lane is not None, with_headings=heading_rad is not None, seed=seed)
+
+    def predict_resampled(self, r: Resampled, with_lanes: bool = True, with_headings: bool = True,
+                          seed: int | None = None) -> TrackPrediction:
+        """Predictions from tracks already on the grid (resample.resample_tracks; at least one
+        vehicle with enough history): what predict_tracks and ScenePredictor run."""
+        too_short = r.present_ids[r.status == TOO_SHORT]
+        lanes = r.lane if with_lanes else None
+        heads = r.heading_rad if with_headings else None
         ids, f = bk.featurize_scene(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, self.spec, heading_rad=heads)
         if self.plausibility:
             target_lane = None

@@ -217,8 +217,8 @@ class ScenePredictor:
         r = resample_tracks(vid, arr["t"], arr["x"], arr["y"], lane, heading, now, self.rule)
         tracks = None
         if np.any(r.status != TOO_SHORT):  # targets in ascending id order: target i draws from (seed, i)
-            tracks = self.predictor.predict_tracks(vid, arr["t"], arr["x"], arr["y"], lane, seed=seed,
-                                                   heading_rad=heading, t_now=now)
+            tracks = self.predictor.predict_resampled(r, with_lanes=lane is not None,
+                                                      with_headings=heading is not None, seed=seed)
         return ScenePrediction(t_s=now, ids=r.present_ids, status=r.status.astype(str), history_s=r.history_s,
                                tracks=tracks, events=events)
 
