@@ -64,8 +64,10 @@ def run_demo(a) -> None:
     p = Predictor(bundle, seed=0)
     tp = p.predict_tracks(tracks.vehicle_id[recent], tracks.t_s[recent], tracks.x_m[recent],
                           tracks.y_m[recent], tracks.lane[recent])
-    print(f"\npredict_tracks at t = {t_now:.1f} s: {tp.vehicle_ids.size} vehicles with a full "
-          f"history predicted, trajectories {list(tp.prediction.trajectories.shape)}")
+    full = int(np.sum(tp.status == "full"))
+    print(f"\npredict_tracks at t = {t_now:.1f} s: {tp.vehicle_ids.size} vehicles predicted ({full} with 3 s of "
+          f"history, {tp.vehicle_ids.size - full} shorter), {tp.too_short_ids.size} too short; trajectories "
+          f"{list(tp.prediction.trajectories.shape)}")
     with atomic_dir(Path(a.out)) as tmp:
         atomic_write_json(tmp / "demo.json", {"metrics_test_vehicles": rep, "latency_ms_p50": lat,
                                               "paper_ms": PAPER_MS, "bundle": str(bundle)})
