@@ -157,7 +157,10 @@ def main(argv=None) -> int:
     targets = [int(t) for t in a.targets.split(",")]
     bundles = {"bundle": a.bundle} | ({"baseline": a.baseline} if a.baseline else {})
     lat = latency(bundles, taus, targets, a.calls, (s0.hist, s0.nbrs, s0.nbrs_mask)) if a.calls else []
-    atomic_write_json(Path(a.json), {"bundle": a.bundle, "baseline": a.baseline, "accuracy": acc, "latency": lat})
+    from c2ftp_runtime.manifest import load_manifest
+    sha = {r: g["sha256"] for r, g in load_manifest(a.bundle).graphs.items()}
+    atomic_write_json(Path(a.json), {"bundle": a.bundle, "graphs_sha256": sha, "baseline": a.baseline,
+                                     "accuracy": acc, "latency": lat})
     md = markdown(acc, lat)
     print(md)
     if a.markdown:

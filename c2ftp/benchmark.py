@@ -15,6 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
+from c2ftp.evaluation.cli import CHECKPOINT_NOISE, CHECKPOINT_PLACEMENT
+
 PAPER_MS = {3: 186, 10: 269, 15: 288}
 TAUS = (3, 10, 15)
 BATCHES = (1, 8, 32, 64)
@@ -71,8 +73,8 @@ class TorchPredictor:
 
     ``all_cells=True`` feeds all 39 grid cells as slots: what a format 1.0 graph computed."""
 
-    def __init__(self, run_dir, steps: int, k: int, all_cells: bool = False, placement: str = "by_probability",
-                 noise: str = "latin_hypercube"):
+    def __init__(self, run_dir, steps: int, k: int, all_cells: bool = False, placement: str = CHECKPOINT_PLACEMENT,
+                 noise: str = CHECKPOINT_NOISE):
         import torch
 
         from c2ftp.training.checkpoint import load_run

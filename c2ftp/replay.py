@@ -111,7 +111,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
             if out.tracks is None:
                 continue
             fut_t = ts + np.arange(1, 26) * 0.2
-            xy = out.tracks.trajectories_xy  # [B, K, 25, 2], caller's frame
+            xy = out.tracks.trajectories_xy  # [B, K, 25, 2], caller's frame (computed once)
             for i, v in enumerate(out.tracks.vehicle_ids):
                 tv, xv, yv = truth[int(v)]
                 if tv[-1] < fut_t[-1] - 1e-6:

@@ -7,7 +7,7 @@ Set C2FTP_NATIVE_REQUIRED=1 to make a failed build an error instead (`make nativ
 The module records the sha256 of the sources it was compiled from (_native.sources_sha256();
 c2ftp_runtime.backends.native_stale() compares it with the sources on disk).
 """
-import hashlib
+import importlib.util
 import os
 from pathlib import Path
 
@@ -19,16 +19,14 @@ try:
 except ImportError:  # the build requirement normally provides it
     include = ["c2ftp_runtime/native"]
 
-NATIVE = Path(__file__).resolve().parent / "c2ftp_runtime" / "native"
-
-
-def sources_sha256(native_dir: Path) -> str:
-    """sha256 over the sorted *.cpp and *.hpp (name, NUL, bytes, NUL each); the same
-    function as c2ftp_runtime.backends.sources_sha256."""
-    h = hashlib.sha256()
-    for p in sorted([*native_dir.glob("*.cpp"), *native_dir.glob("*.hpp")], key=lambda p: p.name):
-        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
-    return h.hexdigest()
+HERE = Path(__file__).resolve().parent
+NATIVE = HERE / "c2ftp_runtime" / "native"
+# the runtime's own hash function (c2ftp_runtime/_sources.py, stdlib only), loaded by path:
+# the package itself is not importable while it is being built
+_spec = importlib.util.spec_from_file_location("_c2ftp_sources", HERE / "c2ftp_runtime" / "_sources.py")
+_mod = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(_mod)
+sources_sha256 = _mod.sources_sha256
 
 
 ext = Extension(

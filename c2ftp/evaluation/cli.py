@@ -185,6 +185,11 @@ def evaluate(a, show=True) -> dict:
                        coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon), wta=wta)
     rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)]}
+    if a.bundle:  # which graphs the numbers are of
+        from c2ftp_runtime.manifest import load_manifest
+        m = load_manifest(a.bundle)
+        rep["evaluated"]["bundle"] = {"dir": str(a.bundle), "format_version": m.format_version,
+                                      "graphs_sha256": {r: g["sha256"] for r, g in m.graphs.items()}}
     if getattr(a, "plot", None):
         idx = pick_cases(s.fut)
         case_study(a.plot, s.hist[idx], s.fut[idx], refined[idx], means[idx],

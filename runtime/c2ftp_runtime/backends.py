@@ -8,12 +8,12 @@ The built core records the sha256 of the C++ sources it was compiled from;
 """
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
 import numpy as np
 
+from . import _sources
 from . import featurize as _np_feat
 from . import frames as _frames
 from . import philox as _np_philox
@@ -40,15 +40,9 @@ REBUILD = "rebuild it: `make native` (or `pip install -e runtime/ --no-build-iso
 
 
 def sources_sha256(native_dir: Path = NATIVE_SOURCES) -> str | None:
-    """sha256 over the sorted native/*.cpp and *.hpp (name, NUL, bytes, NUL each; the same
-    function as runtime/setup.py's), None when the sources are not on disk."""
-    files = sorted([*native_dir.glob("*.cpp"), *native_dir.glob("*.hpp")], key=lambda p: p.name)
-    if not files:
-        return None
-    h = hashlib.sha256()
-    for p in files:
-        h.update(p.name.encode() + b"\0" + p.read_bytes() + b"\0")
-    return h.hexdigest()
+    """sha256 of the C++ sources on disk (_sources.py, the function setup.py compiles in),
+    None when they are not on disk."""
+    return _sources.sources_sha256(native_dir)
 
 
 def built_sha256() -> str | None:

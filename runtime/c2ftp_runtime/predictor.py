@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -83,9 +84,10 @@ class TrackPrediction:
         x, y = from_frame(o[..., 0], o[..., 1], f[..., 0], f[..., 1], pts[..., 0], pts[..., 1])
         return np.stack([x, y], axis=-1)
 
-    @property
+    @cached_property
     def trajectories_xy(self) -> np.ndarray:
-        """[B, K, 25, 2] float64, m: the refined trajectories in the caller's frame."""
+        """[B, K, 25, 2] float64, m: the refined trajectories in the caller's frame (computed
+        once, on first use)."""
         return self.to_caller(self.prediction.trajectories)
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from .errors import InputError
 from .plausibility import MAX_SPEED_MPS
 from .predictor import Predictor, TrackPrediction
-from .resample import FULL, SHORT, TOO_SHORT
+from .resample import FULL, SHORT, TOO_SHORT, resample_tracks
 
 _EPS_S = 1e-9
 
@@ -213,7 +213,6 @@ class ScenePredictor:
         vid = np.concatenate(ids)
         heading = arr["heading"] if np.any(~np.isnan(arr["heading"])) else None
         lane = arr["lane"] if np.any(arr["lane"] >= 0) else None
-        from .resample import resample_tracks
         r = resample_tracks(vid, arr["t"], arr["x"], arr["y"], lane, heading, now, self.rule)
         tracks = None
         if np.any(r.status != TOO_SHORT):  # targets in ascending id order: target i draws from (seed, i)

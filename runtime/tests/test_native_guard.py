@@ -44,7 +44,7 @@ def test_sources_hash_covers_every_cpp_and_hpp_by_name_and_content(tmp_path):
 
 
 def test_setup_py_and_runtime_hash_the_sources_alike():
-    """runtime/setup.py's copy of the hash (it cannot import the package) gives the same."""
+    """runtime/setup.py compiles in the hash of the same function (loaded by path)."""
     from pathlib import Path
     setup_py = Path(backends.__file__).resolve().parents[1] / "setup.py"
     if not setup_py.is_file():
