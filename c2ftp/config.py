@@ -131,6 +131,22 @@ class TrainConfig:
     wta_hidden: int = 512
     wta_layers: int = 3
     wta_ce_weight: float = 1.0
+    # augmentation of every stage's training batches (c2ftp/data/augment.py): the share of
+    # samples mirrored (x -> -x, lanes and lateral labels left <-> right), the half-range r of
+    # the speed factor (y x U[1 - r, 1 + r]) and the share of histories (targets and each
+    # neighbour) cut to 0.4 .. 2.8 s and filled by the runtime's short-history rule
+    aug_mirror_p: float = 0.0
+    aug_speed_range: float = 0.0
+    aug_truncate_p: float = 0.0
+    # the lateral maneuver head's cross-entropy (coarse and joint stages): focal weighting
+    # (1 - p_true)^gamma (0: plain) and class weights (training-split frequency)^-balance
+    # (0: none, 1: inverse frequency), normalised to a mean weight of 1 over the samples
+    lat_focal_gamma: float = 0.0
+    lat_balance: float = 0.0
+    # the joint stage's samples: "true_mode" (all K from the labelled mode's Gaussian, the
+    # paper's) or "by_probability" (the runtime's placement over the predicted modes,
+    # c2ftp_runtime.sampling.sample_modes; min-of-K then trains what the runtime samples)
+    joint_placement: str = "true_mode"
     lr_schedule: str = "step"  # "step" (lr_decay every lr_decay_every epochs) or "cosine"
     lr_decay_every: int = 10  # epochs
     lr_decay: float = 0.5
@@ -177,6 +193,7 @@ ESTIMATOR_KINDS = ("transformer", "mlp")
 
 
 LR_SCHEDULES = ("step", "cosine")
+JOINT_PLACEMENTS = ("true_mode", "by_probability")
 
 
 def check_train_config(tc: TrainConfig) -> None:
@@ -188,6 +205,13 @@ def check_train_config(tc: TrainConfig) -> None:
         raise ConfigError(f"early_stop_patience={tc.early_stop_patience}; expected >= 0 (0: off)")
     if tc.refine_placement not in REFINE_PLACEMENTS:
         raise ConfigError(f"refine_placement={tc.refine_placement!r}; expected one of {REFINE_PLACEMENTS}")
+    if tc.joint_placement not in JOINT_PLACEMENTS:
+        raise ConfigError(f"joint_placement={tc.joint_placement!r}; expected one of {JOINT_PLACEMENTS}")
+    for name in ("aug_mirror_p", "aug_truncate_p"):
+        if not 0.0 <= getattr(tc, name) <= 1.0:
+            raise ConfigError(f"{name}={getattr(tc, name)}; expected a probability in [0, 1]")
+    if not 0.0 <= tc.aug_speed_range < 1.0:
+        raise ConfigError(f"aug_speed_range={tc.aug_speed_range}; expected 0 <= r < 1")
     if tc.refine_noise not in JOINT_NOISES:
         raise ConfigError(f"refine_noise={tc.refine_noise!r}; expected one of {JOINT_NOISES}")
     if not tc.refine_taus or any(t < 1 for t in tc.refine_taus):
@@ -195,7 +219,7 @@ def check_train_config(tc: TrainConfig) -> None:
     if min(tc.wta_k, tc.wta_hidden, tc.wta_layers) < 1:
         raise ConfigError(f"wta_k={tc.wta_k}, wta_hidden={tc.wta_hidden}, wta_layers={tc.wta_layers}; expected >= 1")
     for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight", "refine_fde_weight",
-                 "refine_sample_weight", "refine_jerk_weight", "wta_ce_weight"):
+                 "refine_sample_weight", "refine_jerk_weight", "wta_ce_weight", "lat_focal_gamma", "lat_balance"):
         if getattr(tc, name) < 0:
             raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 

@@ -125,7 +125,13 @@ def test_early_stopping_stops_after_patience_epochs_without_improvement(tmp_path
                                                ("early_stop_patience", -1, ">= 0"),
                                                ("coarse_mse_weight", -0.5, ">= 0"),
                                                ("joint_mse_weight", -0.1, ">= 0"),
-                                               ("joint_coarse_weight", -1.0, ">= 0")])
+                                               ("joint_coarse_weight", -1.0, ">= 0"),
+                                               ("joint_placement", "top_mode", "expected one of"),
+                                               ("aug_mirror_p", 1.5, "probability"),
+                                               ("aug_truncate_p", -0.1, "probability"),
+                                               ("aug_speed_range", 1.0, "0 <= r < 1"),
+                                               ("lat_focal_gamma", -2.0, ">= 0"),
+                                               ("lat_balance", -1.0, ">= 0")])
 def test_train_config_checks_name_the_bad_value(field, value, match):
     check_train_config(TrainConfig())
     with pytest.raises(ConfigError, match=match) as e:
@@ -185,3 +191,30 @@ def test_report_mixture_rmse_is_zero_when_the_modes_average_to_the_truth():
     assert ok["coarse_mixture_rmse_at_most_cv_every_horizon"] and ok["c2ftp_below_coarse_every_horizon"]
     rep["models"]["c2ftp"]["minADE"][0] = 1.0  # worse than the coarse samples at 1 s only
     assert not summary_ok(rep)["c2ftp_below_coarse_every_horizon"]
+
+
+def test_joint_by_probability_samples_the_runtimes_modes_and_trains_them():
+    """placement "by_probability": each of the K samples comes from the mode the runtime
+    would draw it from (sample_modes on the predicted probabilities), and the min-of-K loss
+    reaches the Gaussians it sampled (gradients on their means)."""
+    from c2ftp.config import EDGE
+    from c2ftp.modules.coarse import CoarseModule
+    from c2ftp.modules.denoiser import Denoiser
+    from c2ftp.training.objectives import JointObjective
+    from c2ftp_runtime.sampling import sample_modes
+    torch.manual_seed(0)
+    coarse, den = CoarseModule(EDGE.model), Denoiser(EDGE.model)
+    obj = JointObjective(coarse, den, k=20, steps=2, noise="latin_hypercube", placement="by_probability")
+    b = 3
+    mu = torch.zeros(b, 6, 25, 5)
+    mu[..., 0] = torch.arange(6.0)[None, :, None] * 10.0  # mode m's mean at x = 10 m
+    mu[..., 2:4] = 1e-3
+    gauss = mu.clone().requires_grad_(True)
+    probs = torch.tensor([[0.7, 0.3, 0, 0, 0, 0], [0.1, 0, 0, 0, 0.9, 0], [0, 0, 0.5, 0, 0, 0.5]])
+    x = obj.runtime_samples(gauss, probs)
+    want = sample_modes(probs.numpy(), 20, "by_probability")
+    np.testing.assert_allclose(x[..., 0, 0].detach().numpy(), 10.0 * want, atol=0.01)
+    x[:, 0].sum().backward()
+    assert gauss.grad[np.arange(b), want[:, 0], :, 0].abs().min() > 0  # sample 0's own mode
+    with pytest.raises(ValueError, match="placement"):
+        JointObjective(coarse, den, 20, 2, placement="top_mode")

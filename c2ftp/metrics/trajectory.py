@@ -85,4 +85,21 @@ def maneuver_accuracy(probs, lat, lon, num_lon: int = 2) -> dict:
     for name, i in (("keep", 0), ("left", 1), ("right", 2)):  # recall per lateral class
         sel = lat == i
         out[f"lat_recall_{name}"] = float(np.mean(lat_hat[sel] == i)) if sel.any() else None
+    out["mode_ece"] = calibration_error(probs, lat * num_lon + lon)
     return out
+
+
+def calibration_error(probs, label, bins: int = 10) -> float:
+    """Expected calibration error of the most probable class (top-label ECE): the samples
+    binned by their top probability into ``bins`` equal-width bins of [0, 1], and
+    sum_b (n_b / N) |accuracy_b - mean confidence_b|. probs [N, C], label [N] int."""
+    p = np.asarray(probs, np.float64)
+    label = np.asarray(label)
+    conf, hat = p.max(axis=1), p.argmax(axis=1)
+    which = np.minimum((conf * bins).astype(np.int64), bins - 1)
+    err = 0.0
+    for b in range(bins):
+        sel = which == b
+        if sel.any():
+            err += sel.mean() * abs(float(np.mean(hat[sel] == label[sel])) - float(conf[sel].mean()))
+    return float(err)

@@ -10,6 +10,7 @@ import torch
 
 from c2ftp.config import (ConfigError, check_model_config, check_train_config, get_preset, parse_model_overrides, parse_train_overrides,
                           with_overrides)
+from c2ftp.data.augment import Augment
 from c2ftp.data.batches import Batch, load_split
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
@@ -18,7 +19,7 @@ from c2ftp_runtime.featurize import DEFAULT_SPEC
 
 from . import checkpoint
 from .loop import dist_info, fit
-from .objectives import (CoarseObjective, DenoiserObjective, JointObjective, RefineObjective, VlstmObjective,
+from .objectives import (CoarseObjective, LateralWeighting, DenoiserObjective, JointObjective, RefineObjective, VlstmObjective,
                          WtaObjective, pick_mode, stratify_one_group, true_mode)
 
 VAL_MAX = 4000
@@ -72,12 +73,14 @@ def run_train(a) -> None:
                   decay_every=tc.lr_decay_every, decay=tc.lr_decay, grad_clip=tc.grad_clip,
                   weight_decay=tc.weight_decay, run_dir=run_dir, seed=a.seed, device=device,
                   resume=a.resume, quiet=a.quiet, lr_schedule=tc.lr_schedule,
-                  patience=tc.early_stop_patience)
+                  patience=tc.early_stop_patience,
+                  augment=Augment(tc.aug_mirror_p, tc.aug_speed_range, tc.aug_truncate_p))
+    lat_w = LateralWeighting.from_frequencies(tc.lat_focal_gamma, train_set.lat, mc.num_lat, tc.lat_balance)
     epochs = a.epochs
 
     if a.stage == "coarse":
         model = CoarseModule(mc, DEFAULT_SPEC)
-        obj = CoarseObjective(model, tc.coarse_mse_weight)
+        obj = CoarseObjective(model, tc.coarse_mse_weight, lat_w)
 
         def validate(m):
             from c2ftp.losses.gaussian import bivariate_nll
@@ -116,7 +119,7 @@ def run_train(a) -> None:
         denoiser, _ = checkpoint.build_model(checkpoint.load(init / "denoiser.pt"))
         denoiser.to(device).eval()
         obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps, tc.joint_coarse_weight,
-                             tc.joint_mse_weight, tc.joint_noise)
+                             tc.joint_mse_weight, tc.joint_noise, tc.joint_placement, lat_w)
         gen = torch.Generator().manual_seed(4321)
         vsub = val.index(slice(0, 1000))
         z_val = torch.randn(len(vsub), tc.joint_k, 1, 2, generator=gen)

@@ -83,7 +83,7 @@ def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, 
         decay_every: int, decay: float, grad_clip: float, weight_decay: float, run_dir: Path,
         payload: dict, seed: int, device, resume: bool, quiet: bool = False,
         on_epoch_start=None, select_from_epoch: int = 0, lr_schedule: str = "step",
-        patience: int = 0):
+        patience: int = 0, augment=None):
     """Train ``model`` (the module saved) by minimising ``objective`` (which wraps it).
 
     ``validate(model) -> float`` (lower is better). Checkpoints: RUN_DIR/<stage>.pt (best)
@@ -128,12 +128,16 @@ def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, 
         if samples_per_epoch and samples_per_epoch < n:
             perm = perm[:samples_per_epoch]
         perm = perm[rank::world]
+        aug_rng = np.random.default_rng([seed, epoch, rank])
         steps = max(1, len(perm) // batch_size)
         objective.train()
         losses = []
         with progress(total=steps, desc=f"{stage} {epoch + 1}/{epochs}", disable=quiet or rank) as bar:
             for i in range(steps):
-                b = train.index(torch.from_numpy(perm[i * batch_size:(i + 1) * batch_size])).to(device)
+                b = train.index(torch.from_numpy(perm[i * batch_size:(i + 1) * batch_size]))
+                if augment is not None:
+                    b = augment(b, aug_rng)
+                b = b.to(device)
                 loss = wrapped(*b.tensors())
                 opt.zero_grad(set_to_none=True)
                 loss.backward()

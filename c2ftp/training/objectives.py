@@ -1,6 +1,7 @@
 """Per-stage training objectives as modules whose forward returns the loss (DDP-friendly)."""
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
@@ -30,9 +31,43 @@ def stratify_one_group(z):
     return q[z.argsort(dim=1).argsort(dim=1)]
 
 
-def maneuver_ce(p_lat, p_lon, lat, lon):
+class LateralWeighting(nn.Module):
+    """How the lateral head's cross-entropy weighs samples: focal (1 - p_true)^gamma and
+    per-class weights (e.g. inverse training frequency), the weights normalised so that their
+    mean over the batch is 1 (the loss keeps its scale). gamma 0 and no class weights: plain."""
+
+    def __init__(self, gamma: float = 0.0, class_weight=None):
+        super().__init__()
+        self.gamma = float(gamma)
+        w = None if class_weight is None else torch.as_tensor(class_weight, dtype=torch.float32)
+        self.register_buffer("class_weight", w, persistent=False)
+
+    @staticmethod
+    def from_frequencies(gamma: float, lat_labels, num_lat: int, balance: float) -> "LateralWeighting":
+        """class weight (frequency of the class among ``lat_labels``)^-balance (0: none)."""
+        if not balance:
+            return LateralWeighting(gamma)
+        freq = np.bincount(np.asarray(lat_labels), minlength=num_lat) / max(1, len(lat_labels))
+        return LateralWeighting(gamma, np.maximum(freq, 1e-6) ** -balance)
+
+    def forward(self, p_lat, lat):
+        logp = torch.log(p_lat.gather(1, lat[:, None])[:, 0] + 1e-9)
+        w = torch.ones_like(logp)
+        if self.gamma:
+            w = w * (1.0 - logp.exp()).clamp_min(0.0) ** self.gamma
+        if self.class_weight is not None:
+            w = w * self.class_weight[lat]
+        if self.gamma or self.class_weight is not None:
+            w = w / w.mean().clamp_min(1e-9).detach()
+        return -(w * logp).mean()
+
+
+PLAIN = LateralWeighting()
+
+
+def maneuver_ce(p_lat, p_lon, lat, lon, lat_weighting: LateralWeighting = PLAIN):
     eps = 1e-9
-    return F.nll_loss(torch.log(p_lat + eps), lat) + F.nll_loss(torch.log(p_lon + eps), lon)
+    return lat_weighting(p_lat, lat) + F.nll_loss(torch.log(p_lon + eps), lon)
 
 
 def coarse_point_terms(coarse: CoarseModule, gauss, p_lat, p_lon, fut, lat, lon, mse_weight: float):
@@ -50,11 +85,12 @@ class CoarseObjective(nn.Module):
     """MSE of the true mode's mean (warm-up), then its NLL (+ ``mse_weight`` x the mixture
     mean's squared error in m^2), plus maneuver cross-entropy."""
 
-    def __init__(self, coarse: CoarseModule, mse_weight: float = 0.0):
+    def __init__(self, coarse: CoarseModule, mse_weight: float = 0.0, lat_weighting: LateralWeighting = PLAIN):
         super().__init__()
         self.coarse = coarse
         self.use_mse = True
         self.mse_weight = float(mse_weight)
+        self.lat_weighting = lat_weighting
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
@@ -63,7 +99,7 @@ class CoarseObjective(nn.Module):
             main = ((g[..., :2] - fut) ** 2).sum(-1).mean()
         else:
             main = coarse_point_terms(self.coarse, gauss, p_lat, p_lon, fut, lat, lon, self.mse_weight)
-        return main + maneuver_ce(p_lat, p_lon, lat, lon)
+        return main + maneuver_ce(p_lat, p_lon, lat, lon, self.lat_weighting)
 
 
 class DenoiserObjective(nn.Module):
@@ -86,10 +122,14 @@ class JointObjective(nn.Module):
     the sigmas towards calibration, which costs min-of-K (docs/RESULTS.md, "Training recipe")."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
-                 coarse_weight: float = 0.0, mse_weight: float = 0.0, noise: str = "independent"):
+                 coarse_weight: float = 0.0, mse_weight: float = 0.0, noise: str = "independent",
+                 placement: str = "true_mode", lat_weighting: LateralWeighting = PLAIN):
         super().__init__()
         if noise not in NOISES:
             raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
+        if placement not in ("true_mode", "by_probability"):
+            raise ValueError(f"placement {placement!r}; expected 'true_mode' or 'by_probability'")
+        self.placement, self.lat_weighting = placement, lat_weighting
         self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
         self.coarse_weight = float(coarse_weight)
         self.mse_weight = float(mse_weight)
@@ -118,11 +158,35 @@ class JointObjective(nn.Module):
             chi = self.denoiser.context(hist, nbrs, nbrs_mask)
         return self.denoiser.refine(sample_bivariate(g, z), chi, self.steps), p_lat, p_lon
 
+    def runtime_samples(self, gauss, probs):
+        """The K samples as the runtime places them (by predicted probability, Latin
+        hypercube within each mode's group), differentiable in gauss: [B, K, T, 2]."""
+        from c2ftp_runtime.sampling import latin_hypercube, sample_modes
+        b, _, tf, _ = gauss.shape
+        modes = sample_modes(probs.detach().cpu().numpy(), self.k, "by_probability")  # [B, K]
+        z = torch.randn(b, self.k, 2)
+        if self.noise == "latin_hypercube":
+            z = torch.from_numpy(latin_hypercube(z.numpy(), modes))
+        g = gauss[torch.arange(b)[:, None], torch.from_numpy(modes).to(gauss.device)]  # [B, K, T, 5]
+        z = z.to(gauss.device)[:, :, None, :]
+        mx, my, sx, sy, rho = g.unbind(-1)
+        x = mx + sx * z[..., 0]
+        y = my + sy * (rho * z[..., 0] + torch.sqrt((1.0 - rho * rho).clamp_min(0.0)) * z[..., 1])
+        return torch.stack([x, y], dim=-1)
+
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         mode = true_mode(lat, lon, self.coarse.cfg.num_lon)
         gauss = []
-        pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss)
-        loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon)
+        if self.placement == "by_probability":
+            g, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
+            gauss.append(g)
+            samples = self.runtime_samples(g, CoarseModule.mode_probs(p_lat, p_lon))
+            with torch.no_grad():
+                chi = self.denoiser.context(hist, nbrs, nbrs_mask)
+            pred = self.denoiser.refine(samples, chi, self.steps)
+        else:
+            pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss)
+        loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon, self.lat_weighting)
         if self.coarse_weight:
             loss = loss + self.coarse_weight * bivariate_nll(pick_mode(gauss[0], mode), fut)
         if self.mse_weight:
