@@ -52,9 +52,13 @@ def _replay(a):
     from c2ftp_runtime import Predictor, default_bundle
     from c2ftp_runtime.io import atomic_write_json
     p = Predictor(a.bundle or default_bundle(), steps=a.steps, threads=a.threads, seed=a.seed)
+    road = None
+    if a.source == "commonroad" and a.video:
+        from c2ftp.data.commonroad import lane_bounds
+        road = lambda rec: lane_bounds(a.paths, rec)  # noqa: E731  (the map of the replayed scene)
     rep = replay(read_tracks(a.source, a.paths, show_progress=not a.quiet), p, recording=a.recording,
                  rate_hz=a.rate_hz, jitter_ms=a.jitter_ms, dropout=a.dropout, cadence_hz=a.cadence_hz,
-                 duration_s=a.duration_s or None, seed=a.seed, video=a.video, show=not a.quiet)
+                 duration_s=a.duration_s or None, seed=a.seed, video=a.video, show=not a.quiet, road=road)
     print(json.dumps({k: rep[k] for k in ("recording", "ticks", "tick_ms", "objects_per_tick", "rss_mb",
                                           "status_counts", "accuracy_5s")}, indent=1))
     if a.json:

@@ -30,6 +30,14 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
 
 
+def _per_minute(ticks) -> list[float]:
+    """Median RSS (MB) of the ticks in each minute of recording time, in order."""
+    t0 = ticks[0]["t_s"]
+    minute = np.array([int((r["t_s"] - t0) // 60) for r in ticks])
+    rss = np.array([r["rss_mb"] for r in ticks])
+    return [float(np.median(rss[minute == m])) for m in np.unique(minute)]
+
+
 def _lists(t: TrackTable, rate_hz: float, jitter_s: float, dropout: float, duration_s: float | None, rng):
     """Yield (t_s, ids, x, y, lane, heading) object lists of one recording."""
     vids = np.unique(t.vehicle_id)
@@ -65,7 +73,7 @@ def _lists(t: TrackTable, rate_hz: float, jitter_s: float, dropout: float, durat
 def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz: float = 10.0,
            jitter_ms: float = 0.0, dropout: float = 0.0, cadence_hz: float = 10.0,
            duration_s: float | None = 60.0, seed: int = 0, video: Path | None = None,
-           show: bool = True) -> dict:
+           show: bool = True, road=None) -> dict:
     from c2ftp.progress import progress
     from c2ftp_runtime import ScenePredictor
     if rate_hz <= 0 or cadence_hz <= 0 or cadence_hz > rate_hz:
@@ -130,20 +138,22 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
                                             "max": float(ms.max())},
            "objects_per_tick": {"mean": float(np.mean([r["objects"] for r in ticks])),
                                 "max": int(max(r["objects"] for r in ticks))},
-           "rss_mb": {"start": rss0, "end": ticks[-1]["rss_mb"], "max": float(max(r["rss_mb"] for r in ticks))},
+           "rss_mb": {"start": rss0, "end": ticks[-1]["rss_mb"], "max": float(max(r["rss_mb"] for r in ticks)),
+                      "median_per_minute": _per_minute(ticks)},
            "status_counts": statuses, "threads": getattr(predictor, "threads", None),
            "accuracy_5s": {s_: ({"n": len(e), "minADE": float(np.mean([a for a, _ in e])),
                                  "minFDE": float(np.mean([b for _, b in e]))} if e else {"n": 0})
                            for s_, e in errs.items()}}
     if video is not None and frames:
-        write_video(Path(video), t, frames)
+        write_video(Path(video), t, frames, road=road(rec) if callable(road) else road)
         rep["video"] = str(video)
     return rep
 
 
-def write_video(path: Path, t: TrackTable, frames, max_frames: int = 150, fps: int = 10) -> None:
-    """GIF (written atomically): the recording's tracks as the road, the vehicles now, their
-    predicted samples."""
+def write_video(path: Path, t: TrackTable, frames, max_frames: int = 150, fps: int = 10, road=None) -> None:
+    """GIF (written atomically): the map (``road``: polylines [P, 2] of lane bounds, e.g.
+    c2ftp.data.commonroad.lane_bounds; else the recording's tracks stand for the road), the
+    vehicles now, their predicted samples."""
     import tempfile
 
     import matplotlib
@@ -154,7 +164,13 @@ def write_video(path: Path, t: TrackTable, frames, max_frames: int = 150, fps: i
     from c2ftp_runtime.io import atomic_write_bytes
     frames = frames[:: max(1, len(frames) // max_frames)]
     fig, ax = plt.subplots(figsize=(8, 6))
-    ax.scatter(t.x_m, t.y_m, s=0.2, c="0.85", zorder=0)
+    if road:
+        for line in road:
+            ax.plot(line[:, 0], line[:, 1], lw=0.6, color="0.6", zorder=0)
+        ax.set_xlim(np.min(t.x_m) - 5, np.max(t.x_m) + 5)
+        ax.set_ylim(np.min(t.y_m) - 5, np.max(t.y_m) + 5)
+    else:
+        ax.scatter(t.x_m, t.y_m, s=0.2, c="0.85", zorder=0)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")

@@ -34,3 +34,22 @@ def test_replay_refuses_bad_rates():
         replay(assets.sample_tracks(), p, rate_hz=5, cadence_hz=10, show=False)
     with pytest.raises(DataFormatError, match="recording"):
         replay(assets.sample_tracks(), p, recording="nope", show=False)
+
+
+def test_lane_bounds_of_a_real_commonroad_scene_frame_its_vehicles():
+    """The replay's map: every lanelet's two bounds of the named scene, and the scene's
+    vehicles lie between the outermost bounds (the same coordinates)."""
+    import numpy as np
+
+    from c2ftp.data.commonroad import lane_bounds, read_commonroad
+    from tests.conftest import COMMONROAD_DIR, need
+    f = sorted(need(COMMONROAD_DIR).glob("*.xml"))[0]
+    t = read_commonroad(f)
+    rec = str(t.recording[0])
+    bounds = lane_bounds([COMMONROAD_DIR], rec)
+    assert len(bounds) >= 4 and len(bounds) % 2 == 0 and all(b.shape[1] == 2 for b in bounds)
+    pts = np.concatenate(bounds)
+    inside = ((t.x_m >= pts[:, 0].min() - 1) & (t.x_m <= pts[:, 0].max() + 1)
+              & (t.y_m >= pts[:, 1].min() - 1) & (t.y_m <= pts[:, 1].max() + 1))
+    assert inside.mean() > 0.99
+    assert lane_bounds([COMMONROAD_DIR], "no such scene") == []

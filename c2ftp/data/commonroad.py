@@ -134,8 +134,7 @@ def _inside(px, py, poly) -> np.ndarray:
     return np.count_nonzero(crosses & (px < xint), axis=1) % 2 == 1
 
 
-def read_commonroad(path: Path) -> TrackTable:
-    path = Path(path)
+def _root(path: Path):
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as e:
@@ -144,8 +143,29 @@ def read_commonroad(path: Path) -> TrackTable:
         raise DataFormatError(f"{path}: cannot read: {e}") from e
     if root.tag != "commonRoad":
         raise DataFormatError(f"{path}: root element <{root.tag}>; expected <commonRoad>")
+    return root
+
+
+def scene_name(root, path: Path) -> str:
+    """The recording name of a scene's rows: its benchmarkID, else the file's stem."""
+    return root.get("benchmarkID") or Path(path).stem
+
+
+def lane_bounds(files, recording: str) -> list[np.ndarray]:
+    """The left and right bounds ([P, 2] metres) of every lanelet of the scene named
+    ``recording`` among ``files`` (CommonRoad XML; directories are searched) -> [] if none is."""
+    for f in sorted(p for d in map(Path, files) for p in (d.rglob("*.xml") if d.is_dir() else [d])):
+        root = _root(f)
+        if scene_name(root, f) == recording:
+            return [b for ll in _lanelets(root, f).values() for b in (ll["left"], ll["right"])]
+    return []
+
+
+def read_commonroad(path: Path) -> TrackTable:
+    path = Path(path)
+    root = _root(path)
     dt = float(root.get("timeStepSize", "0.1"))
-    scene = root.get("benchmarkID") or path.stem
+    scene = scene_name(root, path)
     lanelets = _lanelets(root, path)
     lane_no = _lane_numbers(lanelets)
 
