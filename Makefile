@@ -66,15 +66,20 @@ ALL := data/metric data/commonroad data/mona
 EDGE ?= models/edge
 ABLATION ?= models/edge-us101-only
 TRAIN := $(BIN)/c2ftp train --preset edge --resume --quiet
+# augmentation of the C2F-TP stages' training batches (docs/DESIGN.md §4; chosen on val,
+# docs/RESULTS.md, "Recipe pilots"); the baselines (vanilla LSTM, WTA MLP) train without it
+AUG ?= --train-set aug_mirror_p=0.5 --train-set aug_speed_range=0.15 --train-set aug_truncate_p=0.3
+LAT ?=
+JOINT_PLACEMENT ?= by_probability
 SCHED := --train-set lr_schedule=cosine
-COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W)
+COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W) $(AUG) $(LAT)
 JOINT := --epochs 4 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=2 --train-set joint_mse_weight=$(JOINT_MSE_W) \
-	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W)
+	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W) --train-set joint_placement=$(JOINT_PLACEMENT) $(AUG) $(LAT)
 # stage 3 (docs/DESIGN.md §9): the denoiser fine-tuned through the unrolled loop from the joint
 # coarse module's samples (frozen), its eps on the 8 lowest DCT components per axis; chosen on
 # val (docs/RESULTS.md, "Fine stage")
 REFINE := --epochs 12 --max-train-samples 30000 $(SCHED) --train-set early_stop_patience=3 --train-set refine_lr=2e-4 \
-	--train-set refine_sample_weight=0.1 --model-set eps_basis=8 --model-set eps_basis_kind=dct
+	--train-set refine_sample_weight=0.1 --model-set eps_basis=8 --model-set eps_basis_kind=dct $(AUG)
 .PHONY: data train-edge train-ablation ship-edge train-denoiser train-coarse train-refine
 data: $(STAMP)
 	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/ngsim/chenshimao_us101_partial --out data/metric
@@ -84,7 +89,7 @@ data: $(STAMP)
 # the vanilla-LSTM baseline's validation MSE jumps from epoch to epoch (early stopping
 # stopped it at epoch 7 of 30, val 17.0 against 13.6 at the end), so it runs all 30 epochs
 train-denoiser: data
-	$(TRAIN) denoiser --data $(ALL) --out $(EDGE) $(SCHED) --train-set early_stop_patience=10
+	$(TRAIN) denoiser --data $(ALL) --out $(EDGE) $(SCHED) --train-set early_stop_patience=10 $(AUG)
 	$(TRAIN) vlstm --data $(ALL) --out $(EDGE) $(SCHED)
 train-coarse: data
 	$(TRAIN) coarse --data $(ALL) --out $(EDGE) $(COARSE)

@@ -1,7 +1,8 @@
 """Recipe pilots on validation, per domain (issue 22, item 2): each run directory's coarse
 module (joint.pt, else coarse.pt) with a denoiser (the run's, else --denoiser-from's refine.pt
 / denoiser.pt) through the runtime's sample chain (c2ftp.evaluation.cli.predict_checkpoint),
-scored on the first --max validation samples of every domain, and optionally on the same
+scored on --max validation samples of every domain (a seeded random subset, the same for
+every run), and optionally on the same
 samples with the history cut to --short-s seconds (the runtime's short-history fill).
 
     python benchmarks/recipe_pilots.py --runs runs/pilot_base runs/pilot_mirror \\
@@ -62,7 +63,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", nargs="+", required=True)
     ap.add_argument("--denoiser-from", default="models/edge")
-    ap.add_argument("--max", type=int, default=2000)
+    ap.add_argument("--max", type=int, default=3000)
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--short-s", type=float, default=0.0, help="also score with histories cut to this (0: no)")
     ap.add_argument("--json", required=True)
@@ -70,7 +71,8 @@ def main(argv=None) -> int:
     sets = {}
     for name, path in DOMAINS.items():
         s = SampleSet.load(path)
-        sets[name] = s.subset(np.arange(min(a.max, len(s))))
+        keep = np.sort(np.random.default_rng(0).choice(len(s), a.max, replace=False)) if a.max < len(s) else np.arange(len(s))
+        sets[name] = s.subset(keep)
     if a.short_s:
         sys.path.insert(0, str(Path(__file__).parent))
         from history_length import cut
