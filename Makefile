@@ -124,10 +124,12 @@ ship-edge: $(STAMP)
 	$(EXPORT) --checkpoint $(ABLATION) --out runs/ablation-bundle --roads highway
 	$(call evaluate,runs/ablation-bundle,$(ABLATION))
 
-# Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and the masking code, each
-# file with its fast tests (mutmut_config.py), in a copy of the tree (tests/run_mutation.sh).
-# Not part of `make test`: ~1,250 mutants at 1-8 s each, roughly an hour on this VM.
+# Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and c2ftp's data, metrics,
+# losses, training, evaluation, export and CLI code, file by file, each with its fast tests
+# (mutmut_config.py), in a copy of the tree (tests/run_mutation.sh); `make mutation
+# FILES="c2ftp/metrics/trajectory.py ..."` runs some files and keeps the rest's last results.
+# Not part of `make test`: several thousand mutants at 1-10 s each, hours on this VM.
 .PHONY: mutation
 mutation: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[mutation]'
-	PATH="$(abspath $(BIN)):$$PATH" tests/run_mutation.sh
+	PATH="$(abspath $(BIN)):$$PATH" tests/run_mutation.sh $(FILES)

@@ -1,85 +1,131 @@
-"""tests/MUTATION.md from mutmut 2's cache: killed / survived / equivalent per file, every
-survivor with its diff, every equivalent one with the reason (tests/mutation_equivalent.json,
-matched by file and diff text, so ids may change between runs).
+"""Mutation results, file by file, and the report tests/MUTATION.md.
 
-Run by ``make mutation`` after ``mutmut run``; exit 1 when the runtime/ kill rate of the
-non-equivalent mutants is below TARGET.
+``python -m tests.mutation_report --record FILE --commit SHA`` (run by tests/run_mutation.sh
+in the mutation copy after mutmut has run FILE alone) reads mutmut 2's cache (.mutmut-cache)
+and stores FILE's outcome in tests/mutation_results.json of the source tree (--root): counts,
+every surviving mutant's diff, the commit the run was made on. Runs may be split over
+sessions: each file keeps its latest run. ``python -m tests.mutation_report`` renders
+tests/MUTATION.md from that JSON, per package and per file; equivalent mutants (a survivor
+whose diff cannot change behaviour) are matched by file and diff text in
+tests/mutation_equivalent.json, with the reason. Exit 1 when a package that was run is below
+TARGET of its non-equivalent mutants killed.
 """
 from __future__ import annotations
 
+import argparse
 import json
 import re
+import sqlite3
 import subprocess
 import sys
 from collections import Counter
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+HERE = Path(__file__).resolve().parents[1]
 TARGET = 0.90
-EQUIVALENT = ROOT / "tests" / "mutation_equivalent.json"
+KILLED = ("ok_killed", "ok_suspicious", "bad_timeout")  # suspicious: killed, slowly
+PACKAGES = (("runtime", "runtime/"), ("data", "c2ftp/data/"), ("metrics", "c2ftp/metrics/"),
+            ("losses", "c2ftp/losses/"), ("training", "c2ftp/training/"), ("evaluation", "c2ftp/evaluation/"),
+            ("export", "export/"), ("model", "c2ftp/modules/"), ("model", "c2ftp/layers/"), ("cli", "c2ftp/"))
 
 
-def mutmut(*args) -> str:
-    return subprocess.run([sys.executable, "-m", "mutmut", *args], cwd=ROOT, capture_output=True,
+def package_of(path: str) -> str:
+    return next(name for name, prefix in PACKAGES if path.startswith(prefix))
+
+
+def _diff(cwd: Path, i: int) -> str:
+    text = subprocess.run([sys.executable, "-m", "mutmut", "show", str(i)], cwd=cwd, capture_output=True,
                           text=True, check=False).stdout
+    return "\n".join(line for line in text.splitlines() if line[:1] in "+-" and not line.startswith(("---", "+++")))
 
 
-def mutants() -> list[tuple[int, str, str]]:
-    """(id, file, status) of every mutant in mutmut 2's cache (.mutmut-cache, sqlite)."""
-    import sqlite3
-    con = sqlite3.connect(ROOT / ".mutmut-cache")
-    rows = con.execute("SELECT m.id, f.filename, m.status FROM Mutant m JOIN Line l ON m.line = l.id "
-                       "JOIN SourceFile f ON l.sourcefile = f.id ORDER BY m.id").fetchall()
+def record(cwd: Path, root: Path, path: str, commit: str) -> dict:
+    """FILE's outcome from the cache in ``cwd`` -> stored in root/tests/mutation_results.json."""
+    con = sqlite3.connect(cwd / ".mutmut-cache")
+    rows = con.execute("SELECT m.id, m.status FROM Mutant m JOIN Line l ON m.line = l.id "
+                       "JOIN SourceFile f ON l.sourcefile = f.id WHERE f.filename = ? ORDER BY m.id", (path,)).fetchall()
     con.close()
-    return rows
+    c = Counter("killed" if st in KILLED else "survived" if st == "bad_survived" else "not_run" for _, st in rows)
+    entry = {"commit": commit, "mutants": len(rows), "killed": c["killed"], "not_run": c["not_run"],
+             "survivors": [_diff(cwd, i) for i, st in rows if st == "bad_survived"]}
+    results_file = root / "tests" / "mutation_results.json"
+    results = json.loads(results_file.read_text()) if results_file.exists() else {}
+    results[path] = entry
+    tmp = results_file.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(dict(sorted(results.items())), indent=1) + "\n")
+    tmp.replace(results_file)
+    return entry
 
 
-def show(i: int) -> tuple[str, str]:
-    text = mutmut("show", str(i))
-    m = re.search(r"^--- (\S+)", text, re.M)
-    diff = "\n".join(l for l in text.splitlines() if l[:1] in "+-" and not l.startswith(("---", "+++")))
-    return (m.group(1) if m else "?"), diff
-
-
-def main() -> int:
-    known = json.loads(EQUIVALENT.read_text()) if EQUIVALENT.exists() else []
-    per_file, survivors, equivalent = {}, [], []
-    for i, f, st in mutants():
-        c = per_file.setdefault(f, Counter())
-        if st in ("ok_killed", "ok_suspicious", "bad_timeout"):  # suspicious: killed, slowly
-            c["killed"] += 1
-        elif st == "bad_survived":
-            _, diff = show(i)
-            why = next((k["reason"] for k in known if k["file"] == f and k["diff"].strip() == diff.strip()), None)
-            c["equivalent" if why else "survived"] += 1
-            (equivalent if why else survivors).append((i, f, diff, why))
-        else:
-            c["untested"] += 1
-    rt = [c for f, c in per_file.items() if f.startswith("runtime/")]
-    rk = sum(c["killed"] for c in rt)
-    rs = sum(c["survived"] for c in rt)
-    rate = rk / max(1, rk + rs)
+def render(root: Path) -> tuple[str, bool]:
+    results = json.loads((root / "tests" / "mutation_results.json").read_text())
+    known = json.loads((root / "tests" / "mutation_equivalent.json").read_text())
+    rows, per_pkg, survivors, equivalent = [], {}, [], []
+    for path, e in results.items():
+        eq = []
+        surv = []
+        for diff in e["survivors"]:
+            why = next((k["reason"] for k in known if k["file"] == path and k["diff"].strip() == diff.strip()), None)
+            (eq if why else surv).append((diff, why))
+        survivors += [(path, d) for d, _ in surv]
+        equivalent += [(path, d, w) for d, w in eq]
+        rows.append((path, e["killed"], len(surv), len(eq), e["not_run"], e["commit"][:10]))
+        p = per_pkg.setdefault(package_of(path), Counter())
+        p.update(killed=e["killed"], survived=len(surv), equivalent=len(eq), files=1)
+    ok = True
     lines = ["# Mutation testing", "",
-             "`make mutation` (mutmut 2.5.1, string and f-string mutations off: message texts are",
-             "checked by the tests' `match=` patterns, not mutant by mutant). Each mutated file runs",
-             "its fast tests (mutmut_config.py). Generated by tests/mutation_report.py; equivalent",
+             "`make mutation` (mutmut 2.5.1, string and f-string mutations off: message texts are checked by",
+             "the tests' `match=` patterns, not mutant by mutant), one file at a time in a copy of the tree",
+             "(tests/run_mutation.sh), each file with its fast tests (mutmut_config.py); `make mutation",
+             "FILES=...` runs some files and keeps the others' last results (tests/mutation_results.json,",
+             "with the commit each file was run on). Generated by tests/mutation_report.py; equivalent",
              "mutants and their reasons live in tests/mutation_equivalent.json.", "",
-             f"runtime/: {rk} killed, {rs} survived, {sum(c['equivalent'] for c in rt)} equivalent: "
-             f"**{100 * rate:.1f} %** of the non-equivalent mutants killed (target {100 * TARGET:.0f} %).", "",
-             "| file | killed | survived | equivalent | not run |", "|---|---|---|---|---|"]
-    for f in sorted(per_file):
-        c = per_file[f]
-        lines.append(f"| {f} | {c['killed']} | {c['survived']} | {c['equivalent']} | {c['untested']} |")
+             "| package | files run | killed | survived | equivalent | killed of the non-equivalent |",
+             "|---|---|---|---|---|---|"]
+    for name in dict.fromkeys(n for n, _ in PACKAGES):
+        if name not in per_pkg:
+            lines.append(f"| {name} | 0 | | | | not run yet |")
+            continue
+        p = per_pkg[name]
+        rate = p["killed"] / max(1, p["killed"] + p["survived"])
+        ok &= rate >= TARGET
+        lines.append(f"| {name} | {p['files']} | {p['killed']} | {p['survived']} | {p['equivalent']} | "
+                     f"**{100 * rate:.1f} %**{'' if rate >= TARGET else ' (below 90 %)'} |")
+    lines += ["", "| file | killed | survived | equivalent | not run | commit |", "|---|---|---|---|---|---|"]
+    lines += [f"| {p} | {k} | {s} | {q} | {n} | {c} |" for p, k, s, q, n, c in sorted(rows)]
     lines += ["", "## Survivors", ""]
-    for i, f, diff, _ in survivors:
-        lines += [f"### {i}: {f}", "```diff", diff, "```", ""]
+    for path, diff in survivors:
+        lines += [f"### {path}", "```diff", diff, "```", ""]
     if not survivors:
         lines.append("none")
     lines += ["", "## Equivalent mutants", ""]
-    for i, f, diff, why in equivalent:
-        lines += [f"- **{f}** `{diff.splitlines()[-1].lstrip('+').strip() if diff else ''}`: {why}"]
-    print("\n".join(lines))
-    return 0 if rate >= TARGET else 1
+    for path, diff, why in equivalent:
+        last = diff.splitlines()[-1].lstrip("+").strip() if diff else ""
+        lines.append(f"- **{path}** `{re.sub('`', '', last)}`: {why}")
+    legacy = root / "tests" / "mutation_legacy.md"
+    if legacy.exists():
+        lines += ["", legacy.read_text().strip()]
+    return "\n".join(lines) + "\n", ok
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--record", default=None, help="store this file's outcome from ./.mutmut-cache")
+    ap.add_argument("--commit", default="unknown")
+    ap.add_argument("--root", default=str(HERE), help="the source tree holding tests/mutation_results.json")
+    a = ap.parse_args(argv)
+    root = Path(a.root)
+    if a.record:
+        e = record(Path.cwd(), root, a.record, a.commit)
+        print(f"{a.record}: {e['killed']} of {e['mutants']} killed, {len(e['survivors'])} survived, "
+              f"{e['not_run']} not run", file=sys.stderr)
+        return 0
+    text, ok = render(root)
+    out = root / "tests" / "MUTATION.md"
+    tmp = out.with_suffix(".md.tmp")
+    tmp.write_text(text)
+    tmp.replace(out)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
