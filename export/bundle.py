@@ -30,6 +30,21 @@ DEFAULT_TAU = 10  # the Predictor's default tau (manifest diffusion.default_step
 NEIGHBOUR_ENCODING = "slots"
 
 
+RECIPE_KEYS = ("aug_mirror_p", "aug_speed_range", "aug_truncate_p", "lat_focal_gamma", "lat_balance", "joint_placement")
+
+
+def recipe_of(cck: dict, dck: dict) -> dict:
+    """The training settings of the two checkpoints that change what the model learned from
+    (augmentation, lateral weighting, joint placement); older checkpoints lack them -> {}."""
+    out = {}
+    for name, ck in (("coarse", cck), ("denoiser", dck)):
+        train = (ck.get("preset") or {}).get("train", {})
+        got = {k: train[k] for k in RECIPE_KEYS if k in train}
+        if got:
+            out[name] = got
+    return out
+
+
 def dummy_inputs(spec: FeatureSpec, b: int = 2, k: int = 3, ctx_dim: int = 64, seed: int = 0):
     g = torch.Generator().manual_seed(seed)
     s = 3
@@ -146,7 +161,8 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
             opset=OPSET,
             provenance={"run_dir": str(run_dir), "coarse_checkpoint": cfile, "denoiser_checkpoint": dfile.name,
                         "data": cck.get("data"), "training_history": {
-                            "coarse": len(cck.get("history", [])), "denoiser": len(dck.get("history", []))}},
+                            "coarse": len(cck.get("history", [])), "denoiser": len(dck.get("history", []))},
+                        "training_recipe": recipe_of(cck, dck)},
             metrics=metrics or {},
         )
         manifest.check(str(tmp / MANIFEST_FILE))

@@ -150,3 +150,12 @@ def test_calibration_error_by_hand():
     label = np.array([0, 0, 0, 1])
     assert calibration_error(probs, label) == pytest.approx(0.5 * abs(0.5 - 0.9) + 0.5 * abs(1.0 - 0.6))
     assert calibration_error(np.eye(3), np.arange(3)) == pytest.approx(0.0)  # certain and right
+
+
+def test_bundle_provenance_names_the_training_recipe():
+    from c2ftp_export.bundle import recipe_of
+    cck = {"preset": {"train": {"aug_mirror_p": 0.5, "joint_placement": "by_probability", "coarse_lr": 1e-3}}}
+    dck = {"preset": {"train": {"aug_truncate_p": 0.3}}}
+    assert recipe_of(cck, dck) == {"coarse": {"aug_mirror_p": 0.5, "joint_placement": "by_probability"},
+                                   "denoiser": {"aug_truncate_p": 0.3}}
+    assert recipe_of({}, {"preset": {"train": {}}}) == {}  # checkpoints from before the recipe keys
