@@ -59,7 +59,7 @@ def _replay(a):
     rep = replay(read_tracks(a.source, a.paths, show_progress=not a.quiet), p, recording=a.recording,
                  rate_hz=a.rate_hz, jitter_ms=a.jitter_ms, dropout=a.dropout, cadence_hz=a.cadence_hz,
                  duration_s=a.duration_s or None, seed=a.seed, video=a.video, show=not a.quiet, road=road)
-    print(json.dumps({k: rep[k] for k in ("recording", "ticks", "tick_ms", "objects_per_tick", "rss_mb",
+    print(json.dumps({k: rep[k] for k in ("recording", "ticks", "tick_ms", "tick_ms_by_objects", "objects_per_tick", "rss_mb",
                                           "status_counts", "accuracy_5s")}, indent=1))
     if a.json:
         atomic_write_json(Path(a.json), rep)

@@ -30,6 +30,27 @@ def _rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
 
 
+OBJECT_BINS = (8, 16, 32, 48, 64)
+
+
+def _by_objects(ticks) -> dict:
+    """Tick latency p50 / p99 (ms) over the ticks with at most 8, 16, 32, 48, 64 and more objects
+    (cumulative bins, so "<= 32" answers a budget stated for scenes of up to 32 vehicles)."""
+    n = np.array([r["objects"] for r in ticks])
+    ms = np.array([r["ms"] for r in ticks])
+    out = {}
+    for hi in OBJECT_BINS:
+        sel = n <= hi
+        if sel.any():
+            out[f"<={hi}"] = {"ticks": int(sel.sum()), "p50": float(np.percentile(ms[sel], 50)),
+                              "p99": float(np.percentile(ms[sel], 99))}
+    if (n > OBJECT_BINS[-1]).any():
+        sel = n > OBJECT_BINS[-1]
+        out[f">{OBJECT_BINS[-1]}"] = {"ticks": int(sel.sum()), "p50": float(np.percentile(ms[sel], 50)),
+                                      "p99": float(np.percentile(ms[sel], 99))}
+    return out
+
+
 def _per_minute(ticks) -> list[float]:
     """Median RSS (MB) of the ticks in each minute of recording time, in order."""
     t0 = ticks[0]["t_s"]
@@ -136,6 +157,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
     rep = {"recording": rec, "rate_hz": rate_hz, "jitter_ms": jitter_ms, "dropout": dropout, "cadence_hz": cadence_hz,
            "ticks": len(ticks), "tick_ms": {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
                                             "max": float(ms.max())},
+           "tick_ms_by_objects": _by_objects(ticks),
            "objects_per_tick": {"mean": float(np.mean([r["objects"] for r in ticks])),
                                 "max": int(max(r["objects"] for r in ticks))},
            "rss_mb": {"start": rss0, "end": ticks[-1]["rss_mb"], "max": float(max(r["rss_mb"] for r in ticks)),

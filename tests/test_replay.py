@@ -21,6 +21,11 @@ def test_replay_of_the_embedded_sample(tmp_path):
     full = rep["accuracy_5s"]["full"]
     assert full["n"] > 0 and 0 < full["minADE"] < 3.0 and full["minADE"] <= full["minFDE"] + 1e-9
     assert (tmp_path / "r.gif").stat().st_size > 10_000
+    bins = rep["tick_ms_by_objects"]  # cumulative: a bin holds every tick of the smaller ones
+    counts = [bins[k]["ticks"] for k in bins if k.startswith("<=")]
+    assert counts == sorted(counts) and max(counts) <= rep["ticks"]
+    assert sum(v["ticks"] for k, v in bins.items() if k.startswith(">")) + max(counts) == rep["ticks"]
+    assert len(rep["rss_mb"]["median_per_minute"]) == 1  # 8 s of recording: one minute
     json.dumps(rep)  # the report is plain JSON
 
 
