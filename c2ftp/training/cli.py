@@ -132,7 +132,12 @@ def run_train(a) -> None:
             tot = 0.0
             for i in range(0, len(vsub), 250):
                 b = vsub.index(slice(i, i + 250)).to(device)
-                pred, _, _ = obj.refined(b.hist, b.nbrs, b.nbrs_mask, z=z_val[i:i + 250].to(device))
+                if tc.joint_placement == "by_probability":  # as trained: the runtime's placement, fixed draws
+                    with torch.random.fork_rng():
+                        torch.manual_seed(4321 + i)
+                        pred, _, _ = obj.placed_refined(b.hist, b.nbrs, b.nbrs_mask)
+                else:
+                    pred, _, _ = obj.refined(b.hist, b.nbrs, b.nbrs_mask, z=z_val[i:i + 250].to(device))
                 tot += float(min_of_k_ade(pred, b.fut)) * len(b)
             return tot / len(vsub)
         denoiser.eval()

@@ -174,16 +174,21 @@ class JointObjective(nn.Module):
         y = my + sy * (rho * z[..., 0] + torch.sqrt((1.0 - rho * rho).clamp_min(0.0)) * z[..., 1])
         return torch.stack([x, y], dim=-1)
 
+    def placed_refined(self, hist, nbrs, nbrs_mask, gauss_out=None):
+        """The refined samples of the runtime's placement (runtime_samples) -> (pred, p_lat, p_lon)."""
+        g, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
+        if gauss_out is not None:
+            gauss_out.append(g)
+        samples = self.runtime_samples(g, CoarseModule.mode_probs(p_lat, p_lon))
+        with torch.no_grad():
+            chi = self.denoiser.context(hist, nbrs, nbrs_mask)
+        return self.denoiser.refine(samples, chi, self.steps), p_lat, p_lon
+
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         mode = true_mode(lat, lon, self.coarse.cfg.num_lon)
         gauss = []
         if self.placement == "by_probability":
-            g, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
-            gauss.append(g)
-            samples = self.runtime_samples(g, CoarseModule.mode_probs(p_lat, p_lon))
-            with torch.no_grad():
-                chi = self.denoiser.context(hist, nbrs, nbrs_mask)
-            pred = self.denoiser.refine(samples, chi, self.steps)
+            pred, p_lat, p_lon = self.placed_refined(hist, nbrs, nbrs_mask, gauss_out=gauss)
         else:
             pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss)
         loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon, self.lat_weighting)
