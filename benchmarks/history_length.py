@@ -1,8 +1,8 @@
 """Accuracy by history length: each test target's history cut to the last L seconds and filled
 by the runtime's rule for short histories (c2ftp_runtime.resample.fill_history: constant
 velocity back from the first covered second), beside constant velocity and the kinematic grid
-on the same cut histories. Neighbours keep their full histories (a conservative reading: in a
-live scene they may be short too).
+on the same cut histories. Neighbours keep their full histories unless --neighbours (then every
+neighbour is cut to the same length: a scene just come into view).
 
     python benchmarks/history_length.py --bundle runtime/c2ftp_runtime/bundles/c2ftp-edge \\
         --data data/metric/test.npz data/commonroad/test.npz data/mona/test.npz \\
@@ -26,14 +26,19 @@ from c2ftp_runtime.io import atomic_write_json
 from c2ftp_runtime.resample import fill_history
 
 
-def cut(s: SampleSet, length_s: float) -> SampleSet:
+def cut(s: SampleSet, length_s: float, neighbours: bool = False) -> SampleSet:
+    """Targets' histories (and with ``neighbours`` every neighbour's too) cut to the last
+    ``length_s`` and filled by the runtime's rule."""
     n, dt = DEFAULT_SPEC.num_hist_steps, DEFAULT_SPEC.dt_s
     m = int(round(length_s / dt)) + 1
     if m >= n:
         return s
-    h = fill_history(s.hist[:, -m:], n, dt).astype(np.float32)
     out = s.subset(np.arange(len(s)))
-    out.hist = h
+    out.hist = fill_history(s.hist[:, -m:], n, dt).astype(np.float32)
+    if neighbours:
+        b, c = s.nbrs_mask.shape
+        nb = fill_history(s.nbrs.reshape(b * c, n, 2)[:, -m:], n, dt).astype(np.float32).reshape(s.nbrs.shape)
+        out.nbrs = nb * s.nbrs_mask[..., None, None]
     return out
 
 
@@ -44,6 +49,7 @@ def main(argv=None) -> int:
     ap.add_argument("--grid-val", nargs="+", required=True, help="one validation split per --data, for the grid")
     ap.add_argument("--lengths", default="0.4,1,2,3")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--neighbours", action="store_true", help="cut every neighbour's history too")
     ap.add_argument("--json", required=True)
     a = ap.parse_args(argv)
     if len(a.grid_val) != len(a.data):
@@ -57,7 +63,7 @@ def main(argv=None) -> int:
         v = SampleSet.load(gv)
         grid_spec, _ = choose_grid(v.hist, v.fut, DEFAULT_SPEC.dt_s)
         for L in lengths:
-            c = cut(s, L)
+            c = cut(s, L, a.neighbours)
             out = predict_bundle(a.bundle, c, steps=None, k=None, seed=a.seed, show=False, threads=1,
                                  plausibility=False)
             ade, fde = min_ade_fde(out["refined"], c.fut)
@@ -71,7 +77,7 @@ def main(argv=None) -> int:
             print(f"| {Path(d).parent.name} | {L:g} s | {ade[-1]:.3f} / {fde[-1]:.3f} / {100 * r['mr_2m']:.1f} % | "
                   f"{g_fde[-1]:.3f} / {100 * r['grid_mr_2m']:.1f} % | {cv_fde[-1]:.3f} | {fde[-1] / g_fde[-1]:.2f} |",
                   flush=True)
-    atomic_write_json(Path(a.json), {"bundle": a.bundle, "seed": a.seed, "rows": rows})
+    atomic_write_json(Path(a.json), {"bundle": a.bundle, "seed": a.seed, "neighbours_cut": a.neighbours, "rows": rows})
     return 0
 
 
