@@ -43,6 +43,9 @@ def test_mirror_swaps_columns_labels_and_x():
     np.testing.assert_allclose(nb[0, cell(2, 3), :, 1], -13.716, rtol=1e-6)
     np.testing.assert_array_equal(h[..., 0], -hist[..., 0])
     np.testing.assert_array_equal(h[..., 1], hist[..., 1])
+    fut[0, :, 0] = np.linspace(0.1, 2.5, 25)  # the future drifts too
+    f = mirror(hist, fut, nbrs, mask, lat)[1]
+    np.testing.assert_array_equal(f, fut * np.array([-1, 1], np.float32))
     assert mirror(hist, fut, nbrs, mask, np.array([LAT_KEEP]))[4].tolist() == [LAT_KEEP]
     back = mirror(h, f, nb, m, lt)  # an involution
     for a, b in zip(back, (hist, fut, nbrs, mask, lat)):
@@ -65,6 +68,30 @@ def test_speed_scale_rebins_drops_and_keeps_the_closer():
     assert sorted(np.flatnonzero(m[0])) == [cell(0, 7), cell(0, 9), cell(2, 7)]
     np.testing.assert_allclose(nb[0, cell(2, 7), -1], (3.7, 1.2 * CELL), rtol=1e-6)
     np.testing.assert_array_equal(nb[0, cell(2, 8)], 0.0)
+
+
+def test_rebin_keeps_each_sample_to_itself():
+    """The one-per-cell rule holds within each sample: a batch of two where the second
+    sample's two neighbours collide (x 0.6: 1 -> 0.6 and 2 -> 1.2 cells, both row 7)."""
+    one = scene({cell(0, 8): (-3.7, 2 * CELL)})
+    two = scene({cell(2, 7): (3.7, CELL), cell(2, 8): (3.7, 2 * CELL)})
+    hist, fut, nbrs, mask = (np.concatenate([a, b]) for a, b in zip(one, two))
+    _, _, nb, m = speed_scale(hist, fut, nbrs, mask, np.array([1.0, 0.6]))
+    assert sorted(np.flatnonzero(m[0])) == [cell(0, 8)]
+    assert sorted(np.flatnonzero(m[1])) == [cell(2, 7)]
+    np.testing.assert_allclose(nb[1, cell(2, 7), -1, 1], 1.2 * CELL, rtol=1e-6)  # the closer one
+
+
+def test_speed_factors_and_kept_steps_span_their_ranges():
+    rng = np.random.default_rng(0)
+    f = Augment(speed_range=0.15).speed_factors(rng, 20000)
+    assert 0.85 <= f.min() < 0.851 and 1.149 < f.max() <= 1.15
+    aug = Augment(truncate_p=1.0)
+    assert aug.min_steps() == 3  # 0.4 s at 0.2 s: the present + 2 steps
+    k = aug.kept_steps(rng, 20000)
+    assert k.min() == 3 and k.max() == S.num_hist_steps - 1 and len(np.unique(k)) == 13
+    k = Augment(truncate_p=0.3).kept_steps(rng, 20000)
+    assert abs(np.mean(k < S.num_hist_steps) - 0.3) < 0.02
 
 
 def test_speed_scale_never_lands_on_the_target_cell():

@@ -39,8 +39,8 @@ def rebin_rows(nbrs: np.ndarray, nbrs_mask: np.ndarray, spec: FeatureSpec = DEFA
     rowpos = (dy + spec.half_range_m) / spec.cell_m
     row = np.floor(rowpos + 0.5).astype(np.int64)
     cell = col[None, :] * spec.grid_rows + row
-    ok = nbrs_mask & (np.abs(dy) < spec.half_range_m) & (row >= 0) & (row < spec.grid_rows) & \
-        (cell != spec.target_cell)
+    # |dy| < half range puts rowpos in (0, rows - 1), so the row is on the grid
+    ok = nbrs_mask & (np.abs(dy) < spec.half_range_m) & (cell != spec.target_cell)
     bi, ci = np.nonzero(ok)
     nc, dist = cell[bi, ci], np.abs(rowpos - row)[bi, ci]
     order = np.lexsort((ci, dist, nc, bi))
@@ -104,6 +104,16 @@ class Augment:
     def min_steps(self) -> int:
         return int(round(ResampleRule.__dataclass_fields__["min_history_s"].default / self.spec.dt_s)) + 1
 
+    def speed_factors(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """[size] factors, uniform on [1 - speed_range, 1 + speed_range]."""
+        return rng.uniform(1.0 - self.speed_range, 1.0 + self.speed_range, size=size)
+
+    def kept_steps(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """[size] history steps kept: with probability truncate_p uniform on min_steps() ..
+        T_h - 1, else all T_h."""
+        n = self.spec.num_hist_steps
+        return np.where(rng.random(size) < self.truncate_p, rng.integers(self.min_steps(), n, size=size), n)
+
     def __call__(self, batch: Batch, rng: np.random.Generator) -> Batch:
         if not self.active:
             return batch
@@ -111,19 +121,17 @@ class Augment:
         lat = batch.lat.numpy()
         b = h.shape[0]
         if self.speed_range:
-            fac = rng.uniform(1.0 - self.speed_range, 1.0 + self.speed_range, size=b)
-            h, f, nb, m = speed_scale(h, f, nb, m, fac, self.spec)
+            h, f, nb, m = speed_scale(h, f, nb, m, self.speed_factors(rng, b), self.spec)
         if self.mirror_p:
             sel = rng.random(b) < self.mirror_p
             if sel.any():
                 h, f, nb, m, lat = (a.copy() for a in (h, f, nb, m, lat))
                 h[sel], f[sel], nb[sel], m[sel], lat[sel] = mirror(h[sel], f[sel], nb[sel], m[sel], lat[sel], self.spec)
         if self.truncate_p:
-            n, lo = self.spec.num_hist_steps, self.min_steps()
-            cut = lambda size: np.where(rng.random(size) < self.truncate_p, rng.integers(lo, n, size=size), n)  # noqa: E731
-            h = truncate(h, cut(b), self.spec)
-            c = nb.shape[1]
-            nb = truncate(nb.reshape(b * c, n, 2), cut(b * c), self.spec).reshape(nb.shape) * m[..., None, None]
+            n, c = self.spec.num_hist_steps, nb.shape[1]
+            h = truncate(h, self.kept_steps(rng, b), self.spec)
+            nb = truncate(nb.reshape(b * c, n, 2), self.kept_steps(rng, b * c), self.spec).reshape(nb.shape) \
+                * m[..., None, None]
         return Batch(torch.from_numpy(np.ascontiguousarray(h, np.float32)), torch.from_numpy(np.ascontiguousarray(f, np.float32)),
                      torch.from_numpy(np.ascontiguousarray(nb, np.float32)), torch.from_numpy(np.ascontiguousarray(m)),
                      torch.from_numpy(np.ascontiguousarray(lat, np.int64)), batch.lon)
