@@ -41,10 +41,14 @@ def _diff(cwd: Path, i: int) -> str:
 
 def record(cwd: Path, root: Path, path: str, commit: str) -> dict:
     """FILE's outcome from the cache in ``cwd`` -> stored in root/tests/mutation_results.json."""
+    if not (cwd / ".mutmut-cache").exists():
+        raise SystemExit(f"{path}: mutmut left no cache (it crashed before mutating); the last result is kept")
     con = sqlite3.connect(cwd / ".mutmut-cache")
     rows = con.execute("SELECT m.id, m.status FROM Mutant m JOIN Line l ON m.line = l.id "
                        "JOIN SourceFile f ON l.sourcefile = f.id WHERE f.filename = ? ORDER BY m.id", (path,)).fetchall()
     con.close()
+    if not rows:
+        raise SystemExit(f"{path}: no mutants in the cache (a crash?); the last result is kept")
     c = Counter("killed" if st in KILLED else "survived" if st == "bad_survived" else "not_run" for _, st in rows)
     entry = {"commit": commit, "mutants": len(rows), "killed": c["killed"], "not_run": c["not_run"],
              "survivors": [_diff(cwd, i) for i, st in rows if st == "bad_survived"]}
@@ -69,7 +73,8 @@ def render(root: Path) -> tuple[str, bool]:
             (eq if why else surv).append((diff, why))
         survivors += [(path, d) for d, _ in surv]
         equivalent += [(path, d, w) for d, w in eq]
-        rows.append((path, e["killed"], len(surv), len(eq), e["not_run"], e["commit"][:10]))
+        sha, _, mark = e["commit"].partition("+")
+        rows.append((path, e["killed"], len(surv), len(eq), e["not_run"], sha[:10] + (f" +{mark}" if mark else "")))
         p = per_pkg.setdefault(package_of(path), Counter())
         p.update(killed=e["killed"], survived=len(surv), equivalent=len(eq), files=1)
     ok = True

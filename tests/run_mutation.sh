@@ -9,13 +9,15 @@ ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${MUTATION_WORK:-$(mktemp -d /tmp/c2ftp-mutation.XXXXXX)}"
 mkdir -p "$WORK"
 # the sources and tests (+ the built native core and the shipped bundle), not data or runs
-tar -C "$ROOT" --exclude=.venv --exclude=.git --exclude=data --exclude=runs --exclude=models \
-    --exclude=demo_out --exclude=benchmarks/baselines --exclude=.mutmut-cache -cf - . | tar -C "$WORK" -xf -
+tar -C "$ROOT" --exclude=./.venv --exclude=./.git --exclude=./data --exclude=./runs --exclude=./models \
+    --exclude=./demo_out --exclude=./benchmarks/baselines --exclude=./.mutmut-cache --exclude=./build --exclude=./dist -cf - . | tar -C "$WORK" -xf -
 # import the copy: runtime/c2ftp_runtime is a package of its own; export/ under its package name
 ln -sfn export "$WORK/c2ftp_export"
 export PYTHONPATH="$WORK:$WORK/runtime" C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"
 commit="$(git -C "$ROOT" rev-parse HEAD)"
-git -C "$ROOT" diff --quiet HEAD -- c2ftp export runtime tests || commit="$commit+uncommitted"
+# the mutated sources and their tests as committed? (the results and report this writes excluded)
+[ -z "$(git -C "$ROOT" status --porcelain -- c2ftp export runtime tests mutmut_config.py \
+        ':!tests/mutation_results.json' ':!tests/MUTATION.md')" ] || commit="$commit+uncommitted"
 cd "$WORK"
 if [ "$#" -gt 0 ]; then files="$*"; else
   files=$(python -c "import tomllib; print(tomllib.load(open('pyproject.toml','rb'))['tool']['mutmut']['paths_to_mutate'].replace(',', ' '))")
@@ -31,7 +33,7 @@ for f in $files; do
   # counted), and any mutant it left on disk is undone
   timeout 5400 mutmut run --paths-to-mutate "$f" --disable-mutation-types string,fstring >/dev/null 2>&1 || true
   find . -name "*.py.bak" | while read -r b; do cp "$b" "${b%.bak}"; rm "$b"; echo "restored ${b%.bak}" >&2; done
-  python -m tests.mutation_report --record "$f" --commit "$commit" --root "$ROOT"
+  python -m tests.mutation_report --record "$f" --commit "$commit" --root "$ROOT" || true
 done
 echo "mutmut took $(( ($(date +%s) - start) / 60 )) min in $WORK" >&2
 python -m tests.mutation_report --root "$ROOT"

@@ -146,7 +146,9 @@ def test_augment_off_is_identity_and_on_is_seeded():
     assert torch.equal(one.lon, b.lon)
     assert one.nbrs_mask.dtype == torch.bool and one.lat.dtype == torch.int64
     # the input batch is not modified in place
-    assert torch.equal(b.hist, _batch().hist) and torch.equal(b.lat, _batch().lat)
+    fresh = _batch()
+    for x, y in zip(b.tensors(), fresh.tensors()):
+        assert torch.equal(x, y)
 
 
 def test_augment_mirror_all_flips_every_sample():

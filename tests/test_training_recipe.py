@@ -3,6 +3,7 @@ schedule, early stopping, the train-config checks, and the smoothed lanelet head
 from __future__ import annotations
 
 import math
+from statistics import NormalDist
 
 import numpy as np
 import pytest
@@ -214,6 +215,14 @@ def test_joint_by_probability_samples_the_runtimes_modes_and_trains_them():
     x = obj.runtime_samples(gauss, probs)
     want = sample_modes(probs.numpy(), 20, "by_probability")
     np.testing.assert_allclose(x[..., 0, 0].detach().numpy(), 10.0 * want, atol=0.01)
+    # Latin hypercube within each mode's group: sigma_x = 1 m, so target 0's 14 samples of
+    # mode 0 sit at the 14 stratum midpoints Phi^-1((r + 0.5) / 14) (sigma 1e-3 above: set here)
+    g1 = mu.clone()
+    g1[..., 2:4] = 1.0
+    x1 = obj.runtime_samples(g1, probs)
+    got = np.sort(x1[0, want[0] == 0, 0, 0].numpy())
+    mid = np.array([NormalDist().inv_cdf((r + 0.5) / 14) for r in range(14)])
+    np.testing.assert_allclose(got, mid, atol=1e-4)
     x[:, 0].sum().backward()
     assert gauss.grad[np.arange(b), want[:, 0], :, 0].abs().min() > 0  # sample 0's own mode
     with pytest.raises(ValueError, match="placement"):

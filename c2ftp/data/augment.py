@@ -8,8 +8,12 @@ travel, y along it; lane columns left / own / right; cell = col * rows + row):
   are re-binned into rows by the data's rule (row = floor((dy + half) / cell + 0.5) of the
   present dy); one leaving the grid or landing on the target's cell is dropped, and of two
   landing on one cell the one closer to the cell centre is kept (the featurizer's rule).
+  Exact for s >= 1; for s < 1 the vehicles that scaling would bring in from beyond the grid
+  were never stored, so the band s * half .. half stays empty (rows 0 and 12 for s < 0.917).
 - ``mirror``: x -> -x, lane columns left <-> right, lateral labels left <-> right. Traffic
-  then keeps to the left; left and right lane changes trade places.
+  then keeps to the left; left and right lane changes trade places. (A sample whose lanes
+  show both a left and a right change is labelled right by the data's rule, so its mirror
+  reads left where re-labelling the mirrored scene would again say right: rare.)
 - ``truncate``: a history cut to its last m steps (m from the runtime's shortest accepted
   history, ``ResampleRule.min_history_s``, to one step short of full) and filled by the
   runtime's rule for short histories (``c2ftp_runtime.resample.fill_history``), so that the

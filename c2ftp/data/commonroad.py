@@ -153,11 +153,16 @@ def scene_name(root, path: Path) -> str:
 
 def lane_bounds(files, recording: str) -> list[np.ndarray]:
     """The left and right bounds ([P, 2] metres) of every lanelet of the scene named
-    ``recording`` among ``files`` (CommonRoad XML; directories are searched) -> [] if none is."""
-    for f in sorted(p for d in map(Path, files) for p in (d.rglob("*.xml") if d.is_dir() else [d])):
-        root = _root(f)
-        if scene_name(root, f) == recording:
-            return [b for ll in _lanelets(root, f).values() for b in (ll["left"], ll["right"])]
+    ``recording`` among ``files`` (CommonRoad XML; directories expand as the reader's do) ->
+    [] if none is, or if the map cannot be read (a map is a picture, never worth a lost run)."""
+    from .prepare import expand_paths
+    try:
+        for f in expand_paths("commonroad", files):
+            root = _root(f)
+            if scene_name(root, f) == recording:
+                return [b for ll in _lanelets(root, f).values() for b in (ll["left"], ll["right"])]
+    except DataFormatError:
+        return []
     return []
 
 
