@@ -69,14 +69,27 @@ def test_gathered_and_all_slots_paths_agree():
     assert torch.allclose(a, b, atol=1e-5)
 
 
-def test_nll_against_hand_computed_bivariate_gaussian():
-    mu, sx, sy, rho, x = np.array([1.0, 2.0]), 2.0, 0.5, 0.3, np.array([2.0, 1.5])
+@pytest.mark.parametrize("x", [(2.0, 1.5), (0.4, 2.9), (-1.5, 1.2)])  # z_y = -1, 1.8, -1.6
+def test_nll_against_hand_computed_bivariate_gaussian(x):
+    mu, sx, sy, rho, x = np.array([1.0, 2.0]), 2.0, 0.5, 0.3, np.array(x)
     cov = np.array([[sx * sx, rho * sx * sy], [rho * sx * sy, sy * sy]])
     d = x - mu
     want = math.log(2 * math.pi) + 0.5 * math.log(np.linalg.det(cov)) + 0.5 * d @ np.linalg.solve(cov, d)
     g = torch.tensor([[mu[0], mu[1], sx, sy, rho]], dtype=torch.float64)
     got = bivariate_nll(g, torch.tensor([x], dtype=torch.float64))
     assert abs(float(got) - want) < 1e-12
+
+
+def test_torch_sampler_is_the_runtimes_sample_for_sample():
+    """The training sampler and the runtime's numpy twin map the same noise to the same
+    points (x = mu + L z, L the Cholesky factor), not only to the same distribution."""
+    from c2ftp_runtime.sampling import sample_bivariate as np_sample
+    rng = np.random.default_rng(0)
+    g = np.concatenate([rng.normal(size=(4, 25, 2)), rng.uniform(0.2, 2, (4, 25, 2)),
+                        rng.uniform(-0.9, 0.9, (4, 25, 1))], -1).astype(np.float32)
+    z = rng.normal(size=(4, 6, 25, 2)).astype(np.float32)
+    got = sample_bivariate(torch.from_numpy(g), torch.from_numpy(z)).numpy()
+    np.testing.assert_allclose(got, np_sample(g, z), rtol=1e-5, atol=1e-5)
 
 
 def test_sampler_covariance():

@@ -58,6 +58,8 @@ def test_mean_error_relative_to_constant_velocity_by_hand():
     # per step 1/4, 1/1, 9/9 -> mean 0.75: each horizon counts alike, not by its m^2
     got = mean_error_vs_cv(gauss, torch.ones(2, 1), fut, cv)
     assert float(got) == pytest.approx(0.75)
+    # only the steps asked for: steps 0 and 2 -> (1/4 + 9/9) / 2
+    assert float(mean_error_vs_cv(gauss, torch.ones(2, 1), fut, cv, steps=[0, 2])) == pytest.approx(0.625)
 
 
 def test_cosine_schedule_runs_from_the_rate_to_the_floor():
