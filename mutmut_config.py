@@ -36,7 +36,7 @@ TESTS = {
     "c2ftp/data/prepare.py": ["tests/test_readers.py", "tests/test_cli.py"],
     "c2ftp/data/batches.py": ["tests/test_augment.py", "tests/test_wta.py"],
     # c2ftp: metrics and losses
-    "c2ftp/metrics/trajectory.py": ["tests/test_bites.py", "tests/test_placement_metrics.py", "tests/test_augment.py",
+    "c2ftp/metrics/trajectory.py": ["tests/test_metrics.py", "tests/test_bites.py", "tests/test_placement_metrics.py", "tests/test_augment.py",
                                     "tests/test_wta.py"],
     "c2ftp/metrics/kinematic_grid.py": ["tests/test_baselines.py"],
     "c2ftp/losses/gaussian.py": ["tests/test_bites.py", "tests/test_training_recipe.py", "tests/test_model.py"],
