@@ -46,7 +46,7 @@ wheel: $(STAMP)
 clean:
 	rm -rf $(VENV)
 
-# Reproduce the shipped edge model from ../shared (CPU, 2 cores: about 90 minutes; run
+# Reproduce the shipped edge model from ../shared (CPU, 2 cores: about 100 minutes; run
 # `make -j2 train-edge` to train the denoiser and the coarse module side by side, one core
 # each): denoiser, vanilla-LSTM baseline, coarse module and joint stage on all three
 # domains (NGSIM US-101, CommonRoad US-101, MONA). Every stage runs its whole schedule
@@ -105,7 +105,8 @@ train-ablation: train-denoiser
 	$(TRAIN) coarse --data $(US101) --out $(ABLATION) $(COARSE)
 	$(TRAIN) joint --data $(US101) --out $(ABLATION) $(JOINT)
 
-EVAL = $(BIN)/c2ftp evaluate --seeds 0,1,2 --threads 1
+WTA := models/wta/seed0/wta.pt,models/wta/seed1/wta.pt,models/wta/seed2/wta.pt
+EVAL = $(BIN)/c2ftp evaluate --seeds 0,1,2 --threads 1 --wta $(WTA)
 EXPORT = $(BIN)/c2ftp export --check --data data/metric/test.npz --placement $(PLACEMENT) --noise $(NOISE)
 # evaluate RUN with BUNDLE on the three test splits: $(call evaluate,BUNDLE,RUN)
 define evaluate
