@@ -76,7 +76,7 @@ def test_nll_against_hand_computed_bivariate_gaussian(x):
     d = x - mu
     want = math.log(2 * math.pi) + 0.5 * math.log(np.linalg.det(cov)) + 0.5 * d @ np.linalg.solve(cov, d)
     g = torch.tensor([[mu[0], mu[1], sx, sy, rho]], dtype=torch.float64)
-    got = bivariate_nll(g, torch.tensor([x], dtype=torch.float64))
+    got = bivariate_nll(g, torch.tensor(x[None], dtype=torch.float64))
     assert abs(float(got) - want) < 1e-12
 
 

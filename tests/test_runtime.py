@@ -165,7 +165,7 @@ def test_bundle_errors(tiny_bundle, tmp_path):
     m = json.loads((b / "manifest.json").read_text())
     m["format_version"] = "2.0"
     (b / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(BundleError, match=r"2\.0.*1\.4"):
+    with pytest.raises(BundleError, match=r"2\.0.*1\.5"):
         Predictor(b)
     b = copy_bundle(bundle, tmp_path / "missing")
     (b / "estimator.onnx").unlink()
