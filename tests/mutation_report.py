@@ -77,6 +77,9 @@ def render(root: Path) -> tuple[str, bool]:
         rows.append((path, e["killed"], len(surv), len(eq), e["not_run"], sha[:10] + (f" +{mark}" if mark else "")))
         p = per_pkg.setdefault(package_of(path), Counter())
         p.update(killed=e["killed"], survived=len(surv), equivalent=len(eq), files=1)
+    import tomllib
+    listed = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["mutmut"]["paths_to_mutate"].split(",")
+    per_listed = Counter(package_of(f) for f in listed)
     ok = True
     lines = ["# Mutation testing", "",
              "`make mutation` (mutmut 2.5.1, string and f-string mutations off: message texts are checked by",
@@ -89,12 +92,12 @@ def render(root: Path) -> tuple[str, bool]:
              "|---|---|---|---|---|---|"]
     for name in dict.fromkeys(n for n, _ in PACKAGES):
         if name not in per_pkg:
-            lines.append(f"| {name} | 0 | | | | not run yet |")
+            lines.append(f"| {name} | 0 of {per_listed[name]} | | | | not run yet |")
             continue
         p = per_pkg[name]
         rate = p["killed"] / max(1, p["killed"] + p["survived"])
         ok &= rate >= TARGET
-        lines.append(f"| {name} | {p['files']} | {p['killed']} | {p['survived']} | {p['equivalent']} | "
+        lines.append(f"| {name} | {p['files']} of {per_listed[name]} | {p['killed']} | {p['survived']} | {p['equivalent']} | "
                      f"**{100 * rate:.1f} %**{'' if rate >= TARGET else ' (below 90 %)'} |")
     lines += ["", "| file | killed | survived | equivalent | not run | commit |", "|---|---|---|---|---|---|"]
     lines += [f"| {p} | {k} | {s} | {q} | {n} | {c} |" for p, k, s, q, n, c in sorted(rows)]
