@@ -17,28 +17,28 @@ from pathlib import Path
 
 import numpy as np
 
+from c2ftp.data.augment import truncate
 from c2ftp.data.samples import SampleSet
 from c2ftp.evaluation.cli import predict_bundle
 from c2ftp.metrics.kinematic_grid import choose_grid, kinematic_grid, miss_rate
 from c2ftp.metrics.trajectory import constant_velocity, min_ade_fde
 from c2ftp_runtime.featurize import DEFAULT_SPEC
 from c2ftp_runtime.io import atomic_write_json
-from c2ftp_runtime.resample import fill_history
 
 
 def cut(s: SampleSet, length_s: float, neighbours: bool = False) -> SampleSet:
     """Targets' histories (and with ``neighbours`` every neighbour's too) cut to the last
     ``length_s`` and filled by the runtime's rule."""
-    n, dt = DEFAULT_SPEC.num_hist_steps, DEFAULT_SPEC.dt_s
-    m = int(round(length_s / dt)) + 1
+    n = DEFAULT_SPEC.num_hist_steps
+    m = int(round(length_s / DEFAULT_SPEC.dt_s)) + 1
     if m >= n:
         return s
     out = s.subset(np.arange(len(s)))
-    out.hist = fill_history(s.hist[:, -m:], n, dt).astype(np.float32)
+    out.hist = truncate(s.hist, np.full(len(s), m))
     if neighbours:
         b, c = s.nbrs_mask.shape
-        nb = fill_history(s.nbrs.reshape(b * c, n, 2)[:, -m:], n, dt).astype(np.float32).reshape(s.nbrs.shape)
-        out.nbrs = nb * s.nbrs_mask[..., None, None]
+        out.nbrs = truncate(s.nbrs.reshape(b * c, n, 2), np.full(b * c, m)).reshape(s.nbrs.shape) \
+            * s.nbrs_mask[..., None, None]
     return out
 
 

@@ -15,7 +15,6 @@ the 6 mode probabilities.
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
 import tempfile
 from pathlib import Path
@@ -92,7 +91,6 @@ def main(argv=None) -> int:
                       f"{100 * r['lat_acc']:.1f} % | {100 * (r['recall_left'] or 0):.0f} / "
                       f"{100 * (r['recall_right'] or 0):.0f} % | {r['ece']:.3f} |", flush=True)
     atomic_write_json(Path(a.json), {"runs": a.runs, "max": a.max, "steps": a.steps, "rows": rows})
-    shutil.rmtree(Path(tmp), ignore_errors=True)
     return 0
 
 

@@ -38,17 +38,9 @@ def _by_objects(ticks) -> dict:
     (cumulative bins, so "<= 32" answers a budget stated for scenes of up to 32 vehicles)."""
     n = np.array([r["objects"] for r in ticks])
     ms = np.array([r["ms"] for r in ticks])
-    out = {}
-    for hi in OBJECT_BINS:
-        sel = n <= hi
-        if sel.any():
-            out[f"<={hi}"] = {"ticks": int(sel.sum()), "p50": float(np.percentile(ms[sel], 50)),
-                              "p99": float(np.percentile(ms[sel], 99))}
-    if (n > OBJECT_BINS[-1]).any():
-        sel = n > OBJECT_BINS[-1]
-        out[f">{OBJECT_BINS[-1]}"] = {"ticks": int(sel.sum()), "p50": float(np.percentile(ms[sel], 50)),
-                                      "p99": float(np.percentile(ms[sel], 99))}
-    return out
+    bins = [(f"<={hi}", n <= hi) for hi in OBJECT_BINS] + [(f">{OBJECT_BINS[-1]}", n > OBJECT_BINS[-1])]
+    return {name: {"ticks": int(sel.sum()), "p50": float(np.percentile(ms[sel], 50)),
+                   "p99": float(np.percentile(ms[sel], 99))} for name, sel in bins if sel.any()}
 
 
 def _per_minute(ticks) -> list[float]:

@@ -106,7 +106,7 @@ class Augment:
         return bool(self.mirror_p or self.speed_range or self.truncate_p)
 
     def min_steps(self) -> int:
-        return int(round(ResampleRule.__dataclass_fields__["min_history_s"].default / self.spec.dt_s)) + 1
+        return int(round(ResampleRule.min_history_s / self.spec.dt_s)) + 1  # the runtime's default
 
     def speed_factors(self, rng: np.random.Generator, size: int) -> np.ndarray:
         """[size] factors, uniform on [1 - speed_range, 1 + speed_range]."""
@@ -134,8 +134,9 @@ class Augment:
         if self.truncate_p:
             n, c = self.spec.num_hist_steps, nb.shape[1]
             h = truncate(h, self.kept_steps(rng, b), self.spec)
-            nb = truncate(nb.reshape(b * c, n, 2), self.kept_steps(rng, b * c), self.spec).reshape(nb.shape) \
-                * m[..., None, None]
+            keep = self.kept_steps(rng, b * c)
+            keep[~m.reshape(-1)] = n  # empty slots: nothing to cut (drawn all the same: the draws stay put)
+            nb = truncate(nb.reshape(b * c, n, 2), keep, self.spec).reshape(nb.shape) * m[..., None, None]
         return Batch(torch.from_numpy(np.ascontiguousarray(h, np.float32)), torch.from_numpy(np.ascontiguousarray(f, np.float32)),
                      torch.from_numpy(np.ascontiguousarray(nb, np.float32)), torch.from_numpy(np.ascontiguousarray(m)),
                      torch.from_numpy(np.ascontiguousarray(lat, np.int64)), batch.lon)

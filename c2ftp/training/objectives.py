@@ -6,6 +6,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
+from c2ftp.config import JOINT_PLACEMENTS
 from c2ftp.losses.gaussian import (bivariate_nll, mean_error_vs_cv, min_of_k_ade, mixture_mean_sq_error,
                                   sample_bivariate)
 from c2ftp.modules.coarse import CoarseModule
@@ -127,8 +128,8 @@ class JointObjective(nn.Module):
         super().__init__()
         if noise not in NOISES:
             raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
-        if placement not in ("true_mode", "by_probability"):
-            raise ValueError(f"placement {placement!r}; expected 'true_mode' or 'by_probability'")
+        if placement not in JOINT_PLACEMENTS:
+            raise ValueError(f"placement {placement!r}; expected one of {JOINT_PLACEMENTS}")
         self.placement, self.lat_weighting = placement, lat_weighting
         self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
         self.coarse_weight = float(coarse_weight)
@@ -168,11 +169,9 @@ class JointObjective(nn.Module):
         if self.noise == "latin_hypercube":
             z = torch.from_numpy(latin_hypercube(z.numpy(), modes))
         g = gauss[torch.arange(b)[:, None], torch.from_numpy(modes).to(gauss.device)]  # [B, K, T, 5]
-        z = z.to(gauss.device)[:, :, None, :]
-        mx, my, sx, sy, rho = g.unbind(-1)
-        x = mx + sx * z[..., 0]
-        y = my + sy * (rho * z[..., 0] + torch.sqrt((1.0 - rho * rho).clamp_min(0.0)) * z[..., 1])
-        return torch.stack([x, y], dim=-1)
+        # each sample from its own mode's Gaussian: B K targets of one sample each (as draw_samples)
+        z = z.to(gauss.device).reshape(b * self.k, 1, 1, 2).expand(-1, -1, tf, -1)
+        return sample_bivariate(g.reshape(b * self.k, tf, 5), z).reshape(b, self.k, tf, 2)
 
     def placed_refined(self, hist, nbrs, nbrs_mask, gauss_out=None):
         """The refined samples of the runtime's placement (runtime_samples) -> (pred, p_lat, p_lon)."""

@@ -22,8 +22,8 @@ from .session import Session, check_providers
 DEFAULT_MAX_BATCH = 128
 # raw tracks (predict_tracks, ScenePredictor; resample.py): gaps up to this long are bridged
 # by interpolation, longer ones split a track; histories of at least this long are predicted
-DEFAULT_MAX_GAP_S = 0.5
-DEFAULT_MIN_HISTORY_S = 0.4
+DEFAULT_MAX_GAP_S = ResampleRule.max_gap_s
+DEFAULT_MIN_HISTORY_S = ResampleRule.min_history_s
 SEED_MAX = 0xFFFF_FFFF_FFFF_FFFF  # Philox4x32 keys are 64 bits (2**64 - 1)
 
 
