@@ -10,7 +10,7 @@ samples with the history cut to --short-s seconds (the runtime's short-history f
 
 Columns: coarse samples' and refined minADE / minFDE @ 5 s and MR@2m, lateral accuracy and
 recall of left / right lane changes of the most probable lateral maneuver, top-label ECE of
-the 6 mode probabilities.
+the 6 mode probabilities, mean jerk (m per step^3) of the coarse and the refined samples.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ import numpy as np
 from c2ftp.data.samples import SampleSet
 from c2ftp.evaluation.cli import predict_checkpoint
 from c2ftp.metrics.kinematic_grid import miss_rate
-from c2ftp.metrics.trajectory import calibration_error, maneuver_accuracy, min_ade_fde
+from c2ftp.metrics.trajectory import calibration_error, jerk, maneuver_accuracy, min_ade_fde
 from c2ftp_runtime.io import atomic_write_json
 
 DOMAINS = {"ngsim": "data/metric/val.npz", "commonroad": "data/commonroad/val.npz", "mona": "data/mona/val.npz"}
@@ -55,7 +55,9 @@ def score(out: dict, s: SampleSet) -> dict:
             "coarse_minADE": float(c_ade[-1]), "coarse_minFDE": float(c_fde[-1]),
             "coarse_MR": miss_rate(out["samples"], s.fut), "lat_acc": man["lat"],
             "recall_left": man["lat_recall_left"], "recall_right": man["lat_recall_right"],
-            "ece": calibration_error(out["probs"], s.lat * 2 + s.lon)}
+            "ece": calibration_error(out["probs"], s.lat * 2 + s.lon),
+            "jerk": float(jerk(out["refined"]).mean()), "coarse_jerk": float(jerk(out["samples"]).mean()),
+            "truth_jerk": float(jerk(s.fut).mean())}
 
 
 def main(argv=None) -> int:
@@ -78,8 +80,8 @@ def main(argv=None) -> int:
         for name in list(sets):
             sets[f"{name}@{a.short_s:g}s"] = cut(sets[name], a.short_s)
     rows = []
-    print("| run | split | coarse minADE / minFDE / MR | refined minADE / minFDE / MR | lat acc | recall L / R | ECE |")
-    print("|---|---|---|---|---|---|---|")
+    print("| run | split | coarse minADE / minFDE / MR | refined minADE / minFDE / MR | lat acc | recall L / R | ECE | jerk coarse / refined |")
+    print("|---|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as tmp:
         for run in a.runs:
             d = run_with_denoiser(Path(run), Path(a.denoiser_from), Path(tmp))
@@ -89,7 +91,8 @@ def main(argv=None) -> int:
                 print(f"| {Path(run).name} | {name} | {r['coarse_minADE']:.3f} / {r['coarse_minFDE']:.3f} / "
                       f"{100 * r['coarse_MR']:.1f} % | {r['minADE']:.3f} / {r['minFDE']:.3f} / {100 * r['MR']:.1f} % | "
                       f"{100 * r['lat_acc']:.1f} % | {100 * (r['recall_left'] or 0):.0f} / "
-                      f"{100 * (r['recall_right'] or 0):.0f} % | {r['ece']:.3f} |", flush=True)
+                      f"{100 * (r['recall_right'] or 0):.0f} % | {r['ece']:.3f} | "
+                      f"{r['coarse_jerk']:.3f} / {r['jerk']:.3f} |", flush=True)
     atomic_write_json(Path(a.json), {"runs": a.runs, "max": a.max, "steps": a.steps, "rows": rows})
     return 0
 

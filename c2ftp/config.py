@@ -102,6 +102,9 @@ class TrainConfig:
     # weight of the mixture mean's squared error relative to constant velocity's, per
     # horizon (c2ftp.losses.gaussian.mean_error_vs_cv), beside min-of-K in the joint stage
     joint_mse_weight: float = 0.0
+    # weight of the coarse samples' mean |third difference| (m per step^3) beside min-of-K in
+    # the joint stage; 0: none
+    joint_jerk_weight: float = 0.0
     # the joint stage's sample noise: "independent" draws or "latin_hypercube" (stratified,
     # c2ftp_runtime.sampling.latin_hypercube); train with the noise the bundle samples with
     joint_noise: str = "independent"
@@ -219,7 +222,7 @@ def check_train_config(tc: TrainConfig) -> None:
     if min(tc.wta_k, tc.wta_hidden, tc.wta_layers) < 1:
         raise ConfigError(f"wta_k={tc.wta_k}, wta_hidden={tc.wta_hidden}, wta_layers={tc.wta_layers}; expected >= 1")
     for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight", "refine_fde_weight",
-                 "refine_sample_weight", "refine_jerk_weight", "wta_ce_weight", "lat_focal_gamma", "lat_balance"):
+                 "refine_sample_weight", "refine_jerk_weight", "joint_jerk_weight", "wta_ce_weight", "lat_focal_gamma", "lat_balance"):
         if getattr(tc, name) < 0:
             raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 

@@ -30,7 +30,7 @@ DEFAULT_TAU = 10  # the Predictor's default tau (manifest diffusion.default_step
 NEIGHBOUR_ENCODING = "slots"
 
 
-RECIPE_KEYS = ("aug_mirror_p", "aug_speed_range", "aug_truncate_p", "lat_focal_gamma", "lat_balance", "joint_placement")
+RECIPE_KEYS = ("aug_mirror_p", "aug_speed_range", "aug_truncate_p", "lat_focal_gamma", "lat_balance", "joint_placement", "joint_jerk_weight")
 
 
 def recipe_of(cck: dict, dck: dict) -> dict:

@@ -120,11 +120,16 @@ class JointObjective(nn.Module):
     the mixture mean's squared error relative to constant velocity's at 1, 2, .. 5 s
     (``mean_error_vs_cv``). The latter keeps the coarse mean a point forecast
     (min-of-K alone lets it drift: RMSE@1s 0.71 -> 2.14 m, docs/RESULTS.md, "Bundle 1.0") without pulling
-    the sigmas towards calibration, which costs min-of-K (docs/RESULTS.md, "Training recipe")."""
+    the sigmas towards calibration, which costs min-of-K (docs/RESULTS.md, "Training recipe").
+    ``jerk_weight`` x the mean |third difference| of the K coarse samples the denoiser starts
+    from (m per step^3, ``jerk``): min-of-K leaves the shape of a mode's mean and sigma over
+    time free, and the samples grow rougher than real motion the longer this stage runs
+    (docs/RESULTS.md, "Shipped edge model (bundle 1.5)")."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
                  coarse_weight: float = 0.0, mse_weight: float = 0.0, noise: str = "independent",
-                 placement: str = "true_mode", lat_weighting: LateralWeighting = PLAIN):
+                 placement: str = "true_mode", lat_weighting: LateralWeighting = PLAIN,
+                 jerk_weight: float = 0.0):
         super().__init__()
         if noise not in NOISES:
             raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
@@ -134,6 +139,7 @@ class JointObjective(nn.Module):
         self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
         self.coarse_weight = float(coarse_weight)
         self.mse_weight = float(mse_weight)
+        self.jerk_weight = float(jerk_weight)
         self.noise = noise  # train with the noise the bundle will sample with
         # the steps of the reported horizons (1-5 s): the first steps' constant-velocity error
         # is a few cm, and their ratio would swamp the loss
@@ -142,7 +148,7 @@ class JointObjective(nn.Module):
         for p in self.denoiser.parameters():
             p.requires_grad_(False)
 
-    def refined(self, hist, nbrs, nbrs_mask, mode=None, z=None, gauss_out=None):
+    def refined(self, hist, nbrs, nbrs_mask, mode=None, z=None, gauss_out=None, samples_out=None):
         gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
         if gauss_out is not None:
             gauss_out.append(gauss)
@@ -155,9 +161,12 @@ class JointObjective(nn.Module):
             if self.noise == "latin_hypercube":
                 z = stratify_one_group(z)
             z = z.expand(-1, -1, g.shape[1], -1)
+        samples = sample_bivariate(g, z)
+        if samples_out is not None:
+            samples_out.append(samples)
         with torch.no_grad():
             chi = self.denoiser.context(hist, nbrs, nbrs_mask)
-        return self.denoiser.refine(sample_bivariate(g, z), chi, self.steps), p_lat, p_lon
+        return self.denoiser.refine(samples, chi, self.steps), p_lat, p_lon
 
     def runtime_samples(self, gauss, probs):
         """The K samples as the runtime places them (by predicted probability, Latin
@@ -173,23 +182,25 @@ class JointObjective(nn.Module):
         z = z.to(gauss.device).reshape(b * self.k, 1, 1, 2).expand(-1, -1, tf, -1)
         return sample_bivariate(g.reshape(b * self.k, tf, 5), z).reshape(b, self.k, tf, 2)
 
-    def placed_refined(self, hist, nbrs, nbrs_mask, gauss_out=None):
+    def placed_refined(self, hist, nbrs, nbrs_mask, gauss_out=None, samples_out=None):
         """The refined samples of the runtime's placement (runtime_samples) -> (pred, p_lat, p_lon)."""
         g, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
         if gauss_out is not None:
             gauss_out.append(g)
         samples = self.runtime_samples(g, CoarseModule.mode_probs(p_lat, p_lon))
+        if samples_out is not None:
+            samples_out.append(samples)
         with torch.no_grad():
             chi = self.denoiser.context(hist, nbrs, nbrs_mask)
         return self.denoiser.refine(samples, chi, self.steps), p_lat, p_lon
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         mode = true_mode(lat, lon, self.coarse.cfg.num_lon)
-        gauss = []
+        gauss, samples = [], []
         if self.placement == "by_probability":
-            pred, p_lat, p_lon = self.placed_refined(hist, nbrs, nbrs_mask, gauss_out=gauss)
+            pred, p_lat, p_lon = self.placed_refined(hist, nbrs, nbrs_mask, gauss_out=gauss, samples_out=samples)
         else:
-            pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss)
+            pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss, samples_out=samples)
         loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon, self.lat_weighting)
         if self.coarse_weight:
             loss = loss + self.coarse_weight * bivariate_nll(pick_mode(gauss[0], mode), fut)
@@ -197,6 +208,8 @@ class JointObjective(nn.Module):
             probs = CoarseModule.mode_probs(p_lat, p_lon)
             loss = loss + self.mse_weight * mean_error_vs_cv(
                 gauss[0], probs, fut, self.coarse.constant_velocity(hist), steps=self.horizon_steps)
+        if self.jerk_weight:
+            loss = loss + self.jerk_weight * jerk(samples[0]).mean()
         return loss
 
 
@@ -259,7 +272,7 @@ class RefineObjective(nn.Module):
         err = (pred - fut[:, None]).norm(dim=-1)  # [B, K, T]
         ade, fde = err.mean(-1), err[..., -1]
         return {"min_ade": ade.min(1).values.mean(), "min_fde": fde.min(1).values.mean(),
-                "mean_ade": ade.mean(), "jerk": jerk(pred).mean()}
+                "mean_ade": ade.mean(), "jerk": jerk(samples[0]).mean()}
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         tau = self.taus[self.calls % len(self.taus)]
