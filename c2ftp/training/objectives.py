@@ -272,7 +272,7 @@ class RefineObjective(nn.Module):
         err = (pred - fut[:, None]).norm(dim=-1)  # [B, K, T]
         ade, fde = err.mean(-1), err[..., -1]
         return {"min_ade": ade.min(1).values.mean(), "min_fde": fde.min(1).values.mean(),
-                "mean_ade": ade.mean(), "jerk": jerk(samples[0]).mean()}
+                "mean_ade": ade.mean(), "jerk": jerk(pred).mean()}
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         tau = self.taus[self.calls % len(self.taus)]
