@@ -71,10 +71,13 @@ TRAIN := $(BIN)/c2ftp train --preset edge --resume --quiet
 AUG ?= --train-set aug_mirror_p=0.5 --train-set aug_speed_range=0.15 --train-set aug_truncate_p=0.3
 LAT ?=
 JOINT_PLACEMENT ?= by_probability
+# the coarse samples' jerk beside min-of-K in the joint stage (docs/RESULTS.md, "Smooth joint stage")
+JOINT_JERK_W ?= 1.0
 SCHED := --train-set lr_schedule=cosine
 COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W) $(AUG) $(LAT)
 JOINT := --epochs 4 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=2 --train-set joint_mse_weight=$(JOINT_MSE_W) \
-	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W) --train-set joint_placement=$(JOINT_PLACEMENT) $(AUG) $(LAT)
+	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W) --train-set joint_placement=$(JOINT_PLACEMENT) \
+	--train-set joint_jerk_weight=$(JOINT_JERK_W) $(AUG) $(LAT)
 # stage 3 (docs/DESIGN.md §9): the denoiser fine-tuned through the unrolled loop from the joint
 # coarse module's samples (frozen), its eps on the 8 lowest DCT components per axis; chosen on
 # val (docs/RESULTS.md, "Fine stage")
@@ -125,11 +128,12 @@ ship-edge: $(STAMP)
 	$(EXPORT) --checkpoint $(ABLATION) --out runs/ablation-bundle --roads highway
 	$(call evaluate,runs/ablation-bundle,$(ABLATION))
 
-# Mutation testing (tests/MUTATION.md): mutmut 2 over runtime/ and c2ftp's data, metrics,
-# losses, training, evaluation, export and CLI code, file by file, each with its fast tests
-# (mutmut_config.py), in a copy of the tree (tests/run_mutation.sh); `make mutation
-# FILES="c2ftp/metrics/trajectory.py ..."` runs some files and keeps the rest's last results.
-# Not part of `make test`: several thousand mutants at 1-10 s each, hours on this VM.
+# Mutation testing (tests/MUTATION.md): mutmut 3 over runtime/ and c2ftp's data, metrics,
+# losses, training, evaluation, export and CLI code, file by file in a copy of the tree
+# (tests/run_mutation.sh), each mutant against the tests of its file (tests/mutation_tests.py)
+# that execute the mutated function; `make mutation FILES="c2ftp/metrics/trajectory.py ..."`
+# runs some files and keeps the rest's last results. Not part of `make test`: about an hour
+# for every file on this VM (MUTATION_JOBS=2).
 .PHONY: mutation
 mutation: $(STAMP)
 	$(BIN)/pip install --quiet -e '.[mutation]'

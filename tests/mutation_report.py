@@ -1,57 +1,102 @@
 """Mutation results, file by file, and the report tests/MUTATION.md.
 
-``python -m tests.mutation_report --record FILE --commit SHA`` (run by tests/run_mutation.sh
-in the mutation copy after mutmut has run FILE alone) reads mutmut 2's cache (.mutmut-cache)
-and stores FILE's outcome in tests/mutation_results.json of the source tree (--root): counts,
-every surviving mutant's diff, the commit the run was made on. Runs may be split over
-sessions: each file keeps its latest run. ``python -m tests.mutation_report`` renders
-tests/MUTATION.md from that JSON, per package and per file; equivalent mutants (a survivor
-whose diff cannot change behaviour) are matched by file and diff text in
-tests/mutation_equivalent.json, with the reason. Exit 1 when a package that was run is below
-TARGET of its non-equivalent mutants killed.
+tests/run_mutation.sh runs mutmut 3 in a copy of the tree, one file at a time. There ``python
+-m tests.mutation_report --configure pyproject.toml FILE`` writes the copy's [tool.mutmut] (the
+file, mapped to the copy's import layout, and its tests from tests/mutation_tests.py), and
+``--record --commit SHA FILE`` reads mutants/<file>.meta after the run and stores the file's outcome
+in tests/mutation_results.json of the source tree (--root): counts, every surviving mutant's
+diff, the commit the run was made on. Runs may be split over sessions: each file keeps its
+latest run. ``python -m tests.mutation_report`` renders tests/MUTATION.md from that JSON, per
+package and per file; equivalent mutants (a survivor whose diff cannot change behaviour) are
+matched by file and diff text (whitespace aside) in tests/mutation_equivalent.json, with the
+reason. Exit 1 when a package that was run is below TARGET of its non-equivalent mutants
+killed.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import re
-import sqlite3
-import subprocess
 import sys
+import tomllib
 from collections import Counter
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
 TARGET = 0.90
-KILLED = ("ok_killed", "ok_suspicious", "bad_timeout")  # suspicious: killed, slowly
+# mutmut 3's exit codes of a mutant's test run (mutmut.stats.status_by_exit_code): killed when
+# a test failed, crashed, timed out or pytest itself failed; survived when every test passed or
+# no test executes the mutated function (a gap just the same)
+KILLED_CODES = {1, 3, 36, 24, -24, 152, 255, -11, -9, 37}
+SURVIVED_CODES = {0, 5, 33}
+NOT_RUN_CODES = {None, 2, 34}
 PACKAGES = (("runtime", "runtime/"), ("data", "c2ftp/data/"), ("metrics", "c2ftp/metrics/"),
             ("losses", "c2ftp/losses/"), ("training", "c2ftp/training/"), ("evaluation", "c2ftp/evaluation/"),
             ("export", "export/"), ("model", "c2ftp/modules/"), ("model", "c2ftp/layers/"), ("cli", "c2ftp/"))
+# repository path prefix -> where the copy puts it (its import name at the copy's root)
+LAYOUT = (("runtime/c2ftp_runtime/", "c2ftp_runtime/"), ("export/", "c2ftp_export/"))
 
 
 def package_of(path: str) -> str:
     return next(name for name, prefix in PACKAGES if path.startswith(prefix))
 
 
-def _diff(cwd: Path, i: int) -> str:
-    text = subprocess.run([sys.executable, "-m", "mutmut", "show", str(i)], cwd=cwd, capture_output=True,
-                          text=True, check=False).stdout
+def listed(root: Path) -> list[str]:
+    f = root / "pyproject.repo.toml"  # the repository's, in the mutation copy
+    return tomllib.loads((f if f.exists() else root / "pyproject.toml").read_text())["tool"]["mutmut"]["source_paths"]
+
+
+def in_copy(path: str) -> str:
+    for repo, copy in LAYOUT:
+        if path.startswith(repo):
+            return copy + path[len(repo):]
+    return path
+
+
+def configure(pyproject: Path, path: str) -> None:
+    """Rewrite the copy's [tool.mutmut] for a mutmut 3 run of one file: ``path`` in the copy's
+    layout, every other top-level entry copied along, its tests (tests/mutation_tests.py) to
+    choose from."""
+    from tests.mutation_tests import DEFAULT, TESTS
+    if path not in listed(pyproject.parent):
+        raise SystemExit(f"{path} is not in [tool.mutmut] source_paths; expected one of {listed(pyproject.parent)}")
+    text = pyproject.read_text()
+    i = text.index("[tool.mutmut]")
+    j = text.find("\n[", i + 1)
+    skip = {"mutants", ".git", "mutmut.log", "pyproject.repo.toml"}
+    also = sorted(p.name for p in pyproject.parent.iterdir() if p.name not in skip)
+    block = ("[tool.mutmut]\n"
+             f"source_paths = {json.dumps([in_copy(path)])}\n"
+             f"also_copy = {json.dumps(also)}\n"
+             f"pytest_add_cli_args_test_selection = {json.dumps(TESTS.get(path, DEFAULT))}\n"
+             'pytest_add_cli_args = ["-p", "no:cacheprovider"]\n')
+    pyproject.write_text(text[:i] + block + (text[j:] if j > 0 else ""))
+
+
+def _diff(name: str, path: str) -> str:
+    from mutmut.mutation.diff_apply import get_diff_for_mutant
+    text = get_diff_for_mutant(name, path=path)
     return "\n".join(line for line in text.splitlines() if line[:1] in "+-" and not line.startswith(("---", "+++")))
 
 
 def record(cwd: Path, root: Path, path: str, commit: str) -> dict:
-    """FILE's outcome from the cache in ``cwd`` -> stored in root/tests/mutation_results.json."""
-    if not (cwd / ".mutmut-cache").exists():
-        raise SystemExit(f"{path}: mutmut left no cache (it crashed before mutating); the last result is kept")
-    con = sqlite3.connect(cwd / ".mutmut-cache")
-    rows = con.execute("SELECT m.id, m.status FROM Mutant m JOIN Line l ON m.line = l.id "
-                       "JOIN SourceFile f ON l.sourcefile = f.id WHERE f.filename = ? ORDER BY m.id", (path,)).fetchall()
-    con.close()
-    if not rows:
-        raise SystemExit(f"{path}: no mutants in the cache (a crash?); the last result is kept")
-    c = Counter("killed" if st in KILLED else "survived" if st == "bad_survived" else "not_run" for _, st in rows)
-    entry = {"commit": commit, "mutants": len(rows), "killed": c["killed"], "not_run": c["not_run"],
-             "survivors": [_diff(cwd, i) for i, st in rows if st == "bad_survived"]}
+    """FILE's outcome from mutants/<file>.meta in ``cwd`` -> stored in root/tests/mutation_results.json."""
+    meta = cwd / "mutants" / (in_copy(path) + ".meta")
+    if not meta.exists():
+        raise SystemExit(f"{path}: mutmut left no {meta} (it crashed before mutating, or the file has no function); "
+                         "the last result is kept")
+    codes = json.loads(meta.read_text())["exit_code_by_key"]
+    if not codes:
+        raise SystemExit(f"{path}: no mutants in {meta}; the last result is kept")
+    state = {k: "killed" if c in KILLED_CODES else "survived" if c in SURVIVED_CODES else "not_run"
+             for k, c in codes.items()}
+    c = Counter(state.values())
+    if not c["killed"] + c["survived"]:
+        raise SystemExit(f"{path}: none of its {len(codes)} mutants was run (see mutmut.log in the copy); "
+                         "the last result is kept")
+    entry = {"commit": commit, "tool": "mutmut 3.10.0", "mutants": len(codes), "killed": c["killed"],
+             "not_run": c["not_run"],
+             "survivors": [_diff(k, in_copy(path)) for k in sorted(codes) if state[k] == "survived"]}
     results_file = root / "tests" / "mutation_results.json"
     results = json.loads(results_file.read_text()) if results_file.exists() else {}
     results[path] = entry
@@ -59,6 +104,12 @@ def record(cwd: Path, root: Path, path: str, commit: str) -> dict:
     tmp.write_text(json.dumps(dict(sorted(results.items())), indent=1) + "\n")
     tmp.replace(results_file)
     return entry
+
+
+def _same(a: str, b: str) -> bool:
+    """Two diffs alike but for indentation (mutmut 3 shows a method dedented)."""
+    norm = lambda d: [ln[0] + ln[1:].strip() for ln in d.strip().splitlines() if ln.strip()]
+    return norm(a) == norm(b)
 
 
 def render(root: Path) -> tuple[str, bool]:
@@ -69,7 +120,7 @@ def render(root: Path) -> tuple[str, bool]:
         eq = []
         surv = []
         for diff in e["survivors"]:
-            why = next((k["reason"] for k in known if k["file"] == path and k["diff"].strip() == diff.strip()), None)
+            why = next((k["reason"] for k in known if k["file"] == path and _same(k["diff"], diff)), None)
             (eq if why else surv).append((diff, why))
         survivors += [(path, d) for d, _ in surv]
         equivalent += [(path, d, w) for d, w in eq]
@@ -77,17 +128,18 @@ def render(root: Path) -> tuple[str, bool]:
         rows.append((path, e["killed"], len(surv), len(eq), e["not_run"], sha[:10] + (f" +{mark}" if mark else "")))
         p = per_pkg.setdefault(package_of(path), Counter())
         p.update(killed=e["killed"], survived=len(surv), equivalent=len(eq), files=1)
-    import tomllib
-    listed = tomllib.loads((root / "pyproject.toml").read_text())["tool"]["mutmut"]["paths_to_mutate"].split(",")
-    per_listed = Counter(package_of(f) for f in listed)
+    per_listed = Counter(package_of(f) for f in listed(root))
     ok = True
     lines = ["# Mutation testing", "",
-             "`make mutation` (mutmut 2.5.1, string and f-string mutations off: message texts are checked by",
-             "the tests' `match=` patterns, not mutant by mutant), one file at a time in a copy of the tree",
-             "(tests/run_mutation.sh), each file with its fast tests (mutmut_config.py); `make mutation",
-             "FILES=...` runs some files and keeps the others' last results (tests/mutation_results.json,",
-             "with the commit each file was run on). Generated by tests/mutation_report.py; equivalent",
-             "mutants and their reasons live in tests/mutation_equivalent.json.", "",
+             "`make mutation` (mutmut 3.10.0, in a copy of the tree: tests/run_mutation.sh), file by file:",
+             "the file's tests (tests/mutation_tests.py) run once to record which of them execute which",
+             "function, then every mutant of a function runs those that execute it, in a forked process.",
+             "mutmut 3 mutates code inside functions and methods (module-level",
+             "constants and class attributes are not mutated). A mutant no test executes counts as a",
+             "survivor. `make mutation FILES=...` runs some files and keeps the others' last results",
+             "(tests/mutation_results.json, with the commit each file was run on). Generated by",
+             "tests/mutation_report.py; equivalent mutants and their reasons live in",
+             "tests/mutation_equivalent.json.", "",
              "| package | files run | killed | survived | equivalent | killed of the non-equivalent |",
              "|---|---|---|---|---|---|"]
     for name in dict.fromkeys(n for n, _ in PACKAGES):
@@ -118,16 +170,31 @@ def render(root: Path) -> tuple[str, bool]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--record", default=None, help="store this file's outcome from ./.mutmut-cache")
+    ap.add_argument("files", nargs="*", help="repository paths (default: every listed file)")
+    ap.add_argument("--configure", default=None, metavar="PYPROJECT",
+                    help="write the mutation copy's [tool.mutmut] for the one file given")
+    ap.add_argument("--record", action="store_true", help="store the files' outcomes from ./mutants/*.meta")
     ap.add_argument("--commit", default="unknown")
     ap.add_argument("--root", default=str(HERE), help="the source tree holding tests/mutation_results.json")
     a = ap.parse_args(argv)
     root = Path(a.root)
-    if a.record:
-        e = record(Path.cwd(), root, a.record, a.commit)
-        print(f"{a.record}: {e['killed']} of {e['mutants']} killed, {len(e['survivors'])} survived, "
-              f"{e['not_run']} not run", file=sys.stderr)
+    if a.configure:
+        if len(a.files) != 1:
+            raise SystemExit(f"--configure takes one file, got {a.files}")
+        configure(Path(a.configure), a.files[0])
         return 0
+    if a.record:
+        failed = 0
+        for path in a.files or listed(root):
+            try:
+                e = record(Path.cwd(), root, path, a.commit)
+            except SystemExit as err:
+                print(err, file=sys.stderr)
+                failed += 1
+                continue
+            print(f"{path}: {e['killed']} of {e['mutants']} killed, {len(e['survivors'])} survived, "
+                  f"{e['not_run']} not run", file=sys.stderr)
+        return 1 if failed else 0
     text, ok = render(root)
     out = root / "tests" / "MUTATION.md"
     tmp = out.with_suffix(".md.tmp")

@@ -1,39 +1,47 @@
 #!/usr/bin/env bash
-# `make mutation [FILES="a.py b.py"]`: mutmut 2 in a copy of the tree (mutants are written
-# into source files, so the working tree -- and anything running from it -- never sees one),
-# one file at a time with a fresh cache, each file's outcome stored with this tree's commit in
-# tests/mutation_results.json, then the report tests/MUTATION.md (tests/mutation_report.py).
-# Usage: tests/run_mutation.sh [FILE...]   (default: every file of [tool.mutmut] paths_to_mutate)
+# `make mutation [FILES="a.py b.py"]`: mutmut 3 in a copy of the tree (mutants are written into
+# the copy, so the working tree -- and anything running from it -- never sees one), one file at
+# a time: the file's tests (tests/mutation_tests.py) run once to record which of them execute
+# which function, then each mutant runs only those, in a forked process. Each file's outcome is
+# stored with this tree's commit in tests/mutation_results.json, then the report
+# tests/MUTATION.md (tests/mutation_report.py).
+# Usage: tests/run_mutation.sh [FILE...]   (default: every file of [tool.mutmut] source_paths)
+# MUTATION_JOBS: mutants in parallel (default 2); MUTATION_WORK: the copy's directory.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${MUTATION_WORK:-$(mktemp -d /tmp/c2ftp-mutation.XXXXXX)}"
-mkdir -p "$WORK"
+rm -rf "$WORK" && mkdir -p "$WORK"  # a fresh copy every run
 # the sources and tests (+ the built native core and the shipped bundle), not data or runs
 tar -C "$ROOT" --exclude=./.venv --exclude=./.git --exclude=./data --exclude=./runs --exclude=./models \
-    --exclude=./demo_out --exclude=./benchmarks/baselines --exclude=./.mutmut-cache --exclude=./build --exclude=./dist -cf - . | tar -C "$WORK" -xf -
-# import the copy: runtime/c2ftp_runtime is a package of its own; export/ under its package name
-ln -sfn export "$WORK/c2ftp_export"
-export PYTHONPATH="$WORK:$WORK/runtime" C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"
+    --exclude=./demo_out --exclude=./mutants --exclude=./build --exclude=./dist -cf - . | tar -C "$WORK" -xf -
+export C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"
 commit="$(git -C "$ROOT" rev-parse HEAD)"
 # the mutated sources and their tests as committed? (the results and report this writes excluded)
-[ -z "$(git -C "$ROOT" status --porcelain -- c2ftp export runtime tests mutmut_config.py \
+[ -z "$(git -C "$ROOT" status --porcelain -- c2ftp export runtime tests pyproject.toml \
         ':!tests/mutation_results.json' ':!tests/MUTATION.md')" ] || commit="$commit+uncommitted"
 cd "$WORK"
 if [ "$#" -gt 0 ]; then files="$*"; else
-  files=$(python -c "import tomllib; print(tomllib.load(open('pyproject.toml','rb'))['tool']['mutmut']['paths_to_mutate'].replace(',', ' '))")
+  files=$(python -c "import tomllib; print(' '.join(tomllib.load(open('pyproject.toml','rb'))['tool']['mutmut']['source_paths']))")
 fi
 for f in $files; do
   [ -f "$f" ] || { echo "no such file: $f (expected a path from the repository root)" >&2; exit 2; }
 done
+# mutmut 3 imports the mutants by module name from the copy's root (mutants/): the runtime
+# package and export/ move there under their import names; links keep their repository paths
+mv runtime/c2ftp_runtime c2ftp_runtime && ln -s ../c2ftp_runtime runtime/c2ftp_runtime
+rm -rf c2ftp_export && mv export c2ftp_export && ln -s c2ftp_export export
+cp pyproject.toml pyproject.repo.toml
 start=$(date +%s)
 for f in $files; do
   echo "== $f ($(date +%T))" >&2
-  rm -f .mutmut-cache
-  # mutmut 2.5.1 can crash mid-file; a crash then costs that file only (its not-run mutants are
-  # counted), and any mutant it left on disk is undone
-  timeout 5400 mutmut run --paths-to-mutate "$f" --disable-mutation-types string,fstring >/dev/null 2>&1 || true
-  find . -name "*.py.bak" | while read -r b; do cp "$b" "${b%.bak}"; rm "$b"; echo "restored ${b%.bak}" >&2; done
-  python -m tests.mutation_report --record "$f" --commit "$commit" --root "$ROOT" || true
+  rm -rf mutants && cp pyproject.repo.toml pyproject.toml
+  python -m tests.mutation_report --configure pyproject.toml "$f"
+  # a crash of mutmut costs that file only: what its .meta holds is recorded (mutants not run
+  # are counted as such; none run at all keeps the file's last result)
+  timeout 5400 mutmut run --max-children "${MUTATION_JOBS:-2}" >mutmut.log 2>&1 \
+    || echo "mutmut exited $? on $f (see $WORK/mutmut.log)" >&2
+  python -m tests.mutation_report --record --commit "$commit" --root "$ROOT" "$f" || true
 done
 echo "mutmut took $(( ($(date +%s) - start) / 60 )) min in $WORK" >&2
+cp pyproject.repo.toml pyproject.toml
 python -m tests.mutation_report --root "$ROOT"

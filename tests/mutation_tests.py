@@ -1,0 +1,76 @@
+"""The tests each mutated file runs against in `make mutation` (tests/run_mutation.sh): the
+fast tests that exercise it. mutmut 3 runs, of these, only the tests that execute the mutated
+function; the whole suite would cost minutes per mutant of a function every stage uses (the
+scheduler's: 118 tests, 121 s on this VM)."""
+from __future__ import annotations
+
+# a file not listed below: the runtime's own suite
+DEFAULT = ["runtime/tests/test_runtime_core.py", "runtime/tests/test_scheduler.py", "tests/test_native.py",
+           "tests/test_frames.py", "tests/test_placement_metrics.py", "tests/test_noise.py",
+           "tests/test_boundaries.py"]
+TESTS = {
+    "runtime/c2ftp_runtime/predictor.py": DEFAULT,
+    "runtime/c2ftp_runtime/backends.py": DEFAULT,
+    "runtime/c2ftp_runtime/session.py": DEFAULT,
+    "runtime/c2ftp_runtime/featurize.py": ["tests/test_featurize.py", "tests/test_frames.py", "tests/test_native.py"],
+    "runtime/c2ftp_runtime/frames.py": ["tests/test_frames.py", "tests/test_native.py", "tests/test_boundaries.py"],
+    "runtime/c2ftp_runtime/scheduler.py": ["runtime/tests/test_scheduler.py", "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
+    "runtime/c2ftp_runtime/philox.py": ["tests/test_native.py", "runtime/tests/test_runtime_core.py"],
+    "runtime/c2ftp_runtime/sampling.py": ["tests/test_noise.py", "tests/test_native.py", "tests/test_placement_metrics.py",
+                            "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
+    "runtime/c2ftp_runtime/slots.py": ["tests/test_native.py", "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
+    "runtime/c2ftp_runtime/manifest.py": ["runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
+    "runtime/c2ftp_runtime/plausibility.py": ["runtime/tests/test_runtime_core.py", "tests/test_frames.py"],
+    "c2ftp/modules/slots.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
+    "c2ftp/layers/attention.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
+    "runtime/c2ftp_runtime/resample.py": ["runtime/tests/test_scene.py", "tests/test_runtime.py"],
+    "runtime/c2ftp_runtime/scene.py": ["runtime/tests/test_scene.py"],
+    "runtime/c2ftp_runtime/io.py": ["runtime/tests/test_scene.py", "tests/test_cli.py"],
+    "runtime/c2ftp_runtime/cli.py": ["tests/test_cli_errors.py", "tests/test_cli.py", "tests/test_bench.py"],
+    "runtime/c2ftp_runtime/inspect_bundle.py": ["tests/test_cli.py", "runtime/tests/test_versions.py"],
+    "runtime/c2ftp_runtime/synthetic.py": ["runtime/tests/test_runtime_core.py", "tests/test_bites.py"],
+    "runtime/c2ftp_runtime/_sources.py": ["runtime/tests/test_native_guard.py"],
+    "runtime/c2ftp_runtime/errors.py": ["runtime/tests/test_runtime_core.py", "tests/test_cli_errors.py"],
+    # c2ftp: data
+    "c2ftp/data/augment.py": ["tests/test_augment.py"],
+    "c2ftp/data/samples.py": ["tests/test_bites.py", "tests/test_featurize.py", "tests/test_readers.py"],
+    "c2ftp/data/ngsim_metric.py": ["tests/test_bites.py", "tests/test_readers.py"],
+    "c2ftp/data/ngsim.py": ["tests/test_readers.py"],
+    "c2ftp/data/highd.py": ["tests/test_readers.py"],
+    "c2ftp/data/commonroad.py": ["tests/test_readers.py", "tests/test_frames.py", "tests/test_training_recipe.py",
+                                 "tests/test_replay.py"],
+    "c2ftp/data/track_csv.py": ["tests/test_readers.py", "tests/test_frames.py"],
+    "c2ftp/data/tracks.py": ["tests/test_readers.py"],
+    "c2ftp/data/prepare.py": ["tests/test_readers.py", "tests/test_cli.py"],
+    "c2ftp/data/batches.py": ["tests/test_augment.py", "tests/test_wta.py"],
+    # c2ftp: metrics and losses
+    "c2ftp/metrics/trajectory.py": ["tests/test_metrics.py", "tests/test_bites.py", "tests/test_placement_metrics.py", "tests/test_augment.py",
+                                    "tests/test_wta.py"],
+    "c2ftp/metrics/kinematic_grid.py": ["tests/test_baselines.py"],
+    "c2ftp/losses/gaussian.py": ["tests/test_bites.py", "tests/test_training_recipe.py", "tests/test_model.py"],
+    # c2ftp: training, evaluation
+    "c2ftp/training/objectives.py": ["tests/test_bites.py", "tests/test_training_recipe.py", "tests/test_augment.py",
+                                     "tests/test_wta.py", "tests/test_model.py"],
+    "c2ftp/training/loop.py": ["tests/test_training_recipe.py", "tests/test_model.py"],
+    "c2ftp/training/checkpoint.py": ["tests/test_model.py", "tests/test_wta.py"],
+    "c2ftp/training/cli.py": ["tests/test_model.py", "tests/test_wta.py", "tests/test_cli_errors.py"],
+    "c2ftp/evaluation/report.py": ["tests/test_training_recipe.py", "tests/test_wta.py", "tests/test_cli.py"],
+    "c2ftp/evaluation/cli.py": ["tests/test_cli.py", "tests/test_wta.py", "tests/test_cli_errors.py"],
+    # export
+    "export/parity.py": ["tests/test_bites.py", "tests/test_noise.py", "tests/test_runtime.py"],
+    "export/bundle.py": ["tests/test_runtime.py", "tests/test_noise.py", "tests/test_placement_metrics.py"],
+    "export/cli.py": ["tests/test_bites.py", "tests/test_runtime.py", "tests/test_cli_errors.py"],
+    "export/graphs.py": ["tests/test_runtime.py", "tests/test_sparse.py"],
+    "export/model_card.py": ["tests/test_runtime.py"],
+    # the CLI
+    "c2ftp/cli.py": ["tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_bench.py"],
+    "c2ftp/config.py": ["tests/test_training_recipe.py", "tests/test_cli_errors.py", "tests/test_model.py"],
+    "c2ftp/replay.py": ["tests/test_replay.py"],
+    "c2ftp/evaluation/plots.py": ["tests/test_cli.py", "tests/test_replay.py"],
+    "c2ftp/bench_report.py": ["tests/test_bench.py"],
+    "c2ftp/benchmark.py": ["tests/test_bench.py", "tests/test_cli_errors.py"],
+    "c2ftp/demo.py": ["tests/test_cli.py", "tests/test_cli_errors.py"],
+    "c2ftp/extras.py": ["tests/test_cli_errors.py", "tests/test_cli.py"],
+    "c2ftp/io.py": ["tests/test_cli.py", "tests/test_model.py", "tests/test_replay.py"],
+    "c2ftp/progress.py": ["tests/test_readers.py", "tests/test_model.py"],
+}
