@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from c2ftp_runtime import BundleError, InputError, Predictor
-from c2ftp_runtime.manifest import Manifest, load_manifest
+from c2ftp_runtime.manifest import FORMAT_VERSION, Manifest, load_manifest
 
 from .conftest import ROOT, scene_inputs
 
@@ -38,7 +38,7 @@ def test_manifest_contents(tiny_bundle):
     _, bundle = tiny_bundle
     m = load_manifest(bundle)
     raw = json.loads((bundle / "manifest.json").read_text())
-    assert m.format_version == raw["format_version"] == "1.5"
+    assert m.format_version == raw["format_version"] == "1.6"
     assert m.noise in ("independent", "latin_hypercube")
     for key in ("lane_width_m", "heading_window_s", "min_motion_m", "max_heading_diff_deg"):
         assert key in raw["feature_spec"]  # the frame rule travels with the bundle
@@ -165,7 +165,7 @@ def test_bundle_errors(tiny_bundle, tmp_path):
     m = json.loads((b / "manifest.json").read_text())
     m["format_version"] = "2.0"
     (b / "manifest.json").write_text(json.dumps(m))
-    with pytest.raises(BundleError, match=r"2\.0.*1\.5"):
+    with pytest.raises(BundleError, match=r"2\.0.*" + FORMAT_VERSION.replace(".", r"\.")):
         Predictor(b)
     b = copy_bundle(bundle, tmp_path / "missing")
     (b / "estimator.onnx").unlink()
