@@ -5,9 +5,9 @@ scheduler's: 118 tests, 121 s on this VM)."""
 from __future__ import annotations
 
 # a file not listed below: the runtime's own suite
-DEFAULT = ["runtime/tests/test_runtime_core.py", "runtime/tests/test_scheduler.py", "tests/test_native.py",
-           "tests/test_frames.py", "tests/test_placement_metrics.py", "tests/test_noise.py",
-           "tests/test_boundaries.py"]
+DEFAULT = ["runtime/tests/test_runtime_core.py", "runtime/tests/test_scheduler.py", "runtime/tests/test_versions.py",
+           "runtime/tests/test_scene.py", "tests/test_native.py", "tests/test_frames.py", "tests/test_placement_metrics.py",
+           "tests/test_noise.py", "tests/test_boundaries.py", "tests/test_runtime.py"]
 TESTS = {
     "runtime/c2ftp_runtime/predictor.py": DEFAULT,
     "runtime/c2ftp_runtime/backends.py": DEFAULT,
@@ -19,8 +19,8 @@ TESTS = {
     "runtime/c2ftp_runtime/sampling.py": ["tests/test_noise.py", "tests/test_native.py", "tests/test_placement_metrics.py",
                             "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/c2ftp_runtime/slots.py": ["tests/test_native.py", "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
-    "runtime/c2ftp_runtime/manifest.py": ["runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
-    "runtime/c2ftp_runtime/plausibility.py": ["runtime/tests/test_runtime_core.py", "tests/test_frames.py"],
+    "runtime/c2ftp_runtime/manifest.py": DEFAULT + ["tests/test_cli.py"],
+    "runtime/c2ftp_runtime/plausibility.py": DEFAULT + ["tests/test_readers.py"],
     "c2ftp/modules/slots.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
     "c2ftp/layers/attention.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
     "runtime/c2ftp_runtime/resample.py": ["runtime/tests/test_scene.py", "tests/test_runtime.py"],

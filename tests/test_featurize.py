@@ -126,15 +126,31 @@ def test_featurize_scene_rejects_bad_input():
     bad = [a.copy() for a in args]
     bad[2] = bad[2].astype(float)
     bad[2][3] = np.nan
-    with pytest.raises(InputError, match="not finite"):
+    with pytest.raises(InputError, match=r"x_m\[3\] = nan is not finite"):  # the first bad row, named
         featurize_scene(*bad)
     with pytest.raises(InputError, match="shape"):
         featurize_scene(args[0], args[1][:-1], *args[2:])
     with pytest.raises(InputError, match="empty"):
         featurize_scene(*(a[:0] for a in args))
     dup = [np.concatenate([a, a[-1:]]) for a in args]
-    with pytest.raises(InputError, match="does not increase|two rows"):
+    n = len(args[0])  # the repeated row's index
+    with pytest.raises(InputError, match=rf"vehicle 1: t_s\[{n}\] = 3.0 does not increase after 3.0"):
         featurize_scene(*dup)
+
+
+def test_featurize_scene_ignores_the_clock_origin():
+    """Only times relative to the latest row matter: a tracker clock at a Unix epoch, off the
+    dt grid by 50 ms, gives the very features of the same tracks timed from 0."""
+    tab = table(straight(1, 3, 0.0, 10.0), straight(2, 2, 20.0, 9.0), straight(3, 4, -10.0, 11.0))
+    keep = tab["t_s"] <= 4.0 + 1e-9
+    args = [tab[k][keep] for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane")]
+    ids, f = featurize_scene(*args)
+    shifted = list(args)
+    shifted[1] = args[1] + 1_734_567_890.05
+    ids2, f2 = featurize_scene(*shifted)
+    assert len(ids) == 3 and np.array_equal(ids, ids2)
+    assert np.array_equal(f.hist, f2.hist) and np.array_equal(f.nbrs_mask, f2.nbrs_mask)
+    np.testing.assert_array_equal(f.nbrs, f2.nbrs)
 
 
 def boundary_scene():
