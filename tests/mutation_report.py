@@ -84,6 +84,9 @@ def _diff(name: str, path: str) -> str:
 def record(cwd: Path, root: Path, path: str, commit: str) -> dict:
     """FILE's outcome from mutants/<file>.meta in ``cwd`` -> stored in root/tests/mutation_results.json."""
     meta = cwd / "mutants" / (in_copy(path) + ".meta")
+    if not meta.exists() and not _has_functions(cwd / in_copy(path)):
+        return _store(root, path, {"commit": commit, "tool": "mutmut 3.10.0", "mutants": 0, "killed": 0,
+                                   "not_run": 0, "survivors": [], "note": "no function to mutate"})
     if not meta.exists():
         raise SystemExit(f"{path}: mutmut left no {meta} (it crashed before mutating, or the file has no function); "
                          "the last result is kept")
@@ -99,6 +102,15 @@ def record(cwd: Path, root: Path, path: str, commit: str) -> dict:
     entry = {"commit": commit, "tool": "mutmut 3.10.0", "mutants": len(codes), "killed": c["killed"],
              "not_run": c["not_run"],
              "survivors": [_diff(k, in_copy(path)) for k in sorted(codes) if state[k] == "survived"]}
+    return _store(root, path, entry)
+
+
+def _has_functions(file: Path) -> bool:
+    import ast
+    return any(isinstance(n, (ast.FunctionDef, ast.AsyncFunctionDef)) for n in ast.walk(ast.parse(file.read_text())))
+
+
+def _store(root: Path, path: str, entry: dict) -> dict:
     results_file = root / "tests" / "mutation_results.json"
     results = json.loads(results_file.read_text()) if results_file.exists() else {}
     results[path] = entry

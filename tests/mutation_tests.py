@@ -71,6 +71,6 @@ TESTS = {
     "c2ftp/benchmark.py": ["tests/test_bench.py", "tests/test_cli_errors.py"],
     "c2ftp/demo.py": ["tests/test_cli.py", "tests/test_cli_errors.py"],
     "c2ftp/extras.py": ["tests/test_cli_errors.py", "tests/test_cli.py"],
-    "c2ftp/io.py": ["tests/test_cli.py", "tests/test_model.py", "tests/test_replay.py"],
-    "c2ftp/progress.py": ["tests/test_readers.py", "tests/test_model.py"],
+    "c2ftp/io.py": ["tests/test_cli.py"],
+    "c2ftp/progress.py": ["tests/test_progress.py"],
 }

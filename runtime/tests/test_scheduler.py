@@ -59,3 +59,17 @@ def test_forward_process_by_hand():
 def test_bad_beta_tables_refused(betas):
     with pytest.raises(InputError, match="0 < beta < 1"):
         Scheduler(np.array(betas, dtype=float))
+
+
+def test_step_in_place_and_a_mismatched_estimate_named():
+    """``out=y`` updates y itself (the Predictor's loop reuses one buffer), in y's float32;
+    an estimate of another shape is refused with both shapes named."""
+    s = Scheduler(np.array([0.1, 0.2, 0.3]))
+    y = np.array([[1.0, -2.0]], np.float32)
+    eps = np.array([[0.5, 0.25]], np.float32)
+    want = s.step(eps, 2, y.copy())
+    got = s.step(eps, 2, y, out=y)
+    assert got is y and y.dtype == np.float32
+    np.testing.assert_array_equal(y, want)
+    with pytest.raises(InputError, match=r"eps shape \(2,\) != y shape \(1, 2\)"):
+        s.step(eps[0], 2, y)
