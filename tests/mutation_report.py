@@ -84,7 +84,8 @@ def _diff(name: str, path: str) -> str:
 def record(cwd: Path, root: Path, path: str, commit: str) -> dict:
     """FILE's outcome from mutants/<file>.meta in ``cwd`` -> stored in root/tests/mutation_results.json."""
     meta = cwd / "mutants" / (in_copy(path) + ".meta")
-    if not meta.exists() and not _has_functions(cwd / in_copy(path)):
+    empty = not meta.exists() or not json.loads(meta.read_text()).get("exit_code_by_key")
+    if empty and not _has_functions(cwd / in_copy(path)):
         return _store(root, path, {"commit": commit, "tool": "mutmut 3.10.0", "mutants": 0, "killed": 0,
                                    "not_run": 0, "survivors": [], "note": "no function to mutate"})
     if not meta.exists():

@@ -182,3 +182,44 @@ def test_memory_is_bounded_and_gone_objects_are_forgotten():
     assert longest <= sp.window_s * 10 + 3
     _straight(sp, [2], 60.1, 61.5)
     assert sorted(sp._tracks) == [2]
+
+
+def _tracks(spans, rate_hz=10.0, speed=20.0, gap=None):
+    """Straight 20 m/s tracks on parallel lanes, vehicle i seen over spans[i] = (t0, t1) s;
+    ``gap`` = (vehicle, t_from, t_to): that vehicle's rows in (t_from, t_to) dropped."""
+    rows = []
+    for v, (t0, t1) in enumerate(spans):
+        for t in np.arange(t0, t1 + 1e-9, 1.0 / rate_hz):
+            if gap and gap[0] == v and gap[1] < t < gap[2]:
+                continue
+            rows.append((v, t, 3.7 * v, speed * t + 10.0 * v))
+    v, t, x, y = (np.array(c) for c in zip(*rows))
+    return v.astype(np.int64), t, x, y
+
+
+def test_predict_tracks_limits_statuses_and_seed(predictor):
+    """predict_tracks' own arguments, by construction: vehicle 0 has 4 s of history (full), 1
+    has 1.0 s (short), 2 has 0.2 s (too short); min_history_s=1.5 turns 1 too short;
+    max_gap_s=0.3 refuses to bridge vehicle 0's 0.45 s dropout (then it is 1.5 s: short);
+    a heading per row sets each target's forward axis; t_now after the latest row is
+    refused with that row's time; the seed is passed through."""
+    v, t, x, y = _tracks([(0.0, 4.0), (3.0, 4.0), (3.8, 4.0)])
+    out = predictor.predict_tracks(v, t, x, y, seed=5)
+    assert out.vehicle_ids.tolist() == [0, 1] and out.status.tolist() == ["full", "short"]
+    assert out.too_short_ids.tolist() == [2] and out.t_now == pytest.approx(4.0)
+    assert out.history_s.tolist() == pytest.approx([3.0, 1.0])
+    again = predictor.predict_tracks(v, t, x, y, seed=5)
+    other = predictor.predict_tracks(v, t, x, y, seed=6)
+    np.testing.assert_array_equal(out.prediction.trajectories, again.prediction.trajectories)
+    assert not np.array_equal(out.prediction.trajectories, other.prediction.trajectories)
+    strict = predictor.predict_tracks(v, t, x, y, seed=5, min_history_s=1.5)
+    assert strict.vehicle_ids.tolist() == [0] and strict.too_short_ids.tolist() == [1, 2]
+    v, t, x, y = _tracks([(0.0, 4.0), (0.0, 4.0)], gap=(0, 2.3, 2.6))
+    assert predictor.predict_tracks(v, t, x, y).status.tolist() == ["full", "full"]
+    assert predictor.predict_tracks(v, t, x, y, max_gap_s=0.3).status.tolist() == ["short", "full"]
+    v, t, x, y = _tracks([(0.0, 4.0)])
+    h = np.full(t.size, np.pi / 2 + 0.05)  # the map's lane direction, 0.05 rad off the motion
+    fwd = predictor.predict_tracks(v, t, x, y, heading_rad=h).forward_xy[0]
+    assert fwd == pytest.approx([np.cos(np.pi / 2 + 0.05), np.sin(np.pi / 2 + 0.05)], abs=1e-6)
+    with pytest.raises(InputError, match=r"t_now=4\.5; expected a finite time at or before the latest row \(4\.000 s\)"):
+        predictor.predict_tracks(v, t, x, y, t_now=4.5)
