@@ -234,3 +234,19 @@ def test_implausible_model_inputs_name_the_cause(case, match):
     with pytest.raises(InputError, match=match):
         Predictor(SHIPPED, steps=3).predict(h, nb, m)
     Predictor(SHIPPED, steps=3, plausibility=False).predict(h, nb, m)
+
+
+def test_dense_to_slots_dtypes_and_order():
+    """The slot arrays the graphs take: neighbours float32 (whatever float the caller gave),
+    cells int64 in ascending cell order, unused slots zero and masked."""
+    from c2ftp_runtime.slots import dense_to_slots
+    nbrs = np.zeros((2, 39, 16, 2))  # float64 in
+    mask = np.zeros((2, 39), bool)
+    mask[0, [30, 4]] = True
+    mask[1, 7] = True
+    nbrs[0, 4], nbrs[0, 30], nbrs[1, 7] = 1.0, 2.0, 3.0
+    s = dense_to_slots(nbrs, mask)
+    assert s.nbrs.dtype == np.float32 and s.cell.dtype == np.int64 and s.mask.dtype == bool
+    assert s.cell.tolist() == [[4, 30], [7, 0]] and s.mask.tolist() == [[True, True], [True, False]]
+    assert s.nbrs[0, 0, 0, 0] == 1.0 and s.nbrs[0, 1, 0, 0] == 2.0 and s.nbrs[1, 0, 0, 0] == 3.0
+    assert not s.nbrs[1, 1].any()
