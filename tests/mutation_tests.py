@@ -10,7 +10,7 @@ DEFAULT = ["runtime/tests/test_runtime_core.py", "runtime/tests/test_scheduler.p
            "tests/test_noise.py", "tests/test_boundaries.py", "tests/test_runtime.py"]
 TESTS = {
     "runtime/c2ftp_runtime/predictor.py": DEFAULT,
-    "runtime/c2ftp_runtime/backends.py": DEFAULT,
+    "runtime/c2ftp_runtime/backends.py": DEFAULT + ["runtime/tests/test_native_guard.py"],
     "runtime/c2ftp_runtime/session.py": DEFAULT,
     "runtime/c2ftp_runtime/featurize.py": ["tests/test_featurize.py", "tests/test_frames.py", "tests/test_native.py"],
     "runtime/c2ftp_runtime/frames.py": ["tests/test_frames.py", "tests/test_native.py", "tests/test_boundaries.py"],
