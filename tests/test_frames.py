@@ -270,3 +270,15 @@ def test_lane_ids_of_another_road_do_not_make_a_neighbour():
                                  heading_rad=sc["heading_rad"])
         got = bool(f.nbrs_mask[int(np.flatnonzero(ids == 1)[0])].any())
         assert got == want, dx
+
+
+def test_forward_from_heading_computes_in_float64_whatever_the_input():
+    """A map's headings handed over as float32 still give float64 axes (the frames the
+    featurizer rotates world coordinates with): cos/sin of the float32 value, in float64."""
+    from c2ftp_runtime.frames import forward_from_heading
+    h32 = np.array([0.3, 2.0], np.float32)
+    fx, fy = forward_from_heading(h32)
+    h = h32.astype(np.float64)
+    assert fx.dtype == np.float64 and fy.dtype == np.float64
+    np.testing.assert_allclose(fx, np.cos(h), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(fy, np.sin(h), rtol=0, atol=1e-15)
