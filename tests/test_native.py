@@ -196,3 +196,58 @@ def test_native_sample_modes_and_latin_hypercube_equal_numpy():
     np.testing.assert_array_equal(native.latin_hypercube(z, modes), sampling.latin_hypercube(z, modes))
     with pytest.raises(ValueError, match="matching z"):
         native.latin_hypercube(z, modes[:, :19])
+
+
+def test_every_dispatcher_gives_the_same_arrays_with_the_native_core_and_without(monkeypatch):
+    """backends.* with the native core and with it absent (the numpy fallback a runtime-only
+    install without a compiler takes): the same arrays, call by call, and the same refusals."""
+    from c2ftp_runtime import backends as bk
+    if bk.backend() != "native":
+        pytest.skip("native backend disabled")
+    rng = np.random.default_rng(5)
+    probs = rng.dirichlet(np.full(6, 0.5), size=40).astype(np.float32)
+    z = rng.standard_normal((40, 20, 2)).astype(np.float32)
+    gauss = np.concatenate([rng.normal(0, 5, (40, 25, 2)), rng.uniform(0.5, 2, (40, 25, 2)),
+                            rng.uniform(-0.5, 0.5, (40, 25, 1))], -1).astype(np.float32)  # [B, T, 5]
+    nbrs = rng.normal(0, 10, (40, 39, 16, 2)).astype(np.float32)
+    mask = rng.random((40, 39)) < 0.3
+    vid, t, x, y, lane = random_scene(3, n_veh=40)
+    heading = np.where(rng.random(t.size) < 0.5, np.pi / 2 + rng.normal(0, 0.02, t.size), np.nan)
+    y0, eps = rng.standard_normal((40, 20, 25, 2)).astype(np.float32), rng.standard_normal((40, 20, 25, 2)).astype(np.float32)
+
+    def run():
+        out = {"modes": bk.sample_modes(probs, 20, "by_probability"), "top": bk.sample_modes(probs, 20, "top_mode")}
+        out["lhs"] = bk.latin_hypercube(z, out["modes"])
+        out["biv"] = bk.sample_bivariate(gauss, rng_z)
+        out["normal"] = bk.standard_normal(7, (3, 5), stream=2)
+        out["target"] = bk.target_normal(7, 4, 3, 10, stream=1)
+        s = bk.dense_to_slots(nbrs, mask)
+        out.update(slot_nbrs=s.nbrs, slot_cell=s.cell, slot_mask=s.mask)
+        yy = y0.copy()
+        bk.reverse_step(yy, eps, 1.1, 0.3, 0.0)
+        out["step"] = yy
+        for name, kw in (("plain", {}), ("lanes", {"lane": lane}), ("heads", {"lane": lane, "heading_rad": heading})):
+            ids, f = bk.featurize_scene(vid, t, x, y, **kw)
+            out[f"{name}_ids"] = ids
+            for k in ("hist", "nbrs", "nbrs_mask", "origin_xy", "forward_xy"):
+                out[f"{name}_{k}"] = getattr(f, k)
+        bad = heading.copy()
+        bad[17] = np.inf
+        with pytest.raises(InputError, match=r"heading_rad\[17\] = inf is not finite"):
+            bk.featurize_scene(vid, t, x, y, lane=lane, heading_rad=bad)
+        return out
+
+    rng_z = rng.standard_normal((40, 20, 1, 2)).astype(np.float32).repeat(25, axis=2)
+    with_native = run()
+    monkeypatch.setattr(bk, "_native", None)
+    assert bk.backend() == "numpy"
+    without = run()
+    assert with_native["heads_ids"].size >= 10
+    assert not np.array_equal(with_native["heads_forward_xy"], with_native["lanes_forward_xy"])  # headings used
+    for k, v in with_native.items():
+        w = without[k]
+        assert v.shape == w.shape and v.dtype == w.dtype, k
+        if k in ("biv", "step"):
+            np.testing.assert_allclose(v, w, rtol=0, atol=1e-5, err_msg=k)
+        else:
+            np.testing.assert_array_equal(v, w, err_msg=k)

@@ -135,9 +135,7 @@ def featurize_scene(vehicle_id, t_s, x_m, y_m, lane=None, spec=_np_feat.DEFAULT_
     n = np.asarray(vehicle_id).shape[0] if np.asarray(vehicle_id).ndim == 1 else 0
     lane = np.full(n, -1, np.int64) if lane is None else np.asarray(lane, np.int64)
     heading = np.full(n, np.nan) if heading_rad is None else np.asarray(heading_rad, np.float64)
-    if heading.ndim == 1 and np.any(np.isinf(heading)):
-        bad = int(np.flatnonzero(np.isinf(heading))[0])
-        raise InputError(f"heading_rad[{bad}] = {heading[bad]} is not finite (NaN means: no heading)")
+    _np_feat.check_headings(heading)
     fx, fy = _frames.forward_from_heading(heading)
     try:
         ids, hist, nbrs, mask, origin, forward = _native.featurize_scene(

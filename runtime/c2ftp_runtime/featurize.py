@@ -146,9 +146,7 @@ def grid_tracks(vehicle_id: np.ndarray, step: np.ndarray, x: np.ndarray, y: np.n
         dup = np.flatnonzero(np.bincount(flat) > 1)[0]
         raise InputError(f"vehicle {vids[dup // num_steps]} has two rows at step "
                          f"{dup % num_steps + step0}: expected one row per vehicle and time")
-    if np.any(np.isinf(heading)):
-        bad = int(np.flatnonzero(np.isinf(heading))[0])
-        raise InputError(f"heading_rad[{bad}] = {heading[bad]} is not finite (NaN means: no heading)")
+    check_headings(heading)
     row.reshape(-1)[flat] = np.arange(n)
     fx, fy = forward_from_heading(heading)
     return GridTracks(vehicle_ids=vids, step0=step0, row=row, x=x, y=y, lane=lane, fwd_x=fx, fwd_y=fy)
@@ -265,10 +263,19 @@ def featurize(g: GridTracks, anchor_v: np.ndarray, anchor_s: np.ndarray,
                          origin_xy=np.stack([ox, oy], axis=-1), forward_xy=np.stack([fx, fy], axis=-1))
 
 
+def check_headings(heading_rad) -> None:
+    """Headings per row: finite radians or NaN (none); InputError naming the first infinite one."""
+    h = np.asarray(heading_rad, dtype=np.float64)
+    if np.any(np.isinf(h)):
+        bad = int(np.flatnonzero(np.isinf(h).reshape(-1))[0])
+        raise InputError(f"heading_rad[{bad}] = {h.reshape(-1)[bad]} is not finite (NaN means: no heading)")
+
+
 def check_track_arrays(vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None) -> dict:
-    """Raw track rows: 1-D arrays of equal length, finite times and positions, strictly
-    increasing times within each vehicle (in input order) -> the arrays by name (lane and
-    heading_rad only when given). InputError naming the first bad row."""
+    """Raw track rows: 1-D arrays of equal length, finite times and positions, headings finite
+    or NaN (none), strictly increasing times within each vehicle (in input order) -> the
+    arrays by name (lane and heading_rad only when given). InputError naming the first bad
+    row (its index in the input)."""
     arrays = {"vehicle_id": vehicle_id, "t_s": t_s, "x_m": x_m, "y_m": y_m}
     if lane is not None:
         arrays["lane"] = lane
@@ -287,6 +294,8 @@ def check_track_arrays(vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None) -
         if not np.all(np.isfinite(v)):
             bad = int(np.flatnonzero(~np.isfinite(v))[0])
             raise InputError(f"{k}[{bad}] = {v[bad]} is not finite")
+    if "heading_rad" in arrays:
+        check_headings(arrays["heading_rad"])
     vid = arrays["vehicle_id"].astype(np.int64)
     order = np.argsort(vid, kind="stable")  # input order within each vehicle
     same = vid[order][1:] == vid[order][:-1]
