@@ -277,3 +277,30 @@ def test_to_caller_takes_one_point_per_target_and_refuses_flat_input():
     assert np.allclose(tp.to_caller(right), tp.origin_xy + tp.forward_xy[:, ::-1] * [1.0, -1.0])
     with pytest.raises(InputError, match=rf"expected \[{tp.vehicle_ids.size}, \.\.\., 2\]"):
         tp.to_caller(np.zeros(2 * tp.vehicle_ids.size))
+
+
+def test_session_refusals_name_the_input_and_what_was_expected():
+    """Each feed check of the session wrapper says which input and what it expected; the
+    outputs come back in the manifest's order; a bound run writes the caller's array."""
+    import json
+
+    from c2ftp_runtime.session import Session
+    m = json.loads((SHIPPED / "manifest.json").read_text())
+    s = Session(SHIPPED / "context.onnx", m["graphs"]["context"], threads=1)
+    ok = {"hist": np.zeros((2, 16, 2), np.float32), "slot_nbrs": np.zeros((2, 1, 16, 2), np.float32),
+          "slot_mask": np.zeros((2, 1), bool)}
+    cases = [({k: v for k, v in ok.items() if k != "slot_mask"}, r"missing input 'slot_mask'; expected \['hist', "),
+             (dict(ok, hist=[[0.0]]), r"hist: expected a numpy array, got list"),
+             (dict(ok, hist=np.zeros((2, 16), np.float32)), r"hist: shape \[2, 16\]; expected \['B', 16, 2\]"),
+             (dict(ok, hist=np.zeros((2, 15, 2), np.float32)), r"hist: shape \[2, 15, 2\]; expected \['B', 16, 2\]"),
+             (dict(ok, slot_mask=np.zeros((3, 1), bool)), r"slot_mask: axis B is 3 but 2 elsewhere")]
+    for feeds, match in cases:
+        with pytest.raises(InputError, match=match):
+            s.run(feeds)
+    (chi,) = s.run(ok)
+    assert [o["name"] for o in m["graphs"]["context"]["outputs"]] == s.outputs and chi.shape[0] == 2
+    out = np.full_like(chi, np.nan)
+    s.run_binding(s.bind(ok, {s.outputs[0]: out}))
+    np.testing.assert_array_equal(out, chi)
+    with pytest.raises(InputError, match="input hist: expected a C-contiguous array to bind"):
+        s.bind(dict(ok, hist=np.zeros((2, 2, 16), np.float32).transpose(0, 2, 1)), {s.outputs[0]: out})
