@@ -140,7 +140,8 @@ def render(root: Path) -> tuple[str, bool]:
         survivors += [(path, d) for d, _ in surv]
         equivalent += [(path, d, w) for d, w in eq]
         sha, _, mark = e["commit"].partition("+")
-        rows.append((path, e["killed"], len(surv), len(eq), e["not_run"], sha[:10] + (f" +{mark}" if mark else "")))
+        rows.append((path, e["killed"], len(surv), len(eq), e["not_run"], sha[:10] + (f" +{mark}" if mark else ""),
+                     e.get("tool", "mutmut 2.5.1") + (f" ({e['note']})" if e.get("note") else "")))
         p = per_pkg.setdefault(package_of(path), Counter())
         p.update(killed=e["killed"], survived=len(surv), equivalent=len(eq), files=1)
     per_listed = Counter(package_of(f) for f in listed(root))
@@ -167,8 +168,8 @@ def render(root: Path) -> tuple[str, bool]:
         ok &= rate >= TARGET
         lines.append(f"| {name} | {p['files']} of {per_listed[name]} | {p['killed']} | {p['survived']} | {p['equivalent']} | "
                      f"**{100 * rate:.1f} %**{'' if rate >= TARGET else ' (below 90 %)'} |")
-    lines += ["", "| file | killed | survived | equivalent | not run | commit |", "|---|---|---|---|---|---|"]
-    lines += [f"| {p} | {k} | {s} | {q} | {n} | {c} |" for p, k, s, q, n, c in sorted(rows)]
+    lines += ["", "| file | killed | survived | equivalent | not run | commit | tool |", "|---|---|---|---|---|---|---|"]
+    lines += [f"| {p} | {k} | {s} | {q} | {n} | {c} | {t} |" for p, k, s, q, n, c, t in sorted(rows)]
     lines += ["", "## Survivors", ""]
     for path, diff in survivors:
         lines += [f"### {path}", "```diff", diff, "```", ""]

@@ -250,3 +250,18 @@ def test_dense_to_slots_dtypes_and_order():
     assert s.cell.tolist() == [[4, 30], [7, 0]] and s.mask.tolist() == [[True, True], [True, False]]
     assert s.nbrs[0, 0, 0, 0] == 1.0 and s.nbrs[0, 1, 0, 0] == 2.0 and s.nbrs[1, 0, 0, 0] == 3.0
     assert not s.nbrs[1, 1].any()
+
+
+def test_philox_seed_range_and_default_stream():
+    """Seeds are the 64-bit unsigned integers (2^64 - 1 accepted, 2^64 and -1 refused, named);
+    the default stream is stream 0."""
+    from c2ftp_runtime import philox
+    top = 2 ** 64 - 1
+    assert philox.standard_normal(top, (4,)).shape == (4,)
+    assert philox.target_normal(top, 0, 2, 3).shape == (2, 3)
+    for bad in (2 ** 64, -1):
+        with pytest.raises(InputError, match=rf"seed={bad}; expected an integer in \[0, 2\^64\)"):
+            philox.standard_normal(bad, (4,))
+    np.testing.assert_array_equal(philox.standard_normal(5, (3, 4)), philox.standard_normal(5, (3, 4), stream=0))
+    np.testing.assert_array_equal(philox.target_normal(5, 2, 3, 6), philox.target_normal(5, 2, 3, 6, stream=0))
+    assert not np.array_equal(philox.standard_normal(5, (3, 4)), philox.standard_normal(5, (3, 4), stream=1))
