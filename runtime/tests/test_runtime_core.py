@@ -265,3 +265,40 @@ def test_philox_seed_range_and_default_stream():
     np.testing.assert_array_equal(philox.standard_normal(5, (3, 4)), philox.standard_normal(5, (3, 4), stream=0))
     np.testing.assert_array_equal(philox.target_normal(5, 2, 3, 6), philox.target_normal(5, 2, 3, 6, stream=0))
     assert not np.array_equal(philox.standard_normal(5, (3, 4)), philox.standard_normal(5, (3, 4), stream=1))
+
+
+def test_draw_samples_stratifies_within_each_modes_group():
+    """by_probability + latin_hypercube: a target with modes 0.7 / 0.3 gets 14 and 6 samples,
+    and within each mode's samples the x-draws fall one per stratum of 1/14 (1/6) of the
+    normal's probability mass (unit sigmas, zero means: the sample is the draw itself); the
+    samples are float32 and the bad arguments are refused, named."""
+    from statistics import NormalDist
+
+    from c2ftp_runtime import philox
+    from c2ftp_runtime.sampling import draw_samples, mixture_mean, normal_quantile, sample_modes, standard_normal
+    gauss = np.zeros((1, 6, 25, 5), np.float32)
+    gauss[0, :, :, 0] = np.arange(6)[:, None] * 100.0  # mode m's mean at x = 100 m
+    gauss[..., 2:4] = 1.0
+    probs = np.array([[0.7, 0.3, 0, 0, 0, 0]], np.float32)
+    s = draw_samples(gauss, probs, 20, "by_probability", "latin_hypercube", seed=3)
+    assert s.dtype == np.float32 and s.shape == (1, 20, 25, 2)
+    modes = np.round(s[0, :, 0, 0] / 100.0).astype(int)
+    for m, n in ((0, 14), (1, 6)):
+        z = s[0, modes == m, 0, 0] - 100.0 * m
+        assert z.size == n
+        u = np.sort([NormalDist().cdf(v) for v in z])
+        assert np.all(np.floor(u * n) == np.arange(n)), (m, u)
+    for kw, match in (({"k": True}, r"k=True; expected a positive integer"), ({"k": 0}, r"k=0; expected"),
+                      ({"placement": "top"}, r"placement='top'; expected one of \['top_mode', 'by_probability'\]"),
+                      ({"noise": "sobol"}, r"noise='sobol'; expected one of \['independent', 'latin_hypercube'\]")):
+        args = {"k": 20, "placement": "by_probability", "noise": "latin_hypercube", **kw}
+        with pytest.raises(InputError, match=match):
+            draw_samples(gauss, probs, args["k"], args["placement"], args["noise"], seed=3)
+    assert sample_modes(probs, 20, "top_mode").dtype == np.int64 == sample_modes(probs, 20, "by_probability").dtype
+    # the probability-weighted mean of the modes' means
+    np.testing.assert_allclose(mixture_mean(gauss, probs)[0, :, 0], 0.7 * 0 + 0.3 * 100.0, rtol=1e-6)
+    np.testing.assert_array_equal(standard_normal(5, (3, 4), stream=1), philox.standard_normal(5, (3, 4), stream=1))
+    assert normal_quantile(0.975) == pytest.approx(1.959964, abs=1e-6)
+    for p in (0.0, 1.0, 1.5):
+        with pytest.raises(InputError):
+            normal_quantile(p)
