@@ -288,3 +288,28 @@ def test_featurize_is_the_same_in_any_chunking():
     for chunk in (1, 7):
         other = featurize(g, av, as_, chunk=chunk)
         assert np.array_equal(one.nbrs, other.nbrs) and np.array_equal(one.nbrs_mask, other.nbrs_mask)
+
+
+def test_featurize_scene_computes_in_float64_from_any_caller_dtype():
+    """A tracker handing over float32 times and positions and int32 ids and lanes gets the
+    very features of the same values upcast to float64 / int64 (every sum and rotation in
+    float64); wrong shapes and anchors without a history are refused, named."""
+    from c2ftp_runtime import InputError
+    from c2ftp_runtime.featurize import featurize, grid_tracks
+    tab = table(straight(1, 3, 0.0, 10.0), straight(2, 2, 20.0, 9.0), straight(3, 4, -10.0, 11.0))
+    keep = tab["t_s"] <= 4.0 + 1e-9
+    narrow = [tab["vehicle_id"][keep].astype(np.int32), tab["t_s"][keep].astype(np.float32),
+              (tab["x_m"][keep] + 1234.5).astype(np.float32), (tab["y_m"][keep] + 3.3e5).astype(np.float32),
+              tab["lane"][keep].astype(np.int32)]
+    wide = [narrow[0].astype(np.int64), narrow[1].astype(np.float64), narrow[2].astype(np.float64),
+            narrow[3].astype(np.float64), narrow[4].astype(np.int64)]
+    ids_n, f_n = featurize_scene(*narrow)
+    ids_w, f_w = featurize_scene(*wide)
+    assert ids_n.size == 3 and np.array_equal(ids_n, ids_w)
+    for k in ("hist", "nbrs", "nbrs_mask", "origin_xy", "forward_xy"):
+        np.testing.assert_array_equal(getattr(f_n, k), getattr(f_w, k), err_msg=k)
+    with pytest.raises(InputError, match=r"lane has shape \(2,\), expected \(3,\) like vehicle_id"):
+        grid_tracks(np.array([1, 1, 1]), np.array([0, 1, 2]), np.zeros(3), np.zeros(3), lane=np.zeros(2, int))
+    g = grid_tracks(np.array([1, 1, 1]), np.array([0, 1, 2]), np.zeros(3), np.arange(3.0))
+    with pytest.raises(InputError, match=r"an anchor lacks the full history of 16 steps at dt 0.2 s"):
+        featurize(g, np.array([0]), np.array([2]), DEFAULT_SPEC)
