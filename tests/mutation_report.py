@@ -164,7 +164,10 @@ def render(root: Path) -> tuple[str, bool]:
             lines.append(f"| {name} | 0 of {per_listed[name]} | | | | not run yet |")
             continue
         p = per_pkg[name]
-        rate = p["killed"] / max(1, p["killed"] + p["survived"])
+        if not p["killed"] + p["survived"]:
+            lines.append(f"| {name} | {p['files']} of {per_listed[name]} | 0 | 0 | {p['equivalent']} | no mutants yet |")
+            continue
+        rate = p["killed"] / (p["killed"] + p["survived"])
         ok &= rate >= TARGET
         lines.append(f"| {name} | {p['files']} of {per_listed[name]} | {p['killed']} | {p['survived']} | {p['equivalent']} | "
                      f"**{100 * rate:.1f} %**{'' if rate >= TARGET else ' (below 90 %)'} |")
