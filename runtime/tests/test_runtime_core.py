@@ -296,9 +296,12 @@ def test_draw_samples_stratifies_within_each_modes_group():
             draw_samples(gauss, probs, args["k"], args["placement"], args["noise"], seed=3)
     assert sample_modes(probs, 20, "top_mode").dtype == np.int64 == sample_modes(probs, 20, "by_probability").dtype
     # the probability-weighted mean of the modes' means
-    np.testing.assert_allclose(mixture_mean(gauss, probs)[0, :, 0], 0.7 * 0 + 0.3 * 100.0, rtol=1e-6)
+    mean = mixture_mean(gauss, probs)
+    assert mean.shape == (1, 25, 2)
+    np.testing.assert_allclose(mean[0, :, 0], 0.7 * 0 + 0.3 * 100.0, rtol=1e-6)
+    np.testing.assert_array_equal(mean[0, :, 1], 0.0)
     np.testing.assert_array_equal(standard_normal(5, (3, 4), stream=1), philox.standard_normal(5, (3, 4), stream=1))
     assert normal_quantile(0.975) == pytest.approx(1.959964, abs=1e-6)
-    for p in (0.0, 1.0, 1.5):
-        with pytest.raises(InputError):
+    for p in (0.0, 1.0, 1.5):  # refused as given (not after the symmetry step)
+        with pytest.raises(InputError, match=rf"p={p!r}; expected 0 < p < 1"):
             normal_quantile(p)
