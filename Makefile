@@ -71,7 +71,7 @@ TRAIN := $(BIN)/c2ftp train --preset edge --resume --quiet
 AUG ?= --train-set aug_mirror_p=0.5 --train-set aug_speed_range=0.15 --train-set aug_truncate_p=0.3
 LAT ?=
 JOINT_PLACEMENT ?= by_probability
-# the coarse samples' jerk beside min-of-K in the joint stage (docs/RESULTS.md, "Smooth joint stage")
+# the coarse samples' jerk beside min-of-K in the joint stage (docs/RESULTS.md, "Shipped edge model (bundle 1.6)")
 JOINT_JERK_W ?= 1.0
 SCHED := --train-set lr_schedule=cosine
 COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W) $(AUG) $(LAT)

@@ -30,6 +30,7 @@ from .scheduler import Scheduler
 # its graph; 0 = none, older bundles) and diffusion.refined (the estimator was fine-tuned
 # through the reverse loop from the coarse samples; older bundles: false). Informational: the
 # graphs' inputs and the update are unchanged, so a 1.3 runtime loop runs a 1.4 bundle alike.
+# 1.5: provenance.training_recipe (informational). 1.6: the recipe records joint_jerk_weight.
 FORMAT_VERSION = "1.6"
 MANIFEST_FILE = "manifest.json"
 GRAPH_FILES = {"coarse": "coarse.onnx", "context": "context.onnx", "estimator": "estimator.onnx"}

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InputError
+from .featurize import check_headings
 from .plausibility import MAX_SPEED_MPS
 from .predictor import Predictor, TrackPrediction
 from .resample import FULL, SHORT, TOO_SHORT, resample_tracks
@@ -127,9 +128,7 @@ class ScenePredictor:
             if not np.all(np.isfinite(v)):
                 i = int(np.flatnonzero(~np.isfinite(v))[0])
                 raise InputError(f"{name}[{i}] = {v[i]} (object {int(ids_a[i])}) is not finite")
-        if np.any(np.isinf(hd)):
-            i = int(np.flatnonzero(np.isinf(hd))[0])
-            raise InputError(f"heading_rad[{i}] = {hd[i]} is not finite (NaN means: no heading)")
+        check_headings(hd)
         uniq, counts = np.unique(ids_a, return_counts=True)
         if np.any(counts > 1):
             raise InputError(f"ids {uniq[counts > 1].tolist()} appear more than once in the list at t = {t_s:.3f} s; "

@@ -153,6 +153,8 @@ def test_bad_lists_are_refused_and_leave_the_state_unchanged():
         ("feet", dict(t_s=3.3, ids=ids, x_m=good_x / 0.3048, y_m=good_y / 0.3048)),
         ("shape", dict(t_s=3.3, ids=ids, x_m=good_x[:3], y_m=good_y)),
         ("finite time", dict(t_s=float("nan"), ids=ids, x_m=good_x, y_m=good_y)),
+        (r"heading_rad\[2\] = inf is not finite", dict(t_s=3.3, ids=ids, x_m=good_x, y_m=good_y,
+                                                        heading_rad=np.array([0.0, np.nan, np.inf, 1.0]))),
     ]
     for why, kw in bad:
         with pytest.raises(InputError, match=why):
