@@ -20,7 +20,7 @@ TESTS = {
                             "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/c2ftp_runtime/slots.py": ["tests/test_native.py", "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/c2ftp_runtime/manifest.py": DEFAULT + ["tests/test_cli.py"],
-    "runtime/c2ftp_runtime/plausibility.py": DEFAULT + ["tests/test_readers.py"],
+    "runtime/c2ftp_runtime/plausibility.py": DEFAULT + ["tests/test_readers.py", "runtime/tests/test_plausibility.py"],
     "c2ftp/modules/slots.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
     "c2ftp/layers/attention.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
     "runtime/c2ftp_runtime/resample.py": ["runtime/tests/test_scene.py", "tests/test_runtime.py"],
