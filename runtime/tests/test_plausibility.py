@@ -38,7 +38,7 @@ def refuses(hist, nbrs, mask, match, spec=SPEC):
 
 def test_origin_tolerance_is_one_millimetre_and_the_message_gives_the_last_step():
     h, nb, m = still(2)
-    h[1, -1] = (0.001, 0.0)  # on the bound: passes
+    h[0, -1] = (0.001, 0.0)  # on the bound: passes (and is not the target named below)
     check_inputs(h, nb, m, SPEC)
     h[1, -1] = (0.25, -0.5)
     h[1, -2] = (7.0, 7.0)  # the step before differs: the message must name the last one
@@ -47,7 +47,7 @@ def test_origin_tolerance_is_one_millimetre_and_the_message_gives_the_last_step(
 
 def test_a_step_of_20_m_passes_and_20_01_m_is_refused_naming_the_step():
     h, nb, m = still(2)
-    h[1] = along_y([20.0] + [0.0] * 14)  # the long step first, then standing: slow over the last second
+    h[0] = along_y([20.0] + [0.0] * 14)  # the long step first, then standing: slow over the last second
     check_inputs(h, nb, m, SPEC)
     h[1] = along_y([0.0, 0.0, 20.01] + [0.0] * 12)
     refuses(h, nb, m, r"hist of target 1: step 2 -> 3 is 20\.0 m")
@@ -181,8 +181,9 @@ def test_raw_track_speed_90_passes_95_refused_naming_vehicle_and_times():
     check_tracks(*rows((3, ok)))
     fast = [(2.0, 0.0, 0.0), (2.1, 0.0, 5.0), (2.2, 0.0, 14.5), (2.3, 0.0, 19.0)]  # 95 m/s from 2.1 s
     # the fast vehicle is neither the first id nor the earliest rows
+    # vehicle 3 at exactly 90 m/s sorts first: the message names the one above the bound
     with pytest.raises(InputError, match=r"vehicle 7: 95\.0 m/s between t = 2\.10 s and 2\.20 s"):
-        check_tracks(*rows((3, [(5.0, 0.0, 0.0), (5.1, 0.0, 1.0)]), (7, fast)))
+        check_tracks(*rows((3, [(5.0, 0.0, 0.0), (5.5, 0.0, 45.0)]), (7, fast)))
 
 
 def test_raw_track_speed_is_checked_before_the_first_vehicles_first_row():
