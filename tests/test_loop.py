@@ -1,0 +1,172 @@
+"""The epoch loop (c2ftp/training/loop.py) on a one-parameter model and a batch set that
+records what it was asked for: which samples each epoch draws and in what batches, that the
+best checkpoint is the best selectable epoch, that the log says what ran, that a resumed run
+draws the epochs an uninterrupted one would, and that gradients are clipped."""
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from c2ftp.training import checkpoint
+from c2ftp.training.loop import fit, make_scheduler
+
+
+class Recording:
+    """The Batch methods ``fit`` uses over n samples; every index drawn is recorded."""
+
+    def __init__(self, n, log):
+        self.n, self.log, self.idx = n, log, None
+
+    def __len__(self):
+        return self.n
+
+    def index(self, idx):
+        b = Recording(self.n, self.log)
+        b.idx = idx.tolist()
+        self.log.append(b.idx)
+        return b
+
+    def to(self, device):
+        return self
+
+    def tensors(self):
+        return (torch.tensor(self.idx, dtype=torch.float32),)
+
+
+class Quadratic(torch.nn.Module):
+    """loss = scale x (w - 1)^2 (its gradient at w = 0 is -2 scale)."""
+
+    def __init__(self, scale=1.0):
+        super().__init__()
+        self.w = torch.nn.Parameter(torch.zeros(1))
+        self.scale = scale
+
+    def forward(self, idx):
+        return self.scale * ((self.w - 1.0) ** 2).sum()
+
+
+def kw(tmp_path, model, train, vals, **over):
+    it = iter(vals)
+    base = dict(stage="vlstm", objective=model, model=model, model_kind="vlstm", train=train,
+                validate=lambda m: next(it), epochs=len(vals), lr=0.1, batch_size=4, samples_per_epoch=0,
+                decay_every=10, decay=0.5, grad_clip=0.0, weight_decay=0.0, run_dir=tmp_path, payload={"tag": 7},
+                seed=3, device="cpu", resume=False, quiet=True)
+    return dict(base, **over)
+
+
+def test_each_epoch_draws_a_permutation_in_full_batches(tmp_path):
+    log = []
+    fit(**kw(tmp_path, Quadratic(), Recording(10, log), [1.0, 1.0]))
+    assert len(log) == 4  # 10 samples in batches of 4: 2 full batches per epoch (the rest waits)
+    assert all(len(b) == 4 for b in log)
+    for ep in (log[0] + log[1], log[2] + log[3]):
+        assert len(set(ep)) == 8 and set(ep) <= set(range(10))
+    assert log[0] + log[1] != log[2] + log[3]  # a fresh permutation each epoch
+
+
+def test_samples_per_epoch_caps_the_draw(tmp_path):
+    log = []
+    fit(**kw(tmp_path, Quadratic(), Recording(40, log), [1.0], samples_per_epoch=12))
+    assert len(log) == 3 and len({i for b in log for i in b}) == 12
+
+
+def test_an_epoch_smaller_than_a_batch_still_takes_one_step(tmp_path):
+    log = []
+    fit(**kw(tmp_path, Quadratic(), Recording(3, log), [1.0]))
+    assert len(log) == 1
+
+
+def test_best_checkpoint_is_the_best_selectable_epoch_and_last_holds_the_optimizer(tmp_path):
+    model = Quadratic()
+    rows = fit(**kw(tmp_path, model, Recording(8, []), [0.1, 5.0, 2.0, 2.0, 3.0], select_from_epoch=1))
+    best = checkpoint.load(tmp_path / "vlstm.pt")
+    # 0.1 (epoch 0) is not selectable; of the tie at 2.0 the first epoch stays
+    assert best["epoch"] == 2 and best["best_metric"] == 2.0 and best["tag"] == 7
+    assert best["model_kind"] == "vlstm" and best["stage"] == "vlstm" and len(best["history"]) == 3
+    last = checkpoint.load(tmp_path / "vlstm.last.pt")
+    assert last["epoch"] == 4 and last["best_metric"] == 2.0 and "optimizer" in last and "lr_scheduler" in last
+    assert [r["epoch"] for r in rows] == [1, 2, 3, 4, 5]
+
+
+def test_a_run_with_no_selectable_epoch_still_leaves_a_best_checkpoint(tmp_path):
+    fit(**kw(tmp_path, Quadratic(), Recording(8, []), [1.0, 2.0], select_from_epoch=5))
+    ck = checkpoint.load(tmp_path / "vlstm.pt")
+    assert ck["epoch"] == 1 and ck["best_metric"] == float("inf") and len(ck["history"]) == 2
+
+
+def test_log_rows_hold_the_rate_each_epoch_trained_with(tmp_path):
+    rows = fit(**kw(tmp_path, Quadratic(), Recording(8, []), [3.0, 2.0, 1.0], decay_every=1, decay=0.5))
+    assert [r["lr"] for r in rows] == pytest.approx([0.1, 0.05, 0.025])
+    with open(tmp_path / "vlstm_log.csv") as f:
+        got = list(csv.DictReader(f))
+    assert [float(r["val_metric"]) for r in got] == [3.0, 2.0, 1.0] and [int(r["epoch"]) for r in got] == [1, 2, 3]
+    assert float(got[0]["train_loss"]) == pytest.approx(rows[0]["train_loss"])
+
+
+def test_train_loss_is_the_mean_over_the_epochs_steps(tmp_path):
+    """Plain SGD-like check: the first step's loss is (0 - 1)^2 = 1 and w moves towards 1, so
+    the epoch's mean loss lies strictly between the last step's and 1."""
+    rows = fit(**kw(tmp_path, Quadratic(), Recording(16, []), [1.0], lr=0.1))
+    assert 0.5 < rows[0]["train_loss"] < 1.0
+
+
+def test_gradients_are_clipped_to_the_norm(tmp_path):
+    """Adam (lr 0.1) on (w - 1)^2 x 1e6 from w = 0, two steps. Clipped to norm 1 the gradient
+    is -1 both times, and Adam's step is exactly lr each time: w = 0.2. Unclipped it falls from
+    -2e6 to -1.8e6 and the second step is lr x m_hat / sqrt(v_hat) = 0.1 x 1.8947 / 1.9026:
+    w = 0.19959 (by hand, beta 0.9 / 0.999)."""
+    a, b = Quadratic(scale=1e6), Quadratic(scale=1e6)
+    fit(**kw(tmp_path / "a", a, Recording(8, []), [1.0], grad_clip=1.0))
+    fit(**kw(tmp_path / "b", b, Recording(8, []), [1.0]))
+    assert a.w.item() == pytest.approx(0.2, rel=1e-5)
+    assert b.w.item() == pytest.approx(0.19959, rel=2e-5)
+
+
+def test_resume_draws_the_epochs_an_uninterrupted_run_draws(tmp_path):
+    whole = []
+    fit(**kw(tmp_path / "whole", Quadratic(), Recording(12, whole), [3.0, 2.0, 1.0]))
+    part = []
+    fit(**kw(tmp_path / "part", Quadratic(), Recording(12, part), [3.0]))
+    m = Quadratic()
+    fit(**kw(tmp_path / "part", m, Recording(12, part), [9.0, 2.0, 1.0], resume=True))
+    assert part == whole
+    assert checkpoint.load(tmp_path / "part" / "vlstm.last.pt")["history"][0]["val_metric"] == 3.0
+
+
+def test_hooks_see_every_epoch_and_augment_gets_a_seeded_generator(tmp_path):
+    seen, draws = [], []
+
+    def augment(b, rng):
+        draws.append(rng.integers(1 << 30))
+        return b
+
+    fit(**kw(tmp_path / "a", Quadratic(), Recording(8, []), [1.0, 1.0], on_epoch_start=seen.append, augment=augment))
+    assert seen == [0, 1] and len(draws) == 4
+    again = []
+    fit(**kw(tmp_path / "b", Quadratic(), Recording(8, []), [1.0, 1.0],
+             augment=lambda b, rng: again.append(rng.integers(1 << 30)) or b))
+    assert again == draws and draws[0] != draws[2]  # per epoch, reproducible
+
+
+def test_step_schedule_decays_every_n_epochs():
+    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1.0)
+    sched = make_scheduler(opt, "step", epochs=9, decay_every=2, decay=0.5)
+    lrs = []
+    for _ in range(5):
+        lrs.append(opt.param_groups[0]["lr"])
+        opt.step()
+        sched.step()
+    assert lrs == [1.0, 1.0, 0.5, 0.5, 0.25]
+    sched = make_scheduler(torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1.0), "step", 9, 0, 0.5)
+    assert sched.step_size == 1  # decay_every 0: every epoch
+
+
+def test_weight_decay_reaches_the_optimizer(tmp_path):
+    a, b = Quadratic(), Quadratic()
+    fit(**kw(tmp_path / "a", a, Recording(8, []), [1.0]))
+    fit(**kw(tmp_path / "b", b, Recording(8, []), [1.0], weight_decay=10.0))
+    assert a.w.item() != pytest.approx(b.w.item(), rel=1e-4)
+    assert np.isfinite(b.w.item())
