@@ -6,7 +6,8 @@
 # stored with this tree's commit in tests/mutation_results.json, then the report
 # tests/MUTATION.md (tests/mutation_report.py).
 # Usage: tests/run_mutation.sh [FILE...]   (default: every file of [tool.mutmut] source_paths)
-# MUTATION_JOBS: mutants in parallel (default 2); MUTATION_WORK: the copy's directory.
+# MUTATION_JOBS: mutants in parallel (default 2); MUTATION_WORK: the copy's directory. Runs in
+# two directories at once share the results: their writes take a lock on tests/ (flock).
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${MUTATION_WORK:-$(mktemp -d /tmp/c2ftp-mutation.XXXXXX)}"
@@ -40,8 +41,9 @@ for f in $files; do
   # are counted as such; none run at all keeps the file's last result)
   timeout 5400 mutmut run --max-children "${MUTATION_JOBS:-2}" >mutmut.log 2>&1 \
     || echo "mutmut exited $? on $f (see $WORK/mutmut.log)" >&2
-  python -m tests.mutation_report --record --commit "$commit" --root "$ROOT" "$f" || true
+  flock "$ROOT/tests" \
+    python -m tests.mutation_report --record --commit "$commit" --root "$ROOT" "$f" || true
 done
 echo "mutmut took $(( ($(date +%s) - start) / 60 )) min in $WORK" >&2
 cp pyproject.repo.toml pyproject.toml
-python -m tests.mutation_report --root "$ROOT"
+flock "$ROOT/tests" python -m tests.mutation_report --root "$ROOT"
