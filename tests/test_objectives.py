@@ -156,3 +156,22 @@ def test_joint_objective_refuses_unknown_noise_and_placement():
         JointObjective(coarse, StubDenoiser(), 4, 3, noise="white")
     with pytest.raises(ValueError, match="placement 'top'; expected one of"):
         JointObjective(coarse, StubDenoiser(), 4, 3, placement="top")
+
+
+def trainable(obj):
+    return {id(p) for p in obj.parameters() if p.requires_grad}
+
+
+def test_joint_trains_the_coarse_module_only_and_refine_the_denoiser_only():
+    from c2ftp.config import EDGE
+    from c2ftp.modules.coarse import CoarseModule
+    from c2ftp.modules.denoiser import Denoiser
+    from c2ftp.training.objectives import RefineObjective
+    coarse, den = CoarseModule(EDGE.model), Denoiser(EDGE.model)
+    joint = JointObjective(coarse, den, 4, 2)
+    assert trainable(joint) == {id(p) for p in coarse.parameters()}
+    coarse, den = CoarseModule(EDGE.model), Denoiser(EDGE.model)
+    refine = RefineObjective(coarse, den, 4, (3,), "by_probability", "latin_hypercube")
+    assert trainable(refine) == {id(p) for p in den.parameters()}
+    refine.train()
+    assert not coarse.training and den.training  # the frozen coarse module stays in eval mode

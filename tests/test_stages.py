@@ -1,0 +1,111 @@
+"""The joint stage and stage 3 of `c2ftp train` run in-process on a small synthetic split
+from an untrained run: each writes its own checkpoint with its provenance, trains only what
+it should (the joint stage the coarse module through a frozen denoiser, stage 3 the denoiser
+from the frozen joint coarse module), and honours its overrides."""
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+import torch
+
+from c2ftp.cli import main
+from c2ftp.config import get_preset
+from c2ftp.training import checkpoint
+from c2ftp_runtime.synthetic import scene_inputs
+
+
+def split(n, seed):
+    """n synthetic samples: random-walk histories, futures continuing the last step."""
+    hist, nbrs, mask = scene_inputs(n, seed=seed, present=0.2)
+    v = hist[:, -1] - hist[:, -2]
+    fut = (v[:, None] * np.arange(1, 26, dtype=np.float32)[None, :, None]).astype(np.float32)
+    rng = np.random.default_rng(seed)
+    return dict(hist=hist, fut=fut, nbrs=nbrs, nbrs_mask=mask, lat=rng.integers(0, 3, n), lon=rng.integers(0, 2, n),
+                recording=np.zeros(n, np.int64), vehicle_id=np.arange(n), t_s=np.zeros(n))
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    d = tmp_path_factory.mktemp("synthetic")
+    np.savez(d / "train.npz", **split(48, 1))
+    np.savez(d / "val.npz", **split(24, 2))
+    return d
+
+
+def weights(path):
+    return {k: v.clone() for k, v in checkpoint.load(path)["state_dict"].items()}
+
+
+def same(a, b):
+    return all(torch.equal(a[k], b[k]) for k in a)
+
+
+def train(data, run, stage, *extra):
+    rc = main(["train", stage, "--data", str(data), "--out", str(run), "--epochs", "1", "--batch-size", "16",
+               "--quiet", "--seed", "5", *extra])
+    assert rc == 0
+    with open(run / f"{stage}_log.csv") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.parametrize("placement,noise", [("by_probability", "latin_hypercube"), ("true_mode", "independent")])
+def test_joint_stage_trains_the_coarse_module_through_the_frozen_denoiser(data, tmp_path, placement, noise):
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    c0, d0 = weights(run / "coarse.pt"), weights(run / "denoiser.pt")
+    rows = train(data, run, "joint", "--train-set", f"joint_placement={placement}", "--train-set", f"joint_noise={noise}",
+                 "--train-set", "joint_k=4", "--train-set", "joint_steps=2", "--max-train-samples", "32")
+    ck = checkpoint.load(run / "joint.pt")
+    assert ck["model_kind"] == "coarse" and ck["stage"] == "joint"
+    assert ck["denoiser_file"] == str(run / "denoiser.pt")
+    assert ck["preset"]["train"]["joint_placement"] == placement and ck["preset"]["train"]["joint_k"] == 4
+    assert not same(c0, ck["state_dict"])  # the coarse module trained ...
+    assert same(d0, weights(run / "denoiser.pt")) and same(c0, weights(run / "coarse.pt"))  # ... nothing else
+    assert len(rows) == 1 and float(rows[0]["val_metric"]) > 0  # the refined min-of-K ADE, metres
+    assert np.isfinite(float(rows[0]["train_loss"]))
+
+
+def test_joint_validation_is_fixed_draws_so_reruns_agree(data, tmp_path):
+    args = ("--train-set", "joint_k=4", "--train-set", "joint_steps=2", "--max-train-samples", "16")
+    vals = []
+    for name in ("a", "b"):
+        run = checkpoint.save_untrained_run(tmp_path / name, get_preset("edge"))
+        vals.append(train(data, run, "joint", *args)[0]["val_metric"])
+    assert vals[0] == vals[1]
+
+
+def test_refine_stage_trains_the_denoiser_from_the_joint_coarse_module(data, tmp_path, capsys):
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    train(data, run, "joint", "--train-set", "joint_k=4", "--train-set", "joint_steps=2", "--max-train-samples", "16")
+    j0, d0 = weights(run / "joint.pt"), weights(run / "denoiser.pt")
+    capsys.readouterr()
+    rows = train(data, run, "refine", "--train-set", "joint_k=4", "--train-set", "refine_taus=2,3",
+                 "--model-set", "eps_basis=4", "--max-train-samples", "32")
+    out = capsys.readouterr().out
+    ck = checkpoint.load(run / "refine.pt")
+    assert ck["model_kind"] == "denoiser" and ck["stage"] == "refine"
+    assert ck["coarse_file"] == str(run / "joint.pt") and ck["init"] == str(run)
+    assert ck["preset"]["model"]["eps_basis"] == 4  # the override reaches the denoiser ...
+    assert checkpoint.load(run / "denoiser.pt")["preset"]["model"]["eps_basis"] != 4  # ... not stage 1's file
+    assert ck["scale"] == checkpoint.load(run / "denoiser.pt")["scale"]
+    assert not same(d0, ck["state_dict"]) and same(j0, weights(run / "joint.pt")) and same(d0, weights(run / "denoiser.pt"))
+    assert "tau 2: minADE" in out and "tau 3: minADE" in out and "coarse samples: minADE" in out
+    assert len(rows) == 1 and np.isfinite(float(rows[0]["val_metric"]))
+    d, _ = checkpoint.build_model(ck)  # rebuilds from its own preset
+    assert d.cfg.eps_basis == 4
+
+
+def test_refine_without_a_joint_stage_starts_from_coarse(data, tmp_path):
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    train(data, run, "refine", "--train-set", "joint_k=4", "--train-set", "refine_taus=1", "--max-train-samples", "16")
+    assert checkpoint.load(run / "refine.pt")["coarse_file"] == str(run / "coarse.pt")
+
+
+def test_joint_from_another_runs_init(data, tmp_path):
+    init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
+    out = tmp_path / "out"
+    train(data, out, "joint", "--init", str(init), "--train-set", "joint_k=4", "--train-set", "joint_steps=1",
+          "--max-train-samples", "16")
+    assert checkpoint.load(out / "joint.pt")["denoiser_file"] == str(init / "denoiser.pt")
+    assert not (out / "coarse.pt").exists()
