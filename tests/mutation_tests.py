@@ -39,7 +39,7 @@ TESTS = {
     "c2ftp/data/highd.py": ["tests/test_readers.py"],
     "c2ftp/data/commonroad.py": ["tests/test_readers.py", "tests/test_frames.py", "tests/test_training_recipe.py",
                                  "tests/test_replay.py"],
-    "c2ftp/data/track_csv.py": ["tests/test_readers.py", "tests/test_frames.py"],
+    "c2ftp/data/track_csv.py": ["tests/test_track_csv.py", "tests/test_readers.py", "tests/test_frames.py"],
     "c2ftp/data/tracks.py": ["tests/test_readers.py"],
     "c2ftp/data/prepare.py": ["tests/test_readers.py", "tests/test_cli.py"],
     "c2ftp/data/batches.py": ["tests/test_augment.py", "tests/test_wta.py"],
@@ -61,7 +61,7 @@ TESTS = {
     "export/bundle.py": ["tests/test_runtime.py", "tests/test_noise.py", "tests/test_placement_metrics.py"],
     "export/cli.py": ["tests/test_bites.py", "tests/test_runtime.py", "tests/test_cli_errors.py"],
     "export/graphs.py": ["tests/test_runtime.py", "tests/test_sparse.py"],
-    "export/model_card.py": ["tests/test_runtime.py"],
+    "export/model_card.py": ["tests/test_model_card.py", "tests/test_runtime.py"],
     # the CLI
     "c2ftp/cli.py": ["tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_bench.py"],
     "c2ftp/config.py": ["tests/test_training_recipe.py", "tests/test_cli_errors.py", "tests/test_model.py"],

@@ -1,0 +1,48 @@
+"""MODEL_CARD.md (export/model_card.py) from hand-written manifests: each manifest field the
+card reads changes the sentence it should, and the metric tables print what was measured."""
+from __future__ import annotations
+
+from export.model_card import model_card
+
+
+def manifest(**over):
+    m = {"format_version": "1.6", "created_utc": "2026-12-17T00:00:00Z", "opset": 17,
+         "preset": {"name": "edge", "parameters": {"coarse": 12345, "denoiser": 67890}, "model": {}},
+         "provenance": {"data": [{"dir": "data/metric"}]}}
+    m.update(over)
+    return m
+
+
+def test_card_header_parameters_and_defaults():
+    card = model_card(manifest())
+    assert card.startswith("# C2F-TP Edge model card: preset `edge`")
+    assert "Bundle format 1.6, created 2026-12-17T00:00:00Z, ONNX opset 17." in card
+    assert "Parameters: coarse 12,345, denoiser 67,890." in card
+    assert "on highway roads" in card and "K samples of the most probable mode are refined" in card
+    assert "No metrics were recorded for this bundle." in card
+    assert "MONA" not in card and "stage 3" not in card and "Latin hypercube" not in card
+    assert "[{'dir': 'data/metric'}]" in card
+
+
+def test_card_sampling_refinement_and_roads():
+    card = model_card(manifest(sampling={"placement": "by_probability", "noise": "latin_hypercube"},
+                               diffusion={"refined": True, "eps_basis": 8},
+                               domain={"roads": "highway and urban"}))
+    assert ("K samples spread over the modes by their probabilities (their noise stratified within each mode, "
+            "a Latin hypercube) are refined") in card
+    assert ("steps (3, 10 or 15 tabulated), fine-tuned through the reverse loop from the coarse samples it starts "
+            "from (stage 3); each step's correction restricted to 8 smooth dct components per axis.") in card
+    assert "on highway and urban roads" in card and "plus 8 minutes of MONA urban traffic" in card
+    poly = manifest(diffusion={"eps_basis": 6}, preset=dict(manifest()["preset"], model={"eps_basis_kind": "poly"}))
+    assert "tabulated), each step's correction restricted to 6 smooth poly components per axis." in model_card(poly)
+    assert "K samples of the most probable mode are refined" in model_card(manifest(sampling={"noise": "independent"}))
+
+
+def test_card_metric_tables_per_source():
+    rep = {"n_samples": 198, "steps": 10, "k": 20,
+           "models": {"c2ftp": {"minADE": [0.1, 0.2, 0.3, 0.4, 0.666], "minFDE": [1.0, 2.0, 3.0, 4.0, 5.0]}}}
+    card = model_card(manifest(metrics={"commonroad": rep}))
+    assert "### commonroad (n = 198, tau = 10, K = 20)" in card
+    assert "| c2ftp | minADE | 0.10 | 0.20 | 0.30 | 0.40 | 0.67 |" in card
+    assert "| c2ftp | minFDE | 1.00 | 2.00 | 3.00 | 4.00 | 5.00 |" in card
+    assert "No metrics were recorded" not in card
