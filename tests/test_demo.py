@@ -1,0 +1,32 @@
+"""`c2ftp demo` in-process on the shipped bundle and the embedded sample: what it writes
+(demo.json with the test vehicles' report, a latency per tabulated schedule beside the
+paper's, the plot) and what it says."""
+from __future__ import annotations
+
+import json
+
+from c2ftp.cli import main
+from c2ftp_runtime import DEFAULT_BUNDLE, load_manifest
+
+
+def test_demo_writes_its_report_latency_and_plot(tmp_path, capsys):
+    out = tmp_path / "demo"
+    assert main(["demo", "--repeats", "2", "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    d = json.loads((out / "demo.json").read_text())
+    schedules = sorted(load_manifest(DEFAULT_BUNDLE).diffusion.schedules)
+    assert sorted(int(t) for t in d["latency_ms_p50"]) == schedules
+    assert all(v > 0 for v in d["latency_ms_p50"].values())
+    assert d["paper_ms"] == {"3": 186, "10": 269, "15": 288} and d["bundle"] == str(DEFAULT_BUNDLE)
+    rep = d["metrics_test_vehicles"]
+    m = load_manifest(DEFAULT_BUNDLE).diffusion
+    assert rep["steps"] == m.default_steps and rep["k"] == m.k and rep["n_samples"] > 50
+    # the shipped model beats constant velocity on the held-out vehicles of the sample
+    assert rep["models"]["c2ftp"]["minFDE"][-1] < rep["models"]["cv"]["minFDE"][-1]
+    assert "maneuver_accuracy" in rep and "nll" in rep["models"]["c2ftp_coarse"]
+    assert (out / "demo_predictions.png").stat().st_size > 10_000
+    assert f"evaluating the {rep['n_samples']} of the test-split vehicles" in said
+    for tau in schedules:
+        assert f"tau = {tau:>2}:" in said
+    assert "(paper: 269 ms)" in said and "predict_tracks at t = " in said and "too short" in said
+    assert f"wrote {out}/demo.json and {out}/demo_predictions.png" in said
