@@ -84,20 +84,73 @@ def test_load_run_takes_joint_and_refine_when_present_and_the_denoiser_fields_fr
     assert "pos_scale_m" not in DENOISER_FIELDS
 
 
-def test_untrained_run_holds_both_stages_with_the_scale(run):
+def test_untrained_run_holds_both_stages_with_the_scale(tmp_path):
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"), scale=(2.0, 7.0))
     assert sorted(p.name for p in run.iterdir()) == ["coarse.pt", "denoiser.pt"]
     ck = load(run / "denoiser.pt")
-    assert ck["model_kind"] == "denoiser" and ck["scale"] == [1.0, 20.0] and ck["stage"] == "denoiser"
-    assert load(run / "coarse.pt")["model_kind"] == "coarse"
+    assert ck["model_kind"] == "denoiser" and ck["scale"] == [2.0, 7.0] and ck["stage"] == "denoiser"
+    assert load(run / "coarse.pt")["model_kind"] == "coarse" and load(run / "coarse.pt")["stage"] == "coarse"
     d, _ = build_model(ck)
-    assert tuple(float(v) for v in d.scale.flatten()) == (1.0, 20.0)
+    assert tuple(float(v) for v in d.scale.flatten()) == (2.0, 7.0)
+    # the default seed is 0: the same weights as asked for explicitly
+    again = checkpoint.save_untrained_run(tmp_path / "again", get_preset("edge"), scale=(2.0, 7.0), seed=0)
+    assert all(torch.equal(a, b) for a, b in zip(load(run / "coarse.pt")["state_dict"].values(),
+                                                 load(again / "coarse.pt")["state_dict"].values()))
+
+
+def test_models_rebuild_with_their_checkpoints_feature_spec(tmp_path):
+    """A checkpoint of another horizon (10 future steps) rebuilds with it, not the default 25
+    (whose weights would not even load: their shapes follow the horizon)."""
+    from c2ftp.modules.coarse import CoarseModule
+    from c2ftp.modules.denoiser import Denoiser
+    from c2ftp_runtime.featurize import FeatureSpec
+    preset, spec = get_preset("edge"), FeatureSpec(num_fut_steps=10)
+    base = {"preset": preset.to_dict(), "feature_spec": spec.to_dict()}
+    c, _ = build_model(dict(base, model_kind="coarse", state_dict=CoarseModule(preset.model, spec).state_dict()))
+    assert c.spec.num_fut_steps == 10
+    d, _ = build_model(dict(base, model_kind="denoiser", scale=[1.5, 9.0],
+                            state_dict=Denoiser(preset.model, spec, scale=(1.5, 9.0)).state_dict()))
+    with torch.no_grad():
+        y = d.refine(torch.zeros(1, 2, 10, 2), d.context(torch.zeros(1, 16, 2), torch.zeros(1, 39, 16, 2),
+                                                         torch.zeros(1, 39, dtype=torch.bool)), 2)
+    assert y.shape == (1, 2, 10, 2)
+
+
+def test_vlstm_checkpoint_rebuilds_with_its_sizes_horizon_and_scale():
+    from c2ftp.modules.vlstm import VanillaLSTM
+    from c2ftp_runtime.featurize import FeatureSpec
+    preset = get_preset("edge")
+    preset = replace(preset, model=replace(preset.model, embed_dim=8, enc_dim=12, pos_scale_m=(2.0, 30.0)))
+    spec = FeatureSpec(num_fut_steps=7)
+    torch.manual_seed(0)
+    m = VanillaLSTM(8, 12, 7, (2.0, 30.0)).eval()
+    back, _ = build_model({"preset": preset.to_dict(), "feature_spec": spec.to_dict(), "model_kind": "vlstm",
+                           "state_dict": m.state_dict()})
+    hist = torch.randn(3, 16, 2) * 10
+    with torch.no_grad():
+        want, got = m(hist), back(hist)
+    assert got.shape == (3, 7, 2) and torch.equal(got, want)
 
 
 def test_wta_checkpoint_rebuilds_with_the_presets_sizes(tmp_path):
     preset = get_preset("edge")
     preset = replace(preset, train=replace(preset.train, wta_k=4, wta_hidden=16, wta_layers=1))
-    m = checkpoint.build_wta(preset, DEFAULT_SPEC)
-    ck = {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(), "model_kind": "wta",
-          "state_dict": m.state_dict()}
-    back, _ = build_model(ck)
-    assert back.k == 4 and sum(p.numel() for p in back.parameters()) == sum(p.numel() for p in m.parameters())
+    from c2ftp.modules.wta import WtaMlp
+    from c2ftp_runtime.featurize import FeatureSpec
+    spec = FeatureSpec(num_fut_steps=9)
+    m = WtaMlp(k=4, hidden=16, layers=1, spec=spec, pos_scale_m=preset.model.pos_scale_m)  # built by hand
+    ck = {"preset": preset.to_dict(), "feature_spec": spec.to_dict(), "model_kind": "wta", "state_dict": m.state_dict()}
+    back, _ = build_model(ck)  # loads m's weights: the same sizes
+    assert back.k == 4
+    traj, logits = back(torch.zeros(2, 16, 2), torch.zeros(2, 39, 16, 2), torch.zeros(2, 39, dtype=torch.bool))
+    assert traj.shape == (2, 4, 9, 2) and logits.shape == (2, 4)
+
+
+class Payload:
+    """Anything but tensors and plain containers: what a tampered checkpoint would carry."""
+
+
+def test_a_checkpoint_with_pickled_objects_is_refused(tmp_path):
+    save(tmp_path / "evil.pt", {"state_dict": {}, "x": Payload()})
+    with pytest.raises(Exception, match="[Ww]eights only load failed|Unsupported global"):
+        load(tmp_path / "evil.pt")

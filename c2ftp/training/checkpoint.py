@@ -29,7 +29,9 @@ def load(path: Path) -> dict:
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"{path}: checkpoint not found")
-    return torch.load(path, map_location="cpu", weights_only=False)
+    # the weights-only unpickler: a checkpoint received from elsewhere cannot run code on load
+    # (every payload here is tensors, dicts, lists, strings and numbers)
+    return torch.load(path, map_location="cpu", weights_only=True)
 
 
 def build_model(ck: dict):
