@@ -124,3 +124,54 @@ def test_markdown_rows_per_model_and_metric():
     assert "maneuver accuracy (most probable vs labels): lat 0.900" in lines
     bare = markdown({"n_samples": 1, "steps": 3, "k": 2, "models": {}})
     assert "miss rate" not in bare and "jerk" not in bare and "maneuver" not in bare
+
+
+def test_add_wta_one_run_has_no_per_seed_entries_and_several_have_a_spread_per_horizon():
+    from c2ftp.evaluation.report import add_wta
+    hist, fut = straight()
+    one = {"models": {}, "miss_rate_2m": {}}
+    add_wta(one, off(fut, [1.0, 2.0, 3.0, 4.0]), fut)
+    assert set(one["models"]) == {"wta_mlp"} and set(one["miss_rate_2m"]) == {"wta_mlp"}
+    assert "wta_mlp_training_seeds" not in one and one["models"]["wta_mlp"]["minADE"] == pytest.approx([1.0] * 5)
+    two = {"models": {}, "miss_rate_2m": {}}
+    add_wta(two, {"a": off(fut, [1.0] * 4), "b": off(fut, [3.0] * 4)}, fut)
+    sd = two["wta_mlp_training_seeds"]
+    assert sd["checkpoints"] == ["a", "b"] and sd["minADE_std"] == pytest.approx([1.0] * 5)
+    assert sd["minFDE_std"] == pytest.approx([1.0] * 5) and sd["miss_rate_2m_std"] == pytest.approx(0.5)
+    assert two["models"]["wta_mlp"]["minFDE"] == pytest.approx([2.0] * 5)
+    assert two["miss_rate_2m"] == {"wta_mlp": 0.5, "wta_mlp_a": 0.0, "wta_mlp_b": 1.0}
+
+
+def test_aggregate_of_one_seed_is_that_report_with_zero_spread():
+    a = report([1.0, 2, 3, 4, 5], [2.0] * 5, 0.1, 0.01)
+    out = aggregate_seeds([a], [4])
+    assert out["seeds"] == [4] and out["models"]["c2ftp"]["minADE"] == [1.0, 2, 3, 4, 5]
+    assert out["spread"]["c2ftp"]["minADE"]["std"] == [0.0] * 5 and out["miss_rate_2m_per_seed"]["c2ftp"] == [0.1]
+    assert out["jerk"] == {"c2ftp": 0.01} and out["miss_rate_2m"] == {"c2ftp": 0.1}
+
+
+def test_build_report_maneuver_accuracy_reads_lateral_and_longitudinal_labels():
+    """Mode probabilities one-hot on mode lat * 2 + lon = (2, 1): lateral 1, longitudinal 0,
+    for every target; labels lat (1, 1, 0), lon (0, 1, 0): lateral 2/3, longitudinal 2/3."""
+    hist, fut = straight()
+    s = off(fut, [0.5, 1.0, -2.0, 3.0])
+    probs = np.zeros((N, 6))
+    probs[:, 2] = 1.0
+    gauss = np.zeros((N, 6, T, 5))
+    gauss[..., :2], gauss[..., 2:4] = fut[:, None], 1.0
+    rep = build_report(fut, s, s, fut, hist, 3, K, coarse=(gauss, probs),
+                       labels=(np.array([1, 1, 0]), np.array([0, 1, 0])))
+    acc = rep["maneuver_accuracy"]
+    assert acc["lat"] == pytest.approx(2 / 3) and acc["lon"] == pytest.approx(2 / 3) and acc["mode"] == pytest.approx(1 / 3)
+    assert "maneuver_accuracy" not in build_report(fut, s, s, fut, hist, 3, K, coarse=(gauss, probs))
+
+
+def test_build_report_grid_uses_the_chosen_spec():
+    """A grid of a single acceleration (0) and tiny lateral offsets on a constant-velocity
+    track: every sample near the truth (minFDE ~ 0); the default grid's best sample is not."""
+    hist, fut = straight()
+    s = off(fut, [0.5, 1.0, -2.0, 3.0])
+    cv_only = GridSpec(accel_min=0.0, accel_max=0.0, num_accels=1, lat_offset_m=0.001)
+    rep = build_report(fut, s, s, fut, hist, 3, K, grid=(cv_only, None))
+    assert rep["models"]["cv_grid"]["minFDE"][-1] < 0.01
+    assert build_report(fut, s, s, fut, hist, 3, K)["models"]["cv_grid"]["minFDE"][-1] > 0.05
