@@ -19,7 +19,7 @@ TESTS = {
     "runtime/c2ftp_runtime/sampling.py": ["tests/test_noise.py", "tests/test_native.py", "tests/test_placement_metrics.py",
                             "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
     "runtime/c2ftp_runtime/slots.py": ["tests/test_native.py", "runtime/tests/test_runtime_core.py", "tests/test_boundaries.py"],
-    "runtime/c2ftp_runtime/manifest.py": DEFAULT + ["tests/test_cli.py"],
+    "runtime/c2ftp_runtime/manifest.py": ["runtime/tests/test_manifest_schedules.py"] + DEFAULT + ["tests/test_cli.py"],
     "runtime/c2ftp_runtime/plausibility.py": DEFAULT + ["tests/test_readers.py", "runtime/tests/test_plausibility.py"],
     "c2ftp/modules/slots.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
     "c2ftp/layers/attention.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],

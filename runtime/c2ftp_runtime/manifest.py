@@ -9,7 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -214,9 +214,6 @@ class Manifest:
                           "update": d.update},
             "graphs": self.graphs, "opset": self.opset, "provenance": self.provenance, "metrics": self.metrics,
         }
-
-    def with_metrics(self, metrics: dict) -> "Manifest":
-        return replace(self, metrics=dict(metrics))
 
 
 def schedule_from(sched: Scheduler, tau: int) -> Schedule:

@@ -1,0 +1,80 @@
+"""The manifest's stored step schedules (c2ftp_runtime/manifest.py check_schedules): each
+tabulated tau must lie in 1 .. num_steps and equal, field by field and within 1e-6, the
+table its betas and eta give; a wrong value, a wrong length or a bad tau is refused naming
+it. Manifests edited in memory from the shipped one. Torch-free."""
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+import pytest
+
+from c2ftp_runtime import DEFAULT_BUNDLE
+from c2ftp_runtime.errors import BundleError
+from c2ftp_runtime.manifest import Manifest
+from c2ftp_runtime.scheduler import Scheduler
+
+SHIPPED = json.loads((DEFAULT_BUNDLE / "manifest.json").read_text())
+
+
+def with_schedule(tau, table=None, fn=None):
+    m = copy.deepcopy(SHIPPED)
+    d = m["diffusion"]
+    if table is None:
+        table = {k: list(map(float, v)) for k, v in Scheduler(np.asarray(d["betas"]), eta=d["eta"]).table(tau).items()}
+    d["schedules"][str(tau)] = table
+    if fn:
+        fn(d["schedules"][str(tau)])
+    return m
+
+
+def load(m):
+    return Manifest.from_json(m, "test-manifest")
+
+
+def test_schedules_of_one_step_and_of_every_step_load():
+    n = SHIPPED["diffusion"]["num_steps"]
+    assert 1 in load(with_schedule(1)).diffusion.schedules
+    assert n in load(with_schedule(n)).diffusion.schedules
+
+
+def test_a_tau_outside_one_to_num_steps_is_refused_naming_it():
+    n = SHIPPED["diffusion"]["num_steps"]
+    good = with_schedule(3)["diffusion"]["schedules"]["3"]
+    for tau in (0, n + 1):
+        m = copy.deepcopy(SHIPPED)
+        m["diffusion"]["schedules"][str(tau)] = good
+        with pytest.raises(BundleError, match=rf"test-manifest: schedule tau={tau}; expected 1\.\.{n}"):
+            load(m)
+
+
+@pytest.mark.parametrize("key", ["a", "b", "beta", "c", "t"])
+def test_a_coefficient_off_by_more_than_the_tolerance_is_refused_naming_the_field(key):
+    def nudge(tab):
+        tab[key][1] = tab[key][1] * (1 + 1e-5) + 1e-5
+    with pytest.raises(BundleError, match=rf"schedule tau=5 field '{key}' = .* differs from the one its betas give"):
+        load(with_schedule(5, fn=nudge))
+
+
+def test_a_coefficient_within_the_tolerance_loads():
+    def nudge(tab):
+        tab["a"][1] *= 1 + 1e-7
+    load(with_schedule(5, fn=nudge))
+
+
+@pytest.mark.parametrize("cut", [1, 4])
+def test_a_schedule_of_the_wrong_length_is_refused(cut):
+    """One step short (lengths 4 vs 5) or a single step left (broadcastable against 5)."""
+    def shorten(tab):
+        for k in tab:
+            tab[k] = tab[k][:cut] if cut == 1 else tab[k][:-1]
+    with pytest.raises(BundleError, match="schedule tau=5 field 't'"):
+        load(with_schedule(5, fn=shorten))
+
+
+def test_bad_betas_are_refused_as_the_betas():
+    m = copy.deepcopy(SHIPPED)
+    m["diffusion"]["betas"][3] = 1.5
+    with pytest.raises(BundleError, match="test-manifest: diffusion.betas"):
+        load(m)
