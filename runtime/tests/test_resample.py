@@ -134,7 +134,7 @@ def test_a_short_history_is_filled_back_at_the_first_seconds_velocity():
     r = resample_tracks(**tr, t_now=NOW)
     _, gx, gy, gl, _ = rows_of(r, 2)
     assert r.status.tolist() == [SHORT]
-    assert np.allclose(gy[8:], y) and np.allclose(gy[:8], y[0] + 4.0 * (GRID[:8] - 8.6))
+    assert np.allclose(gy[8:], y) and np.allclose(gy[:8], y[0] + 4.0 * (GRID[:8] - 8.6)) and np.allclose(gx, 0.0)
     assert gl.tolist() == [3] * 16
 
 
@@ -199,3 +199,80 @@ def test_no_lanes_given_means_no_lane_minus_one():
 def test_nobody_present_gives_empty_rows():
     r = resample_tracks(**line(1, GRID - 2.0), t_now=NOW)
     assert r.present_ids.size == 0 and r.vehicle_id.size == 0 and r.x_m.size == 0
+
+
+def test_after_the_last_row_the_heading_needs_the_last_two_rows():
+    """Grid times after the last row read the last two rows: NaN when the second-to-last has
+    no heading; a missing heading three rows back does not matter there."""
+    t = np.round(np.arange(6.9, 9.71, 0.2), 6)  # rows 0.1 s off the grid, the last at 9.7 s
+    hd = np.full(t.size, 0.5)
+    hd[-2] = np.nan
+    gh = rows_of(resample_tracks(**line(1, t, heading=hd), t_now=NOW), 1)[4]
+    assert np.isnan(gh[-1]) and np.isnan(gh[-2])  # 9.8 and 10.0 s
+    hd = np.full(t.size, 0.5)
+    hd[-3] = np.nan
+    gh = rows_of(resample_tracks(**line(1, t, heading=hd), t_now=NOW), 1)[4]
+    assert gh[-1] == pytest.approx(0.5) and gh[-2] == pytest.approx(0.5) and np.isnan(gh[-4])  # 9.4 s: by 9.3
+
+
+def test_on_grid_headings_pass_as_given_even_outside_minus_pi_to_pi():
+    r = resample_tracks(**line(1, GRID, heading=4.0), t_now=NOW)
+    assert np.array_equal(rows_of(r, 1)[4], np.full(16, 4.0))
+
+
+def test_fill_history_reads_the_first_second_or_what_there_is():
+    xy = np.zeros((1, 3, 2))
+    xy[0, :, 1] = [0.0, 2.0, 3.0]  # 10 m/s, then 5 m/s
+    # dt 0.2: the first second would be 5 steps; with 3 it is the 2 there are: 3 m in 0.4 s
+    assert np.allclose(fill_history(xy, 4, 0.2)[0, 0], [0.0, -1.5])
+    # dt 1: one step is the first second: 2 m in 1 s
+    assert np.allclose(fill_history(xy, 4, 1.0)[0, 0], [0.0, -2.0])
+
+
+def test_a_clock_ending_at_zero_counts_the_history_the_same():
+    t = GRID - NOW  # -3.0 .. 0.0
+    r = resample_tracks(**line(1, t), t_now=0.0)
+    assert r.status.tolist() == [FULL] and r.history_s[0] == pytest.approx(3.0)
+
+
+def test_a_dropout_after_one_row_stands_and_after_two_moves_on():
+    rule = ResampleRule(min_history_s=0.0)
+    r = resample_tracks(**cat(line(1, [9.8], y0=3.0), line(2, [9.7, 9.8], vy=5.0, x0=4.0)), t_now=NOW, rule=rule)
+    assert r.status.tolist() == [SHORT, SHORT]
+    (_, x1, y1, *_), y2 = rows_of(r, 1), rows_of(r, 2)[2]
+    assert y1[-1] == pytest.approx(y1[-2]) and x1[-1] == pytest.approx(x1[-2])  # one row: no velocity, it stands
+    assert y2[-1] == pytest.approx(y2[-2] + 5.0 * 0.2)  # two rows: on at their 5 m/s
+
+
+def test_a_grid_time_halfway_between_two_rows_takes_the_later_rows_lane():
+    """Rows at 1.5 and 2.5 s, now 3.0: the grid time 2.0 is exactly halfway (binary-exact)."""
+    tr = line(1, [0.5, 1.5, 2.5, 3.0], lane=[0, 1, 2, 3])
+    r = resample_tracks(**tr, t_now=3.0, rule=ResampleRule(num_steps=6, max_gap_s=1.0, min_history_s=0.0))
+    gt, _, _, gl, _ = rows_of(r, 1)
+    assert gt[-6] == pytest.approx(2.0) and gl[-6] == 2
+
+
+@pytest.mark.parametrize("cast", [np.float32, np.int32])
+def test_any_numeric_input_resamples_as_its_float64_values(cast):
+    t = np.arange(6.53, 10.0, 0.1)
+    tr = line(4, t, vx=1.0, vy=2.0, heading=1.0)
+    tr = {k: (v.astype(cast) if k in ("x_m", "y_m", "heading_rad") else v) for k, v in tr.items()}
+    tr["vehicle_id"] = tr["vehicle_id"].astype(np.int32)
+    tr["lane"] = tr["lane"].astype(np.int32)
+    want = resample_tracks(**{k: v.astype(np.float64) if k in ("x_m", "y_m", "heading_rad") else v
+                              for k, v in tr.items()}, t_now=NOW)
+    got = resample_tracks(**tr, t_now=NOW)
+    assert got.x_m.dtype == np.float64 and got.vehicle_id.dtype == np.int64 and got.lane.dtype == np.int64
+    for k in ("x_m", "y_m", "heading_rad", "t_s"):
+        assert np.array_equal(getattr(got, k), getattr(want, k))
+
+
+def test_one_or_two_rows_off_the_grid_keep_or_interpolate_their_headings():
+    """One row at 9.9 s heading 4.0 rad: the grid time 10.0 (and the filled steps) keep 4.0 as
+    given; two rows at 9.7 and 9.9 s heading 0.5 and 1.5: the grid time 9.8 between them
+    reads 1.0."""
+    rule = ResampleRule(min_history_s=0.0)
+    one = rows_of(resample_tracks(**line(1, [9.9], heading=4.0), t_now=NOW, rule=rule), 1)[4]
+    assert one.dtype == np.float64 and np.array_equal(one, np.full(16, 4.0))
+    two = rows_of(resample_tracks(**line(2, [9.7, 9.9], heading=[0.5, 1.5]), t_now=NOW, rule=rule), 2)[4]
+    assert two[-2] == pytest.approx(1.0)
