@@ -198,3 +198,52 @@ def test_of_gives_each_objects_own_trajectories_and_status(predictor):
     assert nine == {"id": 9, "status": "too_short", "history_s": 0.0}
     with pytest.raises(InputError, match=r"object 5 is not present at t = 3.100 s; present: \[4, 7, 9\]"):
         out.of(5)
+
+
+def test_default_forgetting_is_after_two_seconds(predictor):
+    sp = ScenePredictor(predictor=predictor)
+    sp.update(0.0, [1, 2], [0.0, 4.0], [0.0, 0.0])
+    sp.update(1.95, [2], [4.0], [1.0])
+    assert len(sp) == 2
+    sp.update(2.05, [2], [4.0], [2.0])
+    assert len(sp) == 1
+
+
+def test_nothing_predictable_gives_no_tracks_and_the_latest_time(predictor):
+    sp = ScenePredictor(predictor=predictor)
+    sp.update(0.0, [1, 2], [0.0, 4.0], [0.0, 0.0])
+    sp.update(0.1, [1, 2], [0.0, 4.0], [1.0, 1.0])
+    out = sp.predict()
+    assert out.tracks is None and out.t_s == 0.1 and out.status.tolist() == ["too_short"] * 2
+    assert out.of(1) == {"id": 1, "status": "too_short", "history_s": 0.0}  # in grid steps: none yet
+
+
+def test_predict_time_bounds_are_max_gap_before_the_latest_update_and_it(predictor):
+    sp = ScenePredictor(predictor=predictor)
+    drive(sp, [1, 2])
+    gap = predictor.resample_rule().max_gap_s
+    assert sp.predict(t_s=3.0 - gap).t_s == pytest.approx(3.0 - gap) and sp.predict(t_s=3.0).t_s == 3.0
+    for bad in (3.0 - gap - 0.01, 3.01, float("nan")):
+        with pytest.raises(InputError, match=r"expected a time within 0.5 s before the latest update"):
+            sp.predict(t_s=bad)
+    with pytest.raises(InputError, match=r"no object list yet: call update\(\) first"):
+        ScenePredictor(predictor=predictor).predict()
+
+
+def test_headings_and_lane_zero_reach_the_prediction_and_seeds_the_draws(predictor):
+    def run(**kw):
+        sp = ScenePredictor(predictor=predictor)
+        ids = np.array([1, 2, 3])
+        for t in np.round(np.arange(0.0, 3.0 + 1e-9, 0.1), 6):
+            sp.update(float(t), ids, 4.0 * np.arange(3), 10.0 * t + np.zeros(3), **kw)
+        return sp
+    plain = run().predict(seed=0).tracks.trajectories_xy
+    nan = run(heading_rad=np.full(3, np.nan)).predict(seed=0).tracks.trajectories_xy
+    turned = run(heading_rad=np.full(3, np.pi / 2 + 0.3)).predict(seed=0).tracks.trajectories_xy
+    lane0 = run(lane=np.zeros(3, np.int64)).predict(seed=0).tracks.trajectories_xy
+    assert np.array_equal(plain, nan)  # all NaN: no headings
+    assert not np.allclose(plain, turned)  # the map's heading sets the frame, not the motion
+    assert not np.allclose(plain, lane0)  # lane 0 is a lane: one lane for the three
+    sp = run()
+    a, b, c = (sp.predict(seed=s).tracks.trajectories_xy for s in (0, 0, 1))
+    assert np.array_equal(a, b) and not np.allclose(a, c)
