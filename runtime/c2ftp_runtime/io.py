@@ -121,7 +121,7 @@ def read_tracks_csv(path) -> Tracks:
             v = cols[name]
             bad = np.flatnonzero(~np.isfinite(v) | (v != np.round(v)))
             if bad.size:
-                raise InputError(f"{path}: line {int(bad[0]) + 2}: {name} = {v[bad[0]]!r}; expected an integer")
+                raise InputError(f"{path}: line {int(bad[0]) + 2}: {name} = {float(v[bad[0]])!r}; expected an integer")
     n = len(data)
     if "recording" in header:
         j = header.index("recording")
