@@ -1,0 +1,108 @@
+"""`inspect_bundle` (what a bundle holds and its problems, never raising), the native core's
+source hash (_sources.py) by hand, and the synthetic scenes the benchmarks use. Torch-free."""
+from __future__ import annotations
+
+import hashlib
+import json
+
+import numpy as np
+import pytest
+
+from c2ftp_runtime import DEFAULT_BUNDLE
+from c2ftp_runtime._sources import sources_sha256
+from c2ftp_runtime.featurize import FeatureSpec
+from c2ftp_runtime.inspect_bundle import format_inspection, inspect_bundle
+from c2ftp_runtime.plausibility import check_inputs
+from c2ftp_runtime.synthetic import scene_inputs
+
+from bundle_edits import bundle_copy, edit_manifest  # noqa: E402
+
+RAW = json.loads((DEFAULT_BUNDLE / "manifest.json").read_text())
+
+
+def test_the_shipped_bundle_inspects_ok_with_the_manifests_facts():
+    r = inspect_bundle(DEFAULT_BUNDLE)
+    d = RAW["diffusion"]
+    assert r["ok"] and r["problems"] == [] and r["bundle"] == str(DEFAULT_BUNDLE)
+    assert r["format_version"] == RAW["format_version"]
+    assert r["diffusion"] == {"num_steps": d["num_steps"], "tau_tabulated": sorted(int(t) for t in d["schedules"]),
+                              "default_steps": d["default_steps"], "k": d["k"], "eta": d["eta"],
+                              "eps_basis": d["eps_basis"], "refined": d["refined"]}
+    assert r["preset"]["name"] == RAW["preset"]["name"] and r["preset"]["parameters"] == RAW["preset"]["parameters"]
+    assert r["placement"] == RAW["sampling"]["placement"] and r["noise"] == RAW["sampling"]["noise"]
+    assert set(r["graphs"]) == set(RAW["graphs"]) and all(g["sha256_ok"] for g in r["graphs"].values())
+    for role, g in RAW["graphs"].items():
+        assert r["graphs"][role]["sha256"] == g["sha256"] and r["graphs"][role]["bytes"] == g["bytes"]
+    text = format_inspection(r).splitlines()
+    assert text[0] == f"bundle {DEFAULT_BUNDLE}: OK"
+    assert text[1].startswith(f"format version {RAW['format_version']}; preset {RAW['preset']['name']} (")
+    assert any(t.startswith(f"diffusion: T = {d['num_steps']}, tau tabulated ") and f"K = {d['k']}" in t for t in text)
+    assert f"estimator: eps on {d['eps_basis']} DCT components per axis; fine-tuned through the reverse loop" in text
+    assert sum("sha256 ok" in t for t in text) == len(RAW["graphs"]) and not any(t.startswith("problem:") for t in text)
+    assert sum(t.startswith("  metrics at export, ") for t in text) == len(RAW.get("metrics") or {})
+
+
+def test_a_missing_or_unreadable_manifest_is_a_problem_not_an_exception(tmp_path):
+    r = inspect_bundle(tmp_path)
+    assert not r["ok"] and len(r["problems"]) == 1 and "manifest.json" in r["problems"][0]
+    assert "format_version" not in r and format_inspection(r).splitlines()[0].endswith(": BROKEN")
+    (tmp_path / "manifest.json").write_text("{not json")
+    r = inspect_bundle(tmp_path)
+    assert not r["ok"] and "Expecting property name" in r["problems"][0]
+
+
+def test_a_tampered_graph_shows_its_mismatch_and_the_loading_error(tmp_path):
+    b = bundle_copy(tmp_path)
+    role, g = next(iter(RAW["graphs"].items()))
+    with open(b / g["file"], "ab") as f:
+        f.write(b"x")
+    r = inspect_bundle(b)
+    assert not r["ok"] and r["graphs"][role]["sha256_ok"] is False
+    assert any("sha256 does not match" in p for p in r["problems"])
+    text = format_inspection(r)
+    assert f"  {role}: {g['file']} (" in text and "sha256 MISMATCH" in text and "problem: " in text
+
+
+def test_a_manifest_error_is_reported_once(tmp_path):
+    b = bundle_copy(tmp_path)
+    edit_manifest(b, lambda m: m.update(format_version="9.0"))
+    r = inspect_bundle(b)
+    assert not r["ok"] and len(r["problems"]) == 1 and "9.0" in r["problems"][0] and "format_version" not in r
+
+
+def test_unreadable_metrics_are_said_so(tmp_path):
+    r = inspect_bundle(DEFAULT_BUNDLE)
+    r["metrics"] = {"x": {"models": {}}, "y": {"n_samples": 3, "models": {"c2ftp": {"minADE": [1.0, 0.5],
+                                                                                    "minFDE": [2.0, 0.75]}}}}
+    text = format_inspection(r)
+    assert "  metrics at export, x: (unreadable)" in text
+    assert "  metrics at export, y: n = 3, minADE@5s 0.500 m, minFDE@5s 0.750 m" in text
+
+
+def test_source_hash_by_hand(tmp_path):
+    assert sources_sha256(tmp_path) is None
+    (tmp_path / "b.cpp").write_bytes(b"int b;")
+    (tmp_path / "a.hpp").write_bytes(b"int a;")
+    (tmp_path / "notes.txt").write_bytes(b"ignored")
+    want = hashlib.sha256(b"a.hpp\0int a;\0" + b"b.cpp\0int b;\0").hexdigest()
+    assert sources_sha256(tmp_path) == want
+    (tmp_path / "notes.txt").write_bytes(b"changed")
+    assert sources_sha256(tmp_path) == want
+    (tmp_path / "b.cpp").write_bytes(b"int b; ")
+    assert sources_sha256(tmp_path) != want
+
+
+@pytest.mark.parametrize("present", [0.0, 0.2, 1.0])
+def test_synthetic_scenes_are_plausible_and_as_documented(present):
+    h, nb, m = scene_inputs(50, seed=3, present=present)
+    assert h.shape == (50, 16, 2) and nb.shape == (50, 39, 16, 2) and m.shape == (50, 39)
+    assert h.dtype == np.float32 and nb.dtype == np.float32 and m.dtype == bool
+    assert np.all(h[:, -1] == 0) and not m[:, 19].any() and not nb[~m].any()
+    assert abs(m.mean() - present * 38 / 39) < 0.06
+    check_inputs(h.astype(np.float64), nb.astype(np.float64), m, FeatureSpec())
+    a, b = scene_inputs(5, seed=3, present=present), scene_inputs(5, seed=4, present=present)
+    assert np.array_equal(a[0], scene_inputs(5, seed=3, present=present)[0]) and not np.array_equal(a[0], b[0])
+    if present:
+        col = np.arange(39) // 13 - 1
+        now = nb[:, :, -1]
+        assert np.all(np.abs(now[..., 0][m] - 3.7 * np.broadcast_to(col, m.shape)[m]) < 1.5)
