@@ -78,3 +78,45 @@ def test_bad_betas_are_refused_as_the_betas():
     m["diffusion"]["betas"][3] = 1.5
     with pytest.raises(BundleError, match="test-manifest: diffusion.betas"):
         load(m)
+
+
+def test_fields_an_old_format_predates_take_their_documented_defaults():
+    """A manifest without the optional diffusion, sampling, encoding and domain fields (what
+    format 1.0 wrote) reads with k 20, default tau 10 (tabulated here), a linear schedule, no
+    basis, not refined, top-mode placement with independent noise, dense neighbours, highway."""
+    m = copy.deepcopy(SHIPPED)
+    for k in ("k", "default_steps", "schedule", "beta_start", "beta_end", "eps_basis", "refined", "update"):
+        m["diffusion"].pop(k, None)
+    for k in ("sampling", "neighbour_encoding", "domain", "estimator_kind", "social_pooling", "metrics", "opset"):
+        m.pop(k, None)
+    man = load(m)
+    d = man.diffusion
+    assert (d.k, d.default_steps, d.schedule, d.beta_start, d.beta_end, d.eps_basis, d.refined) == \
+        (20, 10, "linear", None, None, 0, False)
+    assert d.update.startswith("y <- a*y - b*eps + c*z")
+    assert (man.placement, man.noise, man.neighbour_encoding, man.roads) == ("top_mode", "independent", "dense", "highway")
+    assert (man.estimator_kind, man.social_pooling, man.metrics, man.opset) == ("transformer", "dense", {}, None)
+
+
+def test_stored_fields_are_read_as_given():
+    m = copy.deepcopy(SHIPPED)
+    m["diffusion"].update(k=7, schedule="linear", beta_start=0.0001, beta_end=0.05, update="custom text")
+    d = load(m).diffusion
+    assert (d.k, d.beta_start, d.beta_end, d.update) == (7, 0.0001, 0.05, "custom text")
+    assert d.default_steps == SHIPPED["diffusion"]["default_steps"] and d.eps_basis == SHIPPED["diffusion"]["eps_basis"]
+    assert d.refined is True and d.schedule == "linear"
+
+
+def test_not_an_object_is_refused_naming_its_type():
+    with pytest.raises(BundleError, match="test-manifest: expected a JSON object, got list"):
+        load([1, 2])
+
+
+def test_the_tolerance_is_relative_1e6():
+    """a off by 3e-6 of itself: inside numpy's default rtol (1e-5), outside the manifest's 1e-6;
+    the message shows the first four values of each."""
+    def nudge(tab):
+        tab["a"][2] *= 1 + 3e-6
+    with pytest.raises(BundleError, match=r"field 'a' = \[[^\],]+(, [^\],]+){3}\]\.\.\. differs from the one its "
+                                          r"betas give \(\[[^\],]+(, [^\],]+){3}\]\.\.\.\)"):
+        load(with_schedule(5, fn=nudge))
