@@ -200,9 +200,10 @@ def make_inputs(n=64, npz: Path | None = None, seed=0):
     split) or, without one, the busiest moment of the embedded NGSIM sample, topped up."""
     rng = np.random.default_rng(seed)
     if npz is not None:
-        with np.load(npz) as z:
-            idx = np.sort(rng.choice(len(z["hist"]), n, replace=False))
-            return z["hist"][idx], z["nbrs"][idx], z["nbrs_mask"][idx]
+        from c2ftp_runtime.cli import load_samples
+        hist, nbrs, mask = load_samples(Path(npz))  # InputError naming the file when it is not one
+        idx = np.sort(rng.choice(len(hist), n, replace=False))
+        return hist[idx], nbrs[idx], mask[idx]
     from c2ftp import assets
     s = assets.sample_samples()
     t, counts = np.unique(np.round(s.t_s, 1), return_counts=True)

@@ -29,10 +29,11 @@ def _metrics(arg):
 def parity_inputs(data: str | None, n: int = 64, seed: int = 0):
     """Seeded real samples from a prepared .npz, else the embedded NGSIM sample's scene."""
     if data:
-        with np.load(data) as z:
-            idx = np.random.default_rng(seed).choice(z["hist"].shape[0], min(n, z["hist"].shape[0]), replace=False)
-            idx.sort()
-            return z["hist"][idx], z["nbrs"][idx], z["nbrs_mask"][idx]
+        from c2ftp_runtime.cli import load_samples
+        hist, nbrs, mask = load_samples(Path(data))  # InputError naming the file when it is not one
+        idx = np.random.default_rng(seed).choice(hist.shape[0], min(n, hist.shape[0]), replace=False)
+        idx.sort()
+        return hist[idx], nbrs[idx], mask[idx]
     from c2ftp.assets import sample_samples
     s = sample_samples()
     idx = np.random.default_rng(seed).choice(len(s), min(n, len(s)), replace=False)
@@ -41,6 +42,7 @@ def parity_inputs(data: str | None, n: int = 64, seed: int = 0):
 
 
 def run_export(a) -> None:
+    inputs = parity_inputs(a.data) if a.check else None  # a bad --data file refused before anything is written
     m = export_bundle(Path(a.checkpoint), Path(a.out), metrics=_metrics(a.metrics),
                       placement=getattr(a, "placement", None) or "top_mode",
                       roads=getattr(a, "roads", None) or "highway",
@@ -48,7 +50,7 @@ def run_export(a) -> None:
     size = sum(g["bytes"] for g in m.graphs.values())
     print(f"wrote {a.out}: 3 graphs, {size / 1e6:.2f} MB, preset {m.preset['name']}, format {m.format_version}")
     if a.check:
-        rep = parity(Path(a.checkpoint), Path(a.out), *parity_inputs(a.data))
+        rep = parity(Path(a.checkpoint), Path(a.out), *inputs)
         print(format_report(rep))
         atomic_write_json(Path(a.out) / "parity.json", rep)
         if rep["max_abs_loop_m"] > PARITY_TOL_M:

@@ -26,7 +26,7 @@ TESTS = {
     "runtime/c2ftp_runtime/resample.py": ["runtime/tests/test_resample.py", "runtime/tests/test_scene.py", "tests/test_runtime.py"],
     "runtime/c2ftp_runtime/scene.py": ["runtime/tests/test_scene_rules.py", "runtime/tests/test_scene.py"],
     "runtime/c2ftp_runtime/io.py": ["runtime/tests/test_io.py", "runtime/tests/test_scene.py", "tests/test_cli.py"],
-    "runtime/c2ftp_runtime/cli.py": ["tests/test_cli_errors.py", "tests/test_cli.py", "tests/test_bench.py"],
+    "runtime/c2ftp_runtime/cli.py": ["runtime/tests/test_runtime_cli.py", "tests/test_cli_errors.py", "tests/test_cli.py"],
     "runtime/c2ftp_runtime/inspect_bundle.py": ["runtime/tests/test_inspect_sources.py", "tests/test_cli.py", "runtime/tests/test_versions.py"],
     "runtime/c2ftp_runtime/synthetic.py": ["runtime/tests/test_inspect_sources.py", "runtime/tests/test_runtime_core.py", "tests/test_bites.py"],
     "runtime/c2ftp_runtime/_sources.py": ["runtime/tests/test_inspect_sources.py", "runtime/tests/test_native_guard.py"],

@@ -4,6 +4,7 @@ an option added later is walked too."""
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
 import pytest
 
@@ -83,3 +84,26 @@ def test_a_bad_value_ends_in_one_line(prog, name, option, tmp_path, capsys):
     assert code != 0, (argv, err)
     assert "Traceback" not in err
     assert len(lines) == 1, (argv, lines)
+
+
+@pytest.mark.parametrize("prog,argv", [
+    ("c2ftp", ["bench", "--json", "{out}/b.json", "--inputs", "{bad}"]),
+    ("c2ftp", ["export", "--checkpoint", "{edge}", "--out", "{out}/bundle", "--check", "--data", "{bad}"]),
+    ("c2ftp-runtime", ["bench", "--targets", "1", "--calls", "1", "--inputs", "{bad}"]),
+    ("c2ftp-runtime", ["predict", "--input", "{bad}", "--out", "{out}/p.json"])])
+def test_a_file_that_is_not_an_npz_ends_in_one_line_and_writes_nothing(prog, argv, tmp_path, capsys):
+    """An existing file that is no .npz (text under an .npz name): one line naming it, nothing
+    written (np.load's ValueError once escaped `bench` and `export --check` as a traceback, and
+    export had already written the bundle)."""
+    from c2ftp import cli as c2ftp_cli
+    from c2ftp_runtime import cli as runtime_cli
+    bad = tmp_path / "samples.npz"
+    bad.write_text("vehicle_id,t_s\n")
+    out = tmp_path / "out"
+    edge = Path(__file__).resolve().parents[1] / "models" / "edge"  # the committed edge run
+    argv = [a.format(bad=bad, out=out, edge=edge) for a in argv]
+    code = (c2ftp_cli if prog == "c2ftp" else runtime_cli).main(argv)
+    err = capsys.readouterr().err
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and "Traceback" not in err and len(lines) == 1, lines
+    assert f"{bad}: not a readable .npz (" in lines[0] and not out.exists()

@@ -61,6 +61,20 @@ def _providers(arg):
     return arg.split(",") if arg else None
 
 
+def load_samples(path: Path) -> tuple:
+    """(hist, nbrs, nbrs_mask) of a prepared .npz; InputError naming the file when it is not one."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            missing = [k for k in ("hist", "nbrs", "nbrs_mask") if k not in z.files]
+            if missing:
+                raise InputError(f"{path}: missing arrays {missing}; expected hist, nbrs, nbrs_mask")
+            return z["hist"], z["nbrs"], z["nbrs_mask"]
+    except (OSError, ValueError) as e:
+        if isinstance(e, C2FTPError):
+            raise
+        raise InputError(f"{path}: not a readable .npz ({e})") from None
+
+
 def predict_file(a) -> None:
     """``predict``: a prepared .npz (hist, nbrs, nbrs_mask) or a track CSV -> predictions."""
     from .io import read_tracks_csv, write_prediction
@@ -76,16 +90,7 @@ def predict_file(a) -> None:
                   plausibility=not a.no_plausibility, providers=_providers(a.providers))
     extra = {}
     if path.suffix == ".npz":
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                missing = [k for k in ("hist", "nbrs", "nbrs_mask") if k not in z.files]
-                if missing:
-                    raise InputError(f"{path}: missing arrays {missing}; expected hist, nbrs, nbrs_mask")
-                out = p.predict(z["hist"], z["nbrs"], z["nbrs_mask"])
-        except (OSError, ValueError) as e:
-            if isinstance(e, C2FTPError):
-                raise
-            raise InputError(f"{path}: not a readable .npz ({e})") from None
+        out = p.predict(*load_samples(path))
     else:
         t = read_tracks_csv(path)
         tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane, heading_rad=t.heading_rad)
@@ -158,8 +163,7 @@ def bench_cmd(a) -> None:
     targets = a.targets
     inputs = None
     if a.inputs:
-        with np.load(a.inputs, allow_pickle=False) as z:
-            inputs = (z["hist"], z["nbrs"], z["nbrs_mask"])
+        inputs = load_samples(Path(a.inputs))
     rows = bench(bundle, targets, taus, a.calls, a.threads, inputs, _providers(a.providers))
     from . import backend
     print(f"bundle {bundle}; {a.threads} thread(s); core {backend()}; "

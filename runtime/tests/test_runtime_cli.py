@@ -1,0 +1,125 @@
+"""`c2ftp-runtime` in-process (c2ftp_runtime/cli.py): the argument types at their bounds with
+the messages they give, bench()'s rows and what it hands the Predictor, bench's table and
+JSON, predict's formats and refusals, and one-line errors. Torch-free."""
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from c2ftp_runtime import DEFAULT_BUNDLE, InputError, load_manifest
+from c2ftp_runtime import cli
+from c2ftp_runtime.synthetic import scene_inputs
+
+
+@pytest.mark.parametrize("fn,text,want", [(cli.positive_int, "3", 3), (cli.nonneg_int, "0", 0),
+                                          (cli.positive_float, "0.25", 0.25), (cli.int_list, "0,32,64", [0, 32, 64]),
+                                          (cli.positive_int_list, "1,2", [1, 2])])
+def test_argument_types_accept(fn, text, want):
+    assert fn(text) == want
+
+
+@pytest.mark.parametrize("fn,text,match", [
+    (cli.positive_int, "0", r"^0; expected an integer >= 1$"), (cli.positive_int, "x", r"^'x' is not an integer; expected >= 1$"),
+    (cli.nonneg_int, "-1", r"^-1; expected an integer >= 0$"), (cli.positive_float, "0", r"^0.0; expected a finite number > 0$"),
+    (cli.positive_float, "inf", "inf; expected a finite"), (cli.positive_float, "nan", "nan; expected a finite"),
+    (cli.positive_float, "-2", "-2.0; expected"), (cli.positive_float, "a", r"^'a' is not a number; expected > 0$"),
+    (cli.int_list, "1,x", r"^'1,x'; expected comma-separated integers such as 1,32,64$"),
+    (cli.int_list, "1,-2", r"^'1,-2'; expected integers >= 0$"), (cli.positive_int_list, "0,4", r"^'0,4'; expected integers >= 1$")])
+def test_argument_types_refuse_naming_the_value(fn, text, match):
+    with pytest.raises(argparse.ArgumentTypeError, match=match):
+        fn(text)
+
+
+def test_bench_rows_and_what_it_gives_the_predictor(monkeypatch):
+    seen, made = [], []
+    real = cli.__dict__.get("Predictor")
+    from c2ftp_runtime import predictor as pred_mod
+
+    class Spy(pred_mod.Predictor):
+        def __init__(self, bundle, **kw):
+            seen.append(kw)
+            super().__init__(bundle, **kw)
+
+    import c2ftp_runtime.synthetic as syn
+    orig = syn.scene_inputs
+
+    def spy_inputs(n, seed=0, **kw):
+        made.append((n, seed))
+        return orig(n, seed=seed, **kw)
+    monkeypatch.setattr(pred_mod, "Predictor", Spy)
+    monkeypatch.setattr(syn, "scene_inputs", spy_inputs)
+    rows = cli.bench(DEFAULT_BUNDLE, [1, 3], [1, 2], calls=2, threads=1, providers=["CPUExecutionProvider"])
+    assert real is None  # the module imports the Predictor where it uses it
+    assert made == [(3, 0)]  # synthetic scenes of the largest size, seed 0
+    assert seen == [dict(steps=1, threads=1, providers=["CPUExecutionProvider"]),
+                    dict(steps=2, threads=1, providers=["CPUExecutionProvider"])]
+    assert [(r["tau"], r["targets"]) for r in rows] == [(1, 1), (1, 3), (2, 1), (2, 3)]
+    for r in rows:
+        assert r["threads"] == 1 and r["calls"] == 2 and 0 < r["p50_ms"] <= r["p90_ms"]
+        assert r["per_target_ms"] == pytest.approx(r["p50_ms"] / r["targets"])
+
+
+def test_bench_refuses_more_targets_than_the_inputs_hold():
+    with pytest.raises(InputError, match=r"^targets up to 5; the inputs hold 3$"):
+        cli.bench(DEFAULT_BUNDLE, [1, 5], [1], calls=1, inputs=scene_inputs(3))
+
+
+def test_bench_command_table_and_json(tmp_path, capsys):
+    h, nb, m = scene_inputs(4, seed=2)
+    np.savez(tmp_path / "in.npz", hist=h, nbrs=nb, nbrs_mask=m)
+    rc = cli.main(["bench", "--targets", "1,4", "--calls", "1", "--inputs", str(tmp_path / "in.npz"),
+                   "--json", str(tmp_path / "b.json")])
+    out = capsys.readouterr().out.splitlines()
+    taus = sorted(load_manifest(DEFAULT_BUNDLE).diffusion.schedules)
+    assert rc == 0 and out[0].startswith(f"bundle {DEFAULT_BUNDLE}; 1 thread(s); core ")
+    assert out[0].endswith(f"inputs {tmp_path / 'in.npz'}; median of 1 calls")
+    assert out[1] == "| tau | targets | p50 ms | p90 ms | per target ms |"
+    assert [line.split(" | ")[0:2] for line in out[3:]] == [[f"| {t}", str(b)] for t in taus for b in (1, 4)]
+    j = json.loads((tmp_path / "b.json").read_text())
+    assert j["bundle"] == str(DEFAULT_BUNDLE) and [(r["tau"], r["targets"]) for r in j["rows"]] == \
+        [(t, b) for t in taus for b in (1, 4)]
+
+
+@pytest.mark.parametrize("suffix,fmt", [(".json", "json"), (".csv", "csv"), (".out", "npz")])
+def test_predict_format_from_the_suffix(tmp_path, suffix, fmt, capsys):
+    h, nb, m = scene_inputs(2, seed=1)
+    np.savez(tmp_path / "in.npz", hist=h, nbrs=nb, nbrs_mask=m)
+    out = tmp_path / f"p{suffix}"
+    assert cli.main(["predict", "--input", str(tmp_path / "in.npz"), "--out", str(out), "--steps", "3", "--k", "4"]) == 0
+    assert f"({fmt}): trajectories [2, 4, 25, 2] (m, target frame), tau 3, K 4" in capsys.readouterr().err
+    if fmt == "json":
+        assert len(json.loads(out.read_text())["targets"]) == 2
+    elif fmt == "csv":
+        assert out.read_text().startswith("target,sample,step,t_s,x_m,y_m\n")
+    else:
+        with np.load(out) as z:
+            assert z["trajectories"].shape == (2, 4, 25, 2)
+
+
+@pytest.mark.parametrize("make,match", [
+    (lambda d: d / "none.npz", r"none\.npz: input not found; expected a \.npz of prepared samples or a track \.csv"),
+    (lambda d: (d / "x.txt").write_text("a") and d / "x.txt", r"x\.txt: suffix '\.txt'; expected \.npz"),
+    (lambda d: (np.savez(d / "h.npz", hist=np.zeros((1, 16, 2))), d / "h.npz")[1],
+     r"h\.npz: missing arrays \['nbrs', 'nbrs_mask'\]; expected hist, nbrs, nbrs_mask"),
+    (lambda d: ((d / "bad.npz").write_bytes(b"not a zip"), d / "bad.npz")[1], r"bad\.npz: not a readable \.npz \(")])
+def test_predict_refusals_are_one_line_and_exit_2(tmp_path, capsys, make, match):
+    f = make(tmp_path)
+    assert cli.main(["predict", "--input", str(f), "--out", str(tmp_path / "o.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("c2ftp-runtime predict: error: ") and err.count("\n") == 1
+    import re
+    assert re.search(match, err) and not (tmp_path / "o.json").exists()
+
+
+def test_no_command_prints_help_and_an_os_error_is_one_line(tmp_path, capsys):
+    assert cli.main([]) == 0 and "COMMAND" in capsys.readouterr().out
+    text = tmp_path / "samples.npz"
+    text.write_text("not an npz")  # was a traceback: np.load's ValueError escaped bench
+    assert cli.main(["bench", "--targets", "1", "--calls", "1", "--inputs", str(text)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("c2ftp-runtime bench: error: ") and "samples.npz: not a readable .npz (" in err
+    assert cli.main(["bench", "--targets", "1", "--calls", "1", "--inputs", str(tmp_path / "none.npz")]) == 2
+    assert "none.npz: not a readable .npz" in capsys.readouterr().err
