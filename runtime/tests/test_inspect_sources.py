@@ -40,6 +40,21 @@ def test_the_shipped_bundle_inspects_ok_with_the_manifests_facts():
     assert f"estimator: eps on {d['eps_basis']} DCT components per axis; fine-tuned through the reverse loop" in text
     assert sum("sha256 ok" in t for t in text) == len(RAW["graphs"]) and not any(t.startswith("problem:") for t in text)
     assert sum(t.startswith("  metrics at export, ") for t in text) == len(RAW.get("metrics") or {})
+    assert r["scale"] == RAW["scale"] and r["roads"] == RAW["domain"]["roads"]
+    for role, g in RAW["graphs"].items():
+        assert r["graphs"][role]["inputs"] == g["inputs"] and r["graphs"][role]["outputs"] == g["outputs"]
+    p = RAW["preset"]
+    params = ", ".join(f"{k} {v:,}" for k, v in p["parameters"].items())
+    assert text[1] == f"format version {RAW['format_version']}; preset {p['name']} ({params} parameters)"
+    assert text[2] == (f"estimator {RAW['estimator_kind']}, social pooling {RAW['social_pooling']}, "
+                       f"neighbours as {RAW['neighbour_encoding']['kind']}")
+    assert text[3] == (f"diffusion: T = {d['num_steps']}, tau tabulated {sorted(int(t) for t in d['schedules'])} "
+                       f"(default {d['default_steps']}), K = {d['k']}, eta = {d['eta']}; scale {RAW['scale']}")
+    assert text[5] == (f"samples placed: {RAW['sampling']['placement']}, noise {RAW['sampling']['noise']}; "
+                       f"meant for {RAW['domain']['roads']} roads")
+    role, g = next(iter(RAW["graphs"].items()))
+    assert text[6] == f"  {role}: {g['file']} ({g['bytes']:,} bytes, sha256 ok)"
+    assert text[7] == "    in:  " + ", ".join(f"{t['name']} {t['dtype']} {t['shape']}" for t in g["inputs"])
 
 
 def test_a_missing_or_unreadable_manifest_is_a_problem_not_an_exception(tmp_path):
@@ -68,6 +83,14 @@ def test_a_manifest_error_is_reported_once(tmp_path):
     edit_manifest(b, lambda m: m.update(format_version="9.0"))
     r = inspect_bundle(b)
     assert not r["ok"] and len(r["problems"]) == 1 and "9.0" in r["problems"][0] and "format_version" not in r
+    edit_manifest(b, lambda m: m.update(format_version=RAW["format_version"], scale=[1.0]))
+    r = inspect_bundle(b)
+    assert r["problems"] == [f"{b / 'manifest.json'}: scale [1.0]; expected two positive metres per unit"]
+    b2 = bundle_copy(tmp_path, "b2")
+    edit_manifest(b2, lambda m: m["diffusion"]["schedules"].pop(str(m["diffusion"]["default_steps"])))
+    r = inspect_bundle(b2)  # loads for inspection; what the graphs' check adds is reported too
+    assert r["ok"] == (r["problems"] == []) and r["diffusion"]["tau_tabulated"] == sorted(
+        int(t) for t in RAW["diffusion"]["schedules"] if int(t) != RAW["diffusion"]["default_steps"])
 
 
 def test_unreadable_metrics_are_said_so(tmp_path):
@@ -90,6 +113,23 @@ def test_source_hash_by_hand(tmp_path):
     assert sources_sha256(tmp_path) == want
     (tmp_path / "b.cpp").write_bytes(b"int b; ")
     assert sources_sha256(tmp_path) != want
+
+
+def test_synthetic_defaults_and_the_documented_geometry():
+    h, nb, m = scene_inputs()
+    assert h.shape[0] == 3 and all(np.array_equal(a, b) for a, b in zip((h, nb, m), scene_inputs(3, 0, 0.2)))
+    h, nb, m = scene_inputs(400, seed=5, present=0.5)
+    steps = np.diff(h, axis=1)
+    assert abs(steps.mean()) < 0.05 and abs(steps.std() - 1.0) < 0.05  # a unit random walk
+    rows, cols = np.arange(39) % 13 - 6, np.arange(39) // 13 - 1
+    now = nb[:, :, -1]
+    dy = now[..., 1] - 4.572 * rows
+    dx = now[..., 0] - 3.7 * cols
+    assert np.all(np.abs(dy[m]) <= 2.2 + 1e-5) and dy[m].std() > 1.0  # inside its cell, spread over it
+    assert np.all(np.abs(dx[m]) < 1.85) and abs(dx[m].std() - 0.3) < 0.05
+    v = np.diff(nb, axis=2)[m]  # [P, 15, 2]: straight at a constant velocity ...
+    assert np.allclose(v, v[:, :1], atol=1e-4) and abs(v[:, 0].std() / 0.2 - 1.0) < 0.1  # ... N(0, 1) m/s
+    assert abs(v[:, 0].mean() / 0.2) < 0.1
 
 
 @pytest.mark.parametrize("present", [0.0, 0.2, 1.0])
