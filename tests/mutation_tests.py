@@ -40,7 +40,7 @@ TESTS = {
     "c2ftp/data/commonroad.py": ["tests/test_readers.py", "tests/test_frames.py", "tests/test_training_recipe.py",
                                  "tests/test_replay.py"],
     "c2ftp/data/track_csv.py": ["tests/test_track_csv.py", "tests/test_readers.py", "tests/test_frames.py"],
-    "c2ftp/data/tracks.py": ["tests/test_readers.py"],
+    "c2ftp/data/tracks.py": ["tests/test_tracks.py", "tests/test_readers.py"],
     "c2ftp/data/prepare.py": ["tests/test_readers.py", "tests/test_cli.py"],
     "c2ftp/data/batches.py": ["tests/test_augment.py", "tests/test_wta.py"],
     # c2ftp: metrics and losses

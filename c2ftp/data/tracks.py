@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -92,8 +93,10 @@ def column_index(path: Path, header: list[str], wanted: list[str]) -> list[int]:
 def load_numeric(path: Path, usecols: list[int], delimiter: str | None, skiprows: int) -> np.ndarray:
     """np.loadtxt with errors that name the file and the line."""
     try:
-        data = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, usecols=usecols,
-                          dtype=np.float64, ndmin=2, encoding="utf-8-sig")
+        with warnings.catch_warnings():  # numpy warns of an empty file; the error below says it
+            warnings.simplefilter("ignore", UserWarning)
+            data = np.loadtxt(path, delimiter=delimiter, skiprows=skiprows, usecols=usecols,
+                              dtype=np.float64, ndmin=2, encoding="utf-8-sig")
     except ValueError as e:
         raise DataFormatError(f"{path}: malformed row: {e} (row numbers count data rows "
                               f"after {skiprows} header line(s))") from e
