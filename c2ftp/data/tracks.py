@@ -1,8 +1,8 @@
 """The track table every reader produces: one row per (recording, vehicle, time)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
