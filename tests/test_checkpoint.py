@@ -134,14 +134,15 @@ def test_vlstm_checkpoint_rebuilds_with_its_sizes_horizon_and_scale():
 
 def test_wta_checkpoint_rebuilds_with_the_presets_sizes(tmp_path):
     preset = get_preset("edge")
-    preset = replace(preset, train=replace(preset.train, wta_k=4, wta_hidden=16, wta_layers=1))
+    preset = replace(preset, train=replace(preset.train, wta_k=4, wta_hidden=16, wta_layers=1),
+                     model=replace(preset.model, pos_scale_m=(2.0, 30.0)))
     from c2ftp.modules.wta import WtaMlp
     from c2ftp_runtime.featurize import FeatureSpec
     spec = FeatureSpec(num_fut_steps=9)
     m = WtaMlp(k=4, hidden=16, layers=1, spec=spec, pos_scale_m=preset.model.pos_scale_m)  # built by hand
     ck = {"preset": preset.to_dict(), "feature_spec": spec.to_dict(), "model_kind": "wta", "state_dict": m.state_dict()}
     back, _ = build_model(ck)  # loads m's weights: the same sizes
-    assert back.k == 4
+    assert back.k == 4 and back.pos_scale.tolist() == [2.0, 30.0]  # a buffer the state dict does not hold
     traj, logits = back(torch.zeros(2, 16, 2), torch.zeros(2, 39, 16, 2), torch.zeros(2, 39, dtype=torch.bool))
     assert traj.shape == (2, 4, 9, 2) and logits.shape == (2, 4)
 
