@@ -175,3 +175,174 @@ def test_joint_trains_the_coarse_module_only_and_refine_the_denoiser_only():
     assert trainable(refine) == {id(p) for p in den.parameters()}
     refine.train()
     assert not coarse.training and den.training  # the frozen coarse module stays in eval mode
+
+
+def test_jerk_is_the_mean_third_difference_per_trajectory():
+    t = torch.arange(25, dtype=torch.float32)
+    traj = torch.zeros(2, 3, 25, 2)
+    traj[1, 2, :, 1] = 0.01 * t ** 3  # third difference 0.06 at every step
+    traj[0, 1, :, 0] = 0.5 * t  # straight: no jerk
+    from c2ftp.training.objectives import jerk
+    j = jerk(traj)
+    assert j.shape == (2, 3) and float(j[1, 2]) == pytest.approx(0.06, rel=1e-4) and float(j.sum() - j[1, 2]) == 0.0
+
+
+def test_stratify_one_group_puts_the_k_draws_on_the_stratum_midpoints_by_rank():
+    from c2ftp.training.objectives import stratify_one_group
+    from c2ftp_runtime.sampling import stratum_table
+    z = torch.tensor([[[[0.3, -1.0]], [[-2.0, 0.5]], [[1.1, 0.0]]]])  # [1, K=3, 1, 2]
+    q = torch.from_numpy(stratum_table(3)[3])  # the 3 midpoints, ascending
+    got = stratify_one_group(z)
+    assert got.shape == z.shape and got.dtype == z.dtype
+    assert got[0, :, 0, 0].tolist() == [q[1].item(), q[0].item(), q[2].item()]  # ranks 1, 0, 2 on x
+    assert got[0, :, 0, 1].tolist() == [q[0].item(), q[2].item(), q[1].item()]  # ranks 0, 2, 1 on y
+
+
+def test_wta_winner_is_the_head_of_least_ade_per_target():
+    from c2ftp.training.objectives import WtaObjective
+    fut = torch.zeros(2, 25, 2)
+    traj = torch.ones(2, 3, 25, 2)
+    traj[0, 2] = 0.1
+    traj[1, 0] = -0.2
+    ade, best = WtaObjective.winner(traj, fut)
+    assert ade.shape == (2, 3) and best.tolist() == [2, 0]
+    assert float(ade[0, 2]) == pytest.approx(0.1 * 2 ** 0.5, rel=1e-5)
+
+
+class StubSampler(nn.Module):
+    """A coarse module (for RefineObjective) whose Gaussians put every sample on one track,
+    and a denoiser whose refinement returns ``pred`` whatever it is given (recording tau)."""
+
+    def __init__(self, pred):
+        super().__init__()
+        self.w = nn.Parameter(torch.zeros(()))
+        self.pred, self.taus = pred, []
+
+    def forward(self, hist, nbrs, nbrs_mask):
+        b = hist.shape[0]
+        g = torch.zeros(b, 6, 25, 5)
+        g[..., 2:4] = 1.0
+        return g, torch.full((b, 3), 1 / 3), torch.full((b, 2), 0.5)
+
+    def context(self, hist, nbrs, nbrs_mask):
+        return torch.zeros(hist.shape[0], 4) + self.w
+
+    def refine(self, samples, chi, tau):
+        self.taus.append(tau)
+        return self.pred + 0 * chi.sum()
+
+
+def test_refine_objective_sums_its_terms_with_their_weights_and_cycles_tau():
+    from c2ftp.training.objectives import RefineObjective, jerk
+    fut = torch.zeros(2, 25, 2)
+    pred = torch.zeros(2, 3, 25, 2)
+    pred[:, 0, :, 0] = 1.0  # 1 m off everywhere
+    pred[:, 1, :, 1] = 2.0 + 0.01 * torch.arange(25, dtype=torch.float32) ** 3  # rough, far
+    pred[:, 2, -1, 0] = 4.0  # on the truth but for the last step: ADE 0.16, FDE 4
+    den = StubSampler(pred)
+    obj = RefineObjective(StubSampler(pred), den, 3, (3, 10), "by_probability", "latin_hypercube",
+                          fde_weight=2.0, sample_weight=0.5, jerk_weight=3.0, seed=2)
+    hist, nbrs, mask = torch.zeros(2, 16, 2), torch.zeros(2, 39, 16, 2), torch.zeros(2, 39, dtype=torch.bool)
+    lat = lon = torch.zeros(2, dtype=torch.long)
+    err = (pred - fut[:, None]).norm(dim=-1)
+    ade, fde = err.mean(-1), err[..., -1]
+    want = (ade.min(1).values.mean() + 2.0 * fde.min(1).values.mean() + 0.5 * ade.mean()
+            + 3.0 * jerk(pred).mean())
+    assert float(obj(hist, fut, nbrs, mask, lat, lon)) == pytest.approx(float(want), rel=1e-6)
+    seeds = []
+    obj.coarse_samples = lambda h, n, m, seed: (seeds.append(seed), torch.zeros(2, 3, 25, 2))[1]
+    obj(hist, fut, nbrs, mask, lat, lon)
+    obj(hist, fut, nbrs, mask, lat, lon)
+    assert den.taus == [3, 10, 3] and seeds == [2 * 1_000_003 + 1, 2 * 1_000_003 + 2]
+    plain = RefineObjective(StubSampler(pred), StubSampler(pred), 3, (3,), "by_probability", "latin_hypercube")
+    assert (plain.fde_weight, plain.sample_weight, plain.jerk_weight, plain.seed, plain.calls) == (1.0, 0.1, 1.0, 0, 0)
+
+
+def test_refine_objective_coarse_samples_are_the_runtimes_draws():
+    from c2ftp.training.objectives import RefineObjective
+    from c2ftp_runtime.sampling import draw_samples
+    coarse = StubSampler(None)
+    obj = RefineObjective(coarse, StubSampler(None), 4, (3,), "by_probability", "latin_hypercube")
+    hist, nbrs, mask = torch.zeros(2, 16, 2), torch.zeros(2, 39, 16, 2), torch.zeros(2, 39, dtype=torch.bool)
+    got = obj.coarse_samples(hist, nbrs, mask, seed=11)
+    g, pl, po = coarse(hist, nbrs, mask)
+    want = draw_samples(g.numpy(), (pl[:, :, None] * po[:, None, :]).flatten(1).numpy(), 4, "by_probability",
+                        "latin_hypercube", 11)
+    assert got.dtype == torch.float32 and np.array_equal(got.numpy(), want)
+
+
+def test_joint_horizon_steps_are_the_reported_seconds():
+    from c2ftp.config import EDGE
+    from c2ftp.modules.coarse import CoarseModule
+    from c2ftp.modules.denoiser import Denoiser
+    obj = JointObjective(CoarseModule(EDGE.model), Denoiser(EDGE.model), 4, 2)
+    assert obj.horizon_steps == [4, 9, 14, 19, 24]  # 1, 2, .. 5 s at 5 Hz (0-based steps)
+    assert (obj.coarse_weight, obj.mse_weight, obj.jerk_weight, obj.noise, obj.placement) == \
+        (0.0, 0.0, 0.0, "independent", "true_mode")
+
+
+class JointCoarse(StubCoarse):
+    """StubCoarse with the pieces JointObjective reads (spec, constant velocity)."""
+
+    def __init__(self, gauss, p_lat, p_lon):
+        super().__init__(gauss, p_lat, p_lon)
+        self.spec = SimpleNamespace(dt_s=0.2, num_fut_steps=T)
+
+    def constant_velocity(self, hist):
+        return torch.zeros(hist.shape[0], self.spec.num_fut_steps, 2)
+
+
+class Identity(nn.Module):
+    def context(self, hist, nbrs, nbrs_mask):
+        return torch.zeros(hist.shape[0], 1)
+
+    def refine(self, samples, chi, steps):
+        return samples
+
+
+@pytest.mark.parametrize("placement", ["true_mode", "by_probability"])
+def test_joint_objective_min_of_k_of_the_placed_samples_plus_cross_entropy(placement):
+    """Sigmas of 1e-6: every sample sits on its mode's mean. The true modes (2, 5) are 0.5 m off
+    the truth, the others 10 m; the most probable mode is not the true one, so placing by the
+    argmax would give 10. min-of-K = 0.5 either way the samples are placed (by probability the
+    true mode gets samples too), and the maneuver cross-entropy adds on."""
+    fut, hist, nbrs, mask = fut_and_inputs()
+    p_lat, p_lon, lat, lon = probs()
+    g = gaussians(fut)
+    g[..., 2:4] = 1e-6
+    obj = JointObjective(JointCoarse(g, p_lat, p_lon), Identity(), 20, 1, placement=placement)
+    ce = maneuver_ce(p_lat, p_lon, lat, lon).item()
+    assert float(obj(hist, fut, nbrs, mask, lat, lon)) == pytest.approx(0.5 + ce, rel=1e-4)
+    lw = LateralWeighting(2.0)
+    obj = JointObjective(JointCoarse(g, p_lat, p_lon), Identity(), 20, 1, placement=placement, lat_weighting=lw)
+    want = 0.5 + ce - LateralWeighting()(p_lat, lat).item() + lw(p_lat, lat).item()
+    assert float(obj(hist, fut, nbrs, mask, lat, lon)) == pytest.approx(want, rel=1e-4)
+
+
+def test_joint_objective_extra_terms_by_hand():
+    """coarse_weight x the true mode's NLL (sigma 1: log 2 pi + 0.125); mse_weight x the
+    mixture mean's squared error relative to constant velocity's (zero) at the 1 s, 2 s steps
+    of a 10-step future (steps 4 and 9), the modes' errors growing with time."""
+    t2 = 10
+    fut = torch.arange(B * t2 * 2, dtype=torch.float32).reshape(B, t2, 2) / 4
+    hist, nbrs, mask = torch.zeros(B, 16, 2), torch.zeros(B, 39, 16, 2), torch.zeros(B, 39, dtype=torch.bool)
+    p_lat, p_lon, lat, lon = probs()
+    g = torch.zeros(B, M, t2, 5)
+    g[..., :2] = fut[:, None]
+    g[..., 0] += 0.1 * torch.arange(1, t2 + 1, dtype=torch.float32) * torch.arange(M, dtype=torch.float32)[:, None]
+    g[..., 2:4] = 1.0
+    coarse = JointCoarse(g, p_lat, p_lon)
+    coarse.spec = SimpleNamespace(dt_s=0.2, num_fut_steps=t2)
+
+    def run(**kw):
+        torch.manual_seed(0)
+        return float(JointObjective(coarse, Identity(), 20, 1, **kw)(hist, fut, nbrs, mask, lat, lon))
+    plain = run()
+    true_off = 0.1 * torch.arange(1, t2 + 1, dtype=torch.float32)[None] * torch.tensor([2.0, 5.0])[:, None]  # [B, T]
+    nll = float((LOG_2PI + true_off ** 2 / 2).mean())
+    assert run(coarse_weight=2.0) - plain == pytest.approx(2.0 * nll, rel=1e-4)
+    pm = (p_lat[:, :, None] * p_lon[:, None, :]).flatten(1)
+    mean = (pm[:, :, None, None] * g[..., :2]).sum(1)
+    num = ((mean - fut) ** 2).sum(-1).sum(0)
+    den = (fut ** 2).sum(-1).sum(0)  # constant velocity here: zero
+    assert run(mse_weight=0.5) - plain == pytest.approx(0.5 * float((num / den)[[4, 9]].mean()), rel=1e-4)
