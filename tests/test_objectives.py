@@ -319,7 +319,8 @@ def test_joint_objective_min_of_k_of_the_placed_samples_plus_cross_entropy(place
     assert float(obj(hist, fut, nbrs, mask, lat, lon)) == pytest.approx(want, rel=1e-4)
 
 
-def test_joint_objective_extra_terms_by_hand():
+@pytest.mark.parametrize("placement", ["true_mode", "by_probability"])
+def test_joint_objective_extra_terms_by_hand(placement):
     """coarse_weight x the true mode's NLL (sigma 1: log 2 pi + 0.125); mse_weight x the
     mixture mean's squared error relative to constant velocity's (zero) at the 1 s, 2 s steps
     of a 10-step future (steps 4 and 9), the modes' errors growing with time."""
@@ -336,7 +337,7 @@ def test_joint_objective_extra_terms_by_hand():
 
     def run(**kw):
         torch.manual_seed(0)
-        return float(JointObjective(coarse, Identity(), 20, 1, **kw)(hist, fut, nbrs, mask, lat, lon))
+        return float(JointObjective(coarse, Identity(), 20, 1, placement=placement, **kw)(hist, fut, nbrs, mask, lat, lon))
     plain = run()
     true_off = 0.1 * torch.arange(1, t2 + 1, dtype=torch.float32)[None] * torch.tensor([2.0, 5.0])[:, None]  # [B, T]
     nll = float((LOG_2PI + true_off ** 2 / 2).mean())
@@ -346,3 +347,41 @@ def test_joint_objective_extra_terms_by_hand():
     num = ((mean - fut) ** 2).sum(-1).sum(0)
     den = (fut ** 2).sum(-1).sum(0)  # constant velocity here: zero
     assert run(mse_weight=0.5) - plain == pytest.approx(0.5 * float((num / den)[[4, 9]].mean()), rel=1e-4)
+
+
+def test_a_label_of_probability_zero_costs_log_1e9_not_nan():
+    p_lat = torch.tensor([[1.0, 0.0, 0.0]])
+    p_lon = torch.tensor([[1.0, 0.0]])
+    got = maneuver_ce(p_lat, p_lon, torch.tensor([2]), torch.tensor([1])).item()
+    assert got == pytest.approx(-2 * math.log(1e-9), rel=1e-3)
+    assert LateralWeighting(2.0)(p_lat, torch.tensor([1])).item() == pytest.approx(-math.log(1e-9), rel=1e-3)
+
+
+def test_coarse_objective_after_the_warm_up_adds_the_mixture_mean_term():
+    fut, hist, nbrs, mask = fut_and_inputs()
+    p_lat, p_lon, lat, lon = probs()
+    g = gaussians(fut)
+    obj = CoarseObjective(StubCoarse(g, p_lat, p_lon), mse_weight=0.5)
+    obj.use_mse = False
+    want = coarse_point_terms(SimpleNamespace(cfg=SimpleNamespace(num_lon=2)), g, p_lat, p_lon, fut, lat, lon, 0.5).item()
+    assert obj(hist, fut, nbrs, mask, lat, lon).item() == pytest.approx(want + maneuver_ce(p_lat, p_lon, lat, lon).item(),
+                                                                          rel=1e-5)
+    from c2ftp.training.objectives import WtaObjective
+    assert WtaObjective(None).ce_weight == 1.0
+
+
+@pytest.mark.parametrize("noise", ["latin_hypercube", "independent"])
+def test_joint_samples_of_the_true_mode_take_the_stratum_midpoints_with_latin_hypercube(noise):
+    from c2ftp_runtime.sampling import stratum_table
+    fut, hist, nbrs, mask = fut_and_inputs()
+    p_lat, p_lon, lat, lon = probs()
+    g = gaussians(fut)  # sigma 1, rho 0: a sample's offset from its mode's mean is its draw
+    obj = JointObjective(JointCoarse(g, p_lat, p_lon), Identity(), 5, 1, noise=noise)
+    out = []
+    torch.manual_seed(3)
+    obj.refined(hist, nbrs, mask, true_mode(lat, lon, 2), samples_out=out)
+    z = out[0][0, :, 0, 0] - g[0, 2, 0, 0]  # target 0 (true mode 2), step 0, x: [K]
+    mid = torch.from_numpy(stratum_table(5)[5])
+    stratified = torch.allclose(torch.sort(z).values, mid, atol=1e-5)
+    assert stratified == (noise == "latin_hypercube")
+    assert torch.allclose(out[0][0, :, 0, 0], out[0][0, :, -1, 0] - (g[0, 2, -1, 0] - g[0, 2, 0, 0]), atol=1e-5)
