@@ -170,3 +170,54 @@ def test_weight_decay_reaches_the_optimizer(tmp_path):
     fit(**kw(tmp_path / "b", b, Recording(8, []), [1.0], weight_decay=10.0))
     assert a.w.item() != pytest.approx(b.w.item(), rel=1e-4)
     assert np.isfinite(b.w.item())
+
+
+def test_distributed_setup_under_torchrun_env(monkeypatch):
+    """WORLD_SIZE 2 (as torchrun sets it): the process group starts once, gloo without CUDA,
+    and the rank is the group's; WORLD_SIZE 1 or unset: no group, rank 0."""
+    from c2ftp.training import loop
+    calls = []
+    monkeypatch.setattr(torch.distributed, "is_initialized", lambda: bool(calls))
+    monkeypatch.setattr(torch.distributed, "init_process_group", lambda backend: calls.append(backend))
+    monkeypatch.setattr(torch.distributed, "get_rank", lambda: 1)
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    monkeypatch.delenv("WORLD_SIZE", raising=False)
+    assert loop.dist_info() == (0, 1) and calls == []
+    monkeypatch.setenv("WORLD_SIZE", "1")
+    assert loop.dist_info() == (0, 1) and calls == []
+    monkeypatch.setenv("WORLD_SIZE", "2")
+    assert loop.dist_info() == (1, 2) and calls == ["gloo"]
+    assert loop.dist_info() == (1, 2) and calls == ["gloo"]  # started once
+    calls.clear()
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    loop.dist_info()
+    assert calls == ["nccl"]
+
+
+def test_the_loss_curve_plots_both_series_by_epoch(tmp_path, monkeypatch):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from c2ftp.training.loop import write_log
+    made = []
+    real = plt.subplots
+
+    def spy(*a, **k):
+        fig, ax = real(*a, **k)
+        made.append((fig, ax, k))
+        return fig, ax
+    monkeypatch.setattr(plt, "subplots", spy)
+    rows = [{"epoch": 1, "train_loss": 3.0, "val_metric": 2.5, "lr": 0.1, "seconds": 1.0},
+            {"epoch": 2, "train_loss": 2.0, "val_metric": 2.25, "lr": 0.1, "seconds": 1.0}]
+    write_log(tmp_path, "joint", rows)
+    (fig, ax, kw), = made
+    assert kw["figsize"] == (6, 3.5)
+    train, val = ax.lines
+    assert list(train.get_xdata()) == [1, 2] and list(train.get_ydata()) == [3.0, 2.0]
+    assert list(val.get_xdata()) == [1, 2] and list(val.get_ydata()) == [2.5, 2.25]
+    assert (train.get_marker(), train.get_linestyle(), val.get_marker(), val.get_linestyle()) == ("o", "-", "s", "-")
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["train loss", "validation metric"]
+    assert ax.get_xlabel() == "epoch" and ax.get_title() == "joint training"
+    png = (tmp_path / "joint_loss.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and int.from_bytes(png[16:20], "big") == 660  # 6 in at 110 dpi
+    assert (tmp_path / "joint_log.csv").read_text().splitlines()[0] == "epoch,train_loss,val_metric,lr,seconds"
