@@ -236,6 +236,12 @@ def check_model_config(mc: ModelConfig) -> None:
         raise ConfigError(f"eps_basis_kind={mc.eps_basis_kind!r}; expected 'dct' or 'poly'")
     if not 0 <= mc.eps_basis <= 25:
         raise ConfigError(f"eps_basis={mc.eps_basis}; expected 0 (none) .. 25 DCT components per axis")
+    if not mc.k >= 1:
+        raise ConfigError(f"k={mc.k}; expected at least 1 sample per target")
+    if not mc.num_diffusion_steps >= 1:
+        raise ConfigError(f"num_diffusion_steps={mc.num_diffusion_steps}; expected at least 1")
+    if not 0.0 <= mc.eta <= 1.0:
+        raise ConfigError(f"eta={mc.eta}; expected 0 (deterministic) .. 1")
 
 
 def get_preset(name: str) -> Preset:

@@ -109,3 +109,37 @@ def test_joint_from_another_runs_init(data, tmp_path):
           "--max-train-samples", "16")
     assert checkpoint.load(out / "joint.pt")["denoiser_file"] == str(init / "denoiser.pt")
     assert not (out / "coarse.pt").exists()
+
+
+def test_provenance_reads_each_data_directorys_summary(tmp_path):
+    from c2ftp.training.cli import provenance
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir(), b.mkdir()
+    (a / "summary.json").write_text('{"source": "ngsim-metric", "files": ["x", "y"], '
+                                    '"splits": {"train": {"samples": 7}, "val": {"samples": 2}}}')
+    assert provenance([a, b]) == [{"dir": str(a), "source": "ngsim-metric", "files": 2,
+                                   "samples": {"train": 7, "val": 2}}, {"dir": str(b)}]
+
+
+def test_a_stage_records_its_preset_overrides_and_data(data, tmp_path):
+    run = tmp_path / "run"
+    train(data, run, "vlstm", "--train-set", "lr_schedule=cosine", "--model-set", "enc_dim=16", "--max-train-samples", "16")
+    ck = checkpoint.load(run / "vlstm.pt")
+    assert ck["preset"]["train"]["lr_schedule"] == "cosine" and ck["preset"]["model"]["enc_dim"] == 16
+    assert ck["preset"]["train"]["batch_size"] == 16 and ck["preset"]["train"]["samples_per_epoch"] == 16
+    assert ck["seed"] == 5 and ck["data"] == [{"dir": str(data)}] and ck["model_kind"] == "vlstm"
+    m, _ = checkpoint.build_model(ck)
+    assert m.enc.hidden_size == 16
+
+
+def test_bad_device_and_overrides_are_refused(data, tmp_path, capsys):
+    assert main(["train", "vlstm", "--data", str(data), "--out", str(tmp_path / "r"), "--device", "gpu0"]) == 2
+    assert "--device 'gpu0'; expected cpu, cuda or cuda:N" in capsys.readouterr().err
+    assert main(["train", "vlstm", "--data", str(data), "--out", str(tmp_path / "r"), "--train-set",
+                 "lr_schedule=linear"]) == 2
+    assert "lr_schedule='linear'; expected one of" in capsys.readouterr().err
+    for bad, says in (("k=0", "k=0; expected at least 1 sample per target"), ("eta=1.5", "eta=1.5; expected 0"),
+                      ("num_diffusion_steps=0", "num_diffusion_steps=0; expected at least 1")):
+        assert main(["train", "vlstm", "--data", str(data), "--out", str(tmp_path / "r"), "--model-set", bad]) == 2
+        assert says in capsys.readouterr().err
+    assert not (tmp_path / "r" / "vlstm.pt").exists()
