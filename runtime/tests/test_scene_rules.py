@@ -247,3 +247,38 @@ def test_headings_and_lane_zero_reach_the_prediction_and_seeds_the_draws(predict
     sp = run()
     a, b, c = (sp.predict(seed=s).tracks.trajectories_xy for s in (0, 0, 1))
     assert np.array_equal(a, b) and not np.allclose(a, c)
+
+
+def test_a_bundle_directory_given_is_the_one_used(tmp_path):
+    import shutil
+    b = shutil.copytree(DEFAULT_BUNDLE, tmp_path / "copy")
+    assert ScenePredictor(b).predictor.bundle_dir == b
+
+
+def test_the_predictors_resampling_limits_are_the_scenes():
+    """A Predictor with min_history_s 2.0: a 1.5 s track is too short for the scene too."""
+    strict = Predictor(DEFAULT_BUNDLE, steps=3, min_history_s=2.0)
+    sp = ScenePredictor(predictor=strict)
+    drive(sp, [1], t0=1.5, t1=3.0)
+    assert sp.predict().status.tolist() == ["too_short"]
+    loose = ScenePredictor(predictor=Predictor(DEFAULT_BUNDLE, steps=3))
+    drive(loose, [1], t0=1.5, t1=3.0)
+    assert loose.predict().status.tolist() == ["short"]
+
+
+def test_the_trim_keeps_one_observation_before_the_window_whatever_its_index(predictor):
+    sp = ScenePredictor(predictor=predictor)
+    drive(sp, [1], t0=0.1, t1=10.0)
+    t = np.asarray(sp._tracks[1].t)
+    assert t[0] == pytest.approx(6.4) and t[1] == pytest.approx(6.5)
+
+
+def test_every_object_of_a_list_is_read_after_a_repeat_or_a_reappearance(predictor):
+    sp = ScenePredictor(predictor=predictor)
+    sp.update(0.0, [1, 2], [0.0, 4.0], [0.0, 0.0])
+    sp.update(0.0, [1, 3], [0.0, 8.0], [0.0, 0.0])  # 1 repeated first, 3 new after it
+    assert sorted(sp._tracks) == [1, 2, 3]
+    sp.update(0.6, [2, 3], [4.0, 8.0], [1.0, 1.0])
+    sp.update(1.0, [1, 2, 3], [0.0, 4.0, 8.0], [5.0, 2.0, 100.0])  # 1 back after a gap, then 3 jumps
+    assert [(e["id"], e["event"]) for e in sp.predict().events] == [(1, "reappeared after a gap"),
+                                                                     (3, "id switch (jump)")]
