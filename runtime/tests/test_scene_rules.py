@@ -278,7 +278,7 @@ def test_every_object_of_a_list_is_read_after_a_repeat_or_a_reappearance(predict
     sp.update(0.0, [1, 2], [0.0, 4.0], [0.0, 0.0])
     sp.update(0.0, [1, 3], [0.0, 8.0], [0.0, 0.0])  # 1 repeated first, 3 new after it
     assert sorted(sp._tracks) == [1, 2, 3]
-    sp.update(0.6, [2, 3], [4.0, 8.0], [1.0, 1.0])
-    sp.update(1.0, [1, 2, 3], [0.0, 4.0, 8.0], [5.0, 2.0, 100.0])  # 1 back after a gap, then 3 jumps
+    sp.update(0.4, [2, 3], [4.0, 8.0], [1.0, 1.0])
+    sp.update(0.8, [1, 2, 3], [0.0, 4.0, 8.0], [5.0, 2.0, 100.0])  # 1 back after a gap, then 3 jumps
     assert [(e["id"], e["event"]) for e in sp.predict().events] == [(1, "reappeared after a gap"),
                                                                      (3, "id switch (jump)")]
