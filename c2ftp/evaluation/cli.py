@@ -83,7 +83,7 @@ def predict_vlstm(path, s: SampleSet):
     from c2ftp.training.checkpoint import build_model, load
     model, _ = build_model(load(path))
     with torch.no_grad():
-        return np.concatenate([model(torch.from_numpy(s.hist[a:a + 4096])).numpy()
+        return np.concatenate([model(torch.from_numpy(np.ascontiguousarray(s.hist[a:a + 4096], np.float32))).numpy()
                                for a in range(0, len(s), 4096)])
 
 
@@ -94,7 +94,8 @@ def predict_wta(path, s: SampleSet) -> np.ndarray:
     from c2ftp.training.checkpoint import build_model, load
     model, _ = build_model(load(path))
     with torch.no_grad():
-        return np.concatenate([model(*(torch.from_numpy(x[a:a + 2048]) for x in (s.hist, s.nbrs, s.nbrs_mask)))[0]
+        feats = (np.asarray(s.hist, np.float32), np.asarray(s.nbrs, np.float32), np.asarray(s.nbrs_mask, bool))
+        return np.concatenate([model(*(torch.from_numpy(np.ascontiguousarray(x[a:a + 2048])) for x in feats))[0]
                                .numpy() for a in range(0, len(s), 2048)])
 
 

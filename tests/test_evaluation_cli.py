@@ -1,0 +1,73 @@
+"""`c2ftp evaluate`'s pieces (c2ftp/evaluation/cli.py): WTA checkpoints named by the training
+seed each records (by position when seeds repeat or are missing), the baselines run over
+every sample, the sample loading refusals."""
+from __future__ import annotations
+
+from dataclasses import replace
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import torch
+
+from c2ftp.config import get_preset
+from c2ftp.data.tracks import DataFormatError
+from c2ftp.evaluation.cli import load_eval_samples, predict_vlstm, predict_wta, wta_runs
+from c2ftp.training import checkpoint
+from c2ftp_runtime.featurize import DEFAULT_SPEC
+
+from .test_batches import sample_set
+
+
+def wta_ckpt(path, seed):
+    preset = get_preset("edge")
+    preset = replace(preset, train=replace(preset.train, wta_k=3, wta_hidden=8, wta_layers=1))
+    torch.manual_seed(seed or 0)
+    m = checkpoint.build_wta(preset, DEFAULT_SPEC)
+    ck = {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(), "model_kind": "wta",
+          "state_dict": m.state_dict()}
+    if seed is not None:
+        ck["seed"] = seed
+    checkpoint.save(path, ck)
+    return path
+
+
+@pytest.mark.parametrize("seeds,keys", [((7, 3), ["seed7", "seed3"]), ((4, 4), ["seed0", "seed1"]),
+                                        ((5, None), ["seed0", "seed1"])])
+def test_wta_runs_are_named_by_their_training_seed(tmp_path, seeds, keys):
+    s = sample_set(5)
+    paths = [wta_ckpt(tmp_path / f"w{i}.pt", sd) for i, sd in enumerate(seeds)]
+    runs = wta_runs(",".join(str(p) for p in paths), s)
+    assert list(runs) == keys and all(v.shape == (5, 3, 25, 2) for v in runs.values())
+    assert np.array_equal(runs[keys[0]], predict_wta(paths[0], s))
+
+
+def test_one_wta_checkpoint_is_its_trajectories(tmp_path):
+    s = sample_set(4)
+    p = wta_ckpt(tmp_path / "w.pt", 1)
+    one = wta_runs(f"{p},", s)  # a trailing comma: still one
+    assert isinstance(one, np.ndarray) and one.shape == (4, 3, 25, 2)
+
+
+def test_the_vanilla_lstm_runs_over_every_sample(tmp_path):
+    from c2ftp.modules.vlstm import VanillaLSTM
+    preset = get_preset("edge")
+    m = VanillaLSTM(preset.model.embed_dim, preset.model.enc_dim, 25, preset.model.pos_scale_m)
+    checkpoint.save(tmp_path / "v.pt", {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
+                                        "model_kind": "vlstm", "state_dict": m.state_dict()})
+    s = sample_set(6)
+    out = predict_vlstm(tmp_path / "v.pt", s)
+    with torch.no_grad():
+        want = m.eval()(torch.from_numpy(s.hist.astype(np.float32))).numpy()
+    assert out.shape == (6, 25, 2) and np.allclose(out, want, atol=1e-6)
+
+
+def test_sample_loading_refusals(tmp_path):
+    with pytest.raises(DataFormatError, match="--source ngsim-metric needs at least one PATH"):
+        load_eval_samples(SimpleNamespace(data=None, source="ngsim-metric", paths=[]))
+    with pytest.raises(DataFormatError, match=r"give --data FILE\.npz or --source NAME PATH\.\.\."):
+        load_eval_samples(SimpleNamespace(data=None, source=None, paths=[]))
+    np.savez(tmp_path / "a.npz", **sample_set(2).arrays())
+    np.savez(tmp_path / "b.npz", **sample_set(3, offset=2).arrays())
+    s = load_eval_samples(SimpleNamespace(data=[tmp_path / "a.npz", tmp_path / "b.npz"], source=None, paths=[]))
+    assert s.vehicle_id.tolist() == [0, 10, 20, 30, 40]
