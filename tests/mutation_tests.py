@@ -34,14 +34,14 @@ TESTS = {
     # c2ftp: data
     "c2ftp/data/augment.py": ["tests/test_augment.py"],
     "c2ftp/data/samples.py": ["tests/test_batches.py", "tests/test_bites.py", "tests/test_featurize.py", "tests/test_readers.py"],
-    "c2ftp/data/ngsim_metric.py": ["tests/test_bites.py", "tests/test_readers.py"],
+    "c2ftp/data/ngsim_metric.py": ["tests/test_prepare.py", "tests/test_bites.py", "tests/test_readers.py"],
     "c2ftp/data/ngsim.py": ["tests/test_readers.py"],
     "c2ftp/data/highd.py": ["tests/test_readers.py"],
     "c2ftp/data/commonroad.py": ["tests/test_readers.py", "tests/test_frames.py", "tests/test_training_recipe.py",
                                  "tests/test_replay.py"],
     "c2ftp/data/track_csv.py": ["tests/test_track_csv.py", "tests/test_readers.py", "tests/test_frames.py"],
     "c2ftp/data/tracks.py": ["tests/test_tracks.py", "tests/test_readers.py"],
-    "c2ftp/data/prepare.py": ["tests/test_readers.py", "tests/test_cli.py"],
+    "c2ftp/data/prepare.py": ["tests/test_prepare.py", "tests/test_readers.py", "tests/test_cli.py"],
     "c2ftp/data/batches.py": ["tests/test_batches.py", "tests/test_augment.py", "tests/test_wta.py"],
     # c2ftp: metrics and losses
     "c2ftp/metrics/trajectory.py": ["tests/test_metrics.py", "tests/test_bites.py", "tests/test_placement_metrics.py", "tests/test_augment.py",
