@@ -41,16 +41,29 @@ def test_atomic_dir_leaves_the_output_as_it_was_on_failure(tmp_path):
 
 
 def test_atomic_write_bytes_content_mode_and_failure(tmp_path):
-    f = tmp_path / "d" / "x.bin"
-    old = os.umask(0o027)
+    f = tmp_path / "d" / "e" / "x.bin"  # parents made as needed
+    old = os.umask(0o022)
     try:
         atomic_write_bytes(f, b"abc")
     finally:
         os.umask(old)
-    assert f.read_bytes() == b"abc" and (f.stat().st_mode & 0o777) == 0o640  # 0666 less the umask
+    assert f.read_bytes() == b"abc" and (f.stat().st_mode & 0o777) == 0o644  # 0666 less the umask
     with pytest.raises(TypeError):
         atomic_write_bytes(f, "not bytes")
     assert f.read_bytes() == b"abc" and sorted(p.name for p in f.parent.iterdir()) == ["x.bin"]
+
+
+def test_the_temporary_file_is_hidden_beside_the_target(tmp_path, monkeypatch):
+    import tempfile
+    seen = []
+    real = tempfile.mkstemp
+
+    def spy(**kw):
+        seen.append(kw)
+        return real(**kw)
+    monkeypatch.setattr(tempfile, "mkstemp", spy)
+    atomic_write_bytes(tmp_path / "x.bin", b"1")
+    assert seen == [{"prefix": ".x.bin.", "dir": tmp_path}]  # same directory: os.replace stays atomic
 
 
 def test_atomic_write_json_is_indented_with_a_final_newline(tmp_path):
@@ -75,6 +88,8 @@ def test_header_in_any_case_order_and_spacing_with_blank_lines_and_optional_colu
     assert t.lane.tolist() == [3, -1] and t.lane.dtype == np.int64
     assert np.isnan(t.heading_rad[0]) and t.heading_rad[1] == 1.5
     assert t.recording.tolist() == ["rec A", "recB"]
+    t = read_tracks_csv(csv_file(tmp_path, "vehicle_id,t_s,x_m,y_m,recording\n1,0,0,0,r1\n1,0.1,0,0\n", name="s.csv"))
+    assert t.recording.tolist() == ["r1", ""]  # a row without the last column: no recording
 
 
 def test_without_optional_columns(tmp_path):
@@ -118,7 +133,8 @@ def test_unreadable_and_binary_files_are_refused(tmp_path):
 
 def prediction(b=2, k=2, tf=3):
     traj = (np.arange(b * k * tf * 2, dtype=np.float32).reshape(b, k, tf, 2) / 8).astype(np.float32)
-    probs = np.tile(np.array([0.5, 0.1, 0.1, 0.1, 0.1, 0.1], np.float32), (b, 1))
+    probs = np.tile(np.array([0.5, 0.1, 0.1, 0.1, 0.1, 0.1], np.float64), (b, 1))
+    probs[1, :2] = [0.4123456789, 0.1876543211]
     return SimpleNamespace(trajectories=traj, mode_probs=probs, coarse=np.zeros((b, 6, tf, 5), np.float32),
                            mode=np.array([0, 3]))
 
@@ -135,6 +151,8 @@ def test_npz_holds_every_array_and_the_extras(tmp_path):
     with np.load(tmp_path / "p.npz") as z:
         assert sorted(z.files) == ["coarse", "mode", "mode_probs", "trajectories", "vehicle_id"]
         assert np.array_equal(z["trajectories"], p.trajectories) and z["vehicle_id"].tolist() == [11, 12]
+        assert np.array_equal(z["mode_probs"], p.mode_probs) and np.array_equal(z["coarse"], p.coarse)
+        assert z["mode"].tolist() == [0, 3]
 
 
 def test_json_by_target_index_or_vehicle_with_its_frame(tmp_path):
@@ -144,6 +162,11 @@ def test_json_by_target_index_or_vehicle_with_its_frame(tmp_path):
     assert a["dt_s"] == 0.2 and [t["target"] for t in a["targets"]] == [0, 1] and a["targets"][1]["mode"] == 3
     assert a["targets"][0]["mode_probs"] == [0.5, 0.1, 0.1, 0.1, 0.1, 0.1]
     assert a["targets"][1]["trajectories_m"][1][2] == [2.75, 2.875] and "origin_xy_m" not in a["targets"][0]
+    assert a["targets"][1]["mode_probs"][:2] == [0.412346, 0.187654]  # 6 decimals
+    q = prediction()
+    q.trajectories[0, 0, 0] = [0.123456, -1.987654]
+    write_prediction(tmp_path / "c.json", "json", q, {}, 0.2)
+    assert json.loads((tmp_path / "c.json").read_text())["targets"][0]["trajectories_m"][0][0] == [0.1235, -1.9877]
     world = p.trajectories.astype(np.float64) + 100.123456
     extra = {"vehicle_id": np.array([11, 12]), "origin_xy": np.array([[1.0, 2.0], [3.0, 4.0]]),
              "forward_xy": np.array([[0.0, 1.0], [1.0, 0.0]]), "trajectories_xy": world}
