@@ -70,7 +70,7 @@ TESTS = {
     "c2ftp/bench_report.py": ["tests/test_bench.py"],
     "c2ftp/benchmark.py": ["tests/test_bench.py", "tests/test_cli_errors.py"],
     "c2ftp/demo.py": ["tests/test_demo.py", "tests/test_cli_errors.py"],
-    "c2ftp/extras.py": ["tests/test_cli_errors.py", "tests/test_cli.py"],
+    "c2ftp/extras.py": ["tests/test_config.py", "tests/test_cli_errors.py"],
     "c2ftp/io.py": ["tests/test_cli.py"],
     "c2ftp/progress.py": ["tests/test_progress.py"],
 }
