@@ -47,7 +47,9 @@ def test_load_split_from_dirs_or_files_and_refusals(tmp_path):
 
 
 def test_batch_from_samples_dtypes_index_and_tensors():
-    b = Batch.from_samples(sample_set(4))
+    s = sample_set(4)
+    s.nbrs_mask = s.nbrs_mask.astype(np.uint8)  # a mask saved as 0 / 1 still becomes bool
+    b = Batch.from_samples(s)
     assert len(b) == 4
     assert (b.hist.dtype, b.fut.dtype, b.nbrs.dtype, b.nbrs_mask.dtype, b.lat.dtype, b.lon.dtype) == \
         (torch.float32, torch.float32, torch.float32, torch.bool, torch.int64, torch.int64)

@@ -248,7 +248,7 @@ def test_refine_objective_sums_its_terms_with_their_weights_and_cycles_tau():
     ade, fde = err.mean(-1), err[..., -1]
     want = (ade.min(1).values.mean() + 2.0 * fde.min(1).values.mean() + 0.5 * ade.mean()
             + 3.0 * jerk(pred).mean())
-    assert float(obj(hist, fut, nbrs, mask, lat, lon)) == pytest.approx(float(want), rel=1e-6)
+    assert float(obj(hist, fut, nbrs, mask, lat, lon).detach()) == pytest.approx(float(want), rel=1e-6)
     seeds = []
     obj.coarse_samples = lambda h, n, m, seed: (seeds.append(seed), torch.zeros(2, 3, 25, 2))[1]
     obj(hist, fut, nbrs, mask, lat, lon)
@@ -312,11 +312,11 @@ def test_joint_objective_min_of_k_of_the_placed_samples_plus_cross_entropy(place
     g[..., 2:4] = 1e-6
     obj = JointObjective(JointCoarse(g, p_lat, p_lon), Identity(), 20, 1, placement=placement)
     ce = maneuver_ce(p_lat, p_lon, lat, lon).item()
-    assert float(obj(hist, fut, nbrs, mask, lat, lon)) == pytest.approx(0.5 + ce, rel=1e-4)
+    assert float(obj(hist, fut, nbrs, mask, lat, lon).detach()) == pytest.approx(0.5 + ce, rel=1e-4)
     lw = LateralWeighting(2.0)
     obj = JointObjective(JointCoarse(g, p_lat, p_lon), Identity(), 20, 1, placement=placement, lat_weighting=lw)
     want = 0.5 + ce - LateralWeighting()(p_lat, lat).item() + lw(p_lat, lat).item()
-    assert float(obj(hist, fut, nbrs, mask, lat, lon)) == pytest.approx(want, rel=1e-4)
+    assert float(obj(hist, fut, nbrs, mask, lat, lon).detach()) == pytest.approx(want, rel=1e-4)
 
 
 @pytest.mark.parametrize("placement", ["true_mode", "by_probability"])
@@ -337,7 +337,7 @@ def test_joint_objective_extra_terms_by_hand(placement):
 
     def run(**kw):
         torch.manual_seed(0)
-        return float(JointObjective(coarse, Identity(), 20, 1, placement=placement, **kw)(hist, fut, nbrs, mask, lat, lon))
+        return float(JointObjective(coarse, Identity(), 20, 1, placement=placement, **kw)(hist, fut, nbrs, mask, lat, lon).detach())
     plain = run()
     true_off = 0.1 * torch.arange(1, t2 + 1, dtype=torch.float32)[None] * torch.tensor([2.0, 5.0])[:, None]  # [B, T]
     nll = float((LOG_2PI + true_off ** 2 / 2).mean())

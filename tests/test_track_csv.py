@@ -38,7 +38,7 @@ def test_without_headings_there_is_no_heading_column(tmp_path):
 def test_time_going_back_within_a_vehicle_names_the_line(tmp_path):
     f = tmp_path / "t.csv"
     f.write_text("vehicle_id,t_s,x_m,y_m\n1,0.0,0,0\n1,0.2,0,1\n2,0.0,5,0\n2,0.2,5,1\n2,0.1,5,2\n")
-    with pytest.raises(DataFormatError, match=r"line 6: vehicle 2 time 0\.100 s does not increase after 0\.200 s"):
+    with pytest.raises(DataFormatError, match=rf"^{f}: line 6: vehicle 2 time 0\.100 s does not increase after 0\.200 s"):
         read_track_csv(f)
 
 

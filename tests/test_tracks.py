@@ -36,6 +36,10 @@ def test_time_order_within_a_vehicle_of_a_recording():
     check_monotonic("f.csv", np.array([1, 1, 1]), np.array([0.0, 0.5, 0.1]), recording=np.array(["a", "a", "b"]))
     with pytest.raises(DataFormatError, match="line 4: vehicle 1"):
         check_monotonic("f.csv", np.array([1, 1, 1]), np.array([0.0, 0.5, 0.5]), recording=np.array(["a", "a", "a"]))
+    with pytest.raises(DataFormatError, match="line 4: vehicle 1 time 0.100 s does not increase after 0.500 s"):
+        check_monotonic("f.csv", np.array([1, 1, 1]), np.array([0.0, 0.5, 0.1]), recording=np.array(["a", "b", "b"]))
+    # two vehicles of one recording: each on its own clock
+    check_monotonic("f.csv", np.array([1, 2]), np.array([5.0, 0.0]), recording=np.array(["a", "a"]))
 
 
 def test_header_comma_or_whitespace_and_its_refusals(tmp_path):
