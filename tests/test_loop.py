@@ -221,3 +221,46 @@ def test_the_loss_curve_plots_both_series_by_epoch(tmp_path, monkeypatch):
     png = (tmp_path / "joint_loss.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n" and int.from_bytes(png[16:20], "big") == 660  # 6 in at 110 dpi
     assert (tmp_path / "joint_log.csv").read_text().splitlines()[0] == "epoch,train_loss,val_metric,lr,seconds"
+
+
+def test_defaults_say_each_epoch_and_select_from_the_first(tmp_path, capsys):
+    model = Quadratic()
+    it = iter([0.5, 2.0])
+    rows = fit(stage="vlstm", objective=model, model=model, model_kind="vlstm", train=Recording(8, []),
+               validate=lambda m: next(it), epochs=2, lr=0.1, batch_size=4, samples_per_epoch=0, decay_every=10,
+               decay=0.5, grad_clip=0.0, weight_decay=0.0, run_dir=tmp_path / "a" / "b", payload={}, seed=0,
+               device="cpu", resume=False)
+    out, err = capsys.readouterr()
+    assert "vlstm epoch 1: train " in out and "val 0.5000" in out and "vlstm epoch 2: train " in out
+    assert checkpoint.load(tmp_path / "a" / "b" / "vlstm.pt")["epoch"] == 0  # epoch 0 selectable by default
+    assert "vlstm 1/2" in err and "vlstm 2/2" in err and "2/2" in err and "loss nan" not in err and "loss " in err
+    assert isinstance(rows[0]["seconds"], float)
+
+
+def test_quiet_prints_nothing_but_an_early_stop(tmp_path, capsys):
+    fit(**kw(tmp_path, Quadratic(), Recording(8, []), [1.0, 2.0, 3.0, 4.0], patience=2))
+    out, err = capsys.readouterr()
+    assert out == "vlstm: stopped early after epoch 3 (no better validation metric in 2 epochs)\n" and err == ""
+
+
+def test_early_stopping_counts_from_the_selectable_epochs(tmp_path):
+    rows = fit(**kw(tmp_path, Quadratic(), Recording(8, []), [0.1, 5.0, 4.0, 3.0, 2.5, 2.4], patience=2,
+                    select_from_epoch=1))
+    assert len(rows) == 6  # improving from epoch 1 on: epoch 0's 0.1 does not count
+
+
+def test_validate_gets_the_model_and_a_fresh_run_ignores_an_old_last_checkpoint(tmp_path):
+    model = Quadratic()
+    seen = []
+    base = kw(tmp_path, model, Recording(8, []), [1.0])
+    base["validate"] = lambda m: (seen.append(m), 1.0)[1]
+    fit(**base)
+    assert seen == [model]
+    rows = fit(**kw(tmp_path, Quadratic(), Recording(8, []), [2.0, 1.0]))  # same directory, resume=False
+    assert [r["epoch"] for r in rows] == [1, 2]
+
+
+def test_cosine_schedule_in_the_loop_ends_at_the_floor(tmp_path):
+    from c2ftp.training.loop import COSINE_FLOOR
+    rows = fit(**kw(tmp_path, Quadratic(), Recording(8, []), [3.0, 2.0, 1.0], lr_schedule="cosine"))
+    assert rows[0]["lr"] == pytest.approx(0.1) and rows[-1]["lr"] == pytest.approx(COSINE_FLOOR * 0.1)
