@@ -7,7 +7,7 @@ import json
 
 import numpy as np
 
-from export.cli import PARITY_TOL_M, _metrics, parity_inputs
+from c2ftp_export.cli import PARITY_TOL_M, _metrics, parity_inputs
 
 
 def test_metrics_argument_names_and_paths(tmp_path):

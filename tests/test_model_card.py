@@ -2,7 +2,7 @@
 card reads changes the sentence it should, and the metric tables print what was measured."""
 from __future__ import annotations
 
-from export.model_card import model_card
+from c2ftp_export.model_card import model_card
 
 
 def manifest(**over):
