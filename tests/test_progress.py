@@ -36,3 +36,14 @@ def test_without_tqdm_the_plain_counter_is_used(monkeypatch, capsys):
     p.update()
     p.close()
     assert capsys.readouterr().err == "\ry: 1/2\n"
+
+
+def test_with_tqdm_the_bar_gets_its_total_description_and_options():
+    from tqdm import tqdm
+    p = progress(total=3, desc="z", leave=False, disable=False)
+    try:
+        assert isinstance(p, tqdm) and p.total == 3 and p.desc == "z" and p.dynamic_ncols is True and p.leave is False
+    finally:
+        p.close()
+    d = progress(total=5, desc="x", disable=True)
+    assert d.total is None and d.desc == "x"  # silent: no total to print
