@@ -42,7 +42,7 @@ def test_with_tqdm_the_bar_gets_its_total_description_and_options():
     from tqdm import tqdm
     p = progress(total=3, desc="z", leave=False, disable=False)
     try:
-        assert isinstance(p, tqdm) and p.total == 3 and p.desc == "z" and p.dynamic_ncols is True and p.leave is False
+        assert isinstance(p, tqdm) and p.total == 3 and p.desc == "z" and callable(p.dynamic_ncols) and p.leave is False
     finally:
         p.close()
     d = progress(total=5, desc="x", disable=True)
