@@ -32,6 +32,7 @@ def test_overrides_are_typed_by_the_defaults():
     assert parse_train_overrides(["refine_taus=2,5", "lr_schedule=cosine"]) == {"refine_taus": (2, 5),
                                                                                  "lr_schedule": "cosine"}
     assert parse_model_overrides(None) == {} and parse_model_overrides([]) == {}
+    assert parse_model_overrides(["eps_basis_kind=a=b"]) == {"eps_basis_kind": "a=b"}  # split at the first "="
     bools = [f for f, v in TrainConfig().__dict__.items() if isinstance(v, bool)] + \
         [f for f, v in ModelConfig().__dict__.items() if isinstance(v, bool)]
     if bools:

@@ -21,6 +21,7 @@ def test_card_header_parameters_and_defaults():
     assert "on highway roads" in card and "K samples of the most probable mode are refined" in card
     assert "No metrics were recorded for this bundle." in card
     assert "MONA" not in card and "stage 3" not in card and "Latin hypercube" not in card
+    assert "steps (3, 10 or 15 tabulated). Outputs are metres" in card  # no refinement clause
     assert "[{'dir': 'data/metric'}]" in card
 
 
