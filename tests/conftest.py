@@ -40,3 +40,19 @@ def tiny_bundle(tmp_path_factory):
 
 
 from c2ftp_runtime.synthetic import scene_inputs  # noqa: E402,F401  (re-exported for the tests)
+
+
+@pytest.fixture()
+def hide_import(monkeypatch):
+    """hide_import("torch"): importing that module (or a submodule) raises ImportError for the
+    rest of the test, as in an install without it."""
+    import builtins
+    real = builtins.__import__
+
+    def hide(module: str):
+        def fake(name, *a, **k):
+            if name == module or name.startswith(module + "."):
+                raise ImportError(f"no {module}")
+            return real(name, *a, **k)
+        monkeypatch.setattr(builtins, "__import__", fake)
+    return hide

@@ -83,18 +83,10 @@ def test_each_model_check_at_its_bound(field, bad, ok):
         check_model_config(ModelConfig(**{field: bad}))
 
 
-def test_a_missing_torch_names_the_extra_to_install(monkeypatch):
-    import builtins
-
+def test_a_missing_torch_names_the_extra_to_install(hide_import):
     from c2ftp.extras import MissingExtra, need_torch
     need_torch("train")  # present here: nothing happens
-    real = builtins.__import__
-
-    def no_torch(name, *a, **k):
-        if name == "torch":
-            raise ImportError("no torch")
-        return real(name, *a, **k)
-    monkeypatch.setattr(builtins, "__import__", no_torch)
+    hide_import("torch")
     with pytest.raises(MissingExtra, match=r"^c2ftp evaluate --wta needs PyTorch, which the base \(runtime-only\) "
                                            r"install does not include: pip install 'c2ftp\[train\]'$"):
         need_torch("evaluate --wta")

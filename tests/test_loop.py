@@ -11,7 +11,7 @@ import pytest
 import torch
 
 from c2ftp.training import checkpoint
-from c2ftp.training.loop import fit, make_scheduler
+from c2ftp.training.loop import fit
 
 
 class Recording:
@@ -149,19 +149,6 @@ def test_hooks_see_every_epoch_and_augment_gets_a_seeded_generator(tmp_path):
     fit(**kw(tmp_path / "b", Quadratic(), Recording(8, []), [1.0, 1.0],
              augment=lambda b, rng: again.append(rng.integers(1 << 30)) or b))
     assert again == draws and draws[0] != draws[2]  # per epoch, reproducible
-
-
-def test_step_schedule_decays_every_n_epochs():
-    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1.0)
-    sched = make_scheduler(opt, "step", epochs=9, decay_every=2, decay=0.5)
-    lrs = []
-    for _ in range(5):
-        lrs.append(opt.param_groups[0]["lr"])
-        opt.step()
-        sched.step()
-    assert lrs == [1.0, 1.0, 0.5, 0.5, 0.25]
-    sched = make_scheduler(torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1.0), "step", 9, 0, 0.5)
-    assert sched.step_size == 1  # decay_every 0: every epoch
 
 
 def test_weight_decay_reaches_the_optimizer(tmp_path):

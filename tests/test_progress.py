@@ -1,8 +1,6 @@
 """c2ftp.progress: the plain stderr counter used when tqdm is absent or a bar is disabled."""
 from __future__ import annotations
 
-import builtins
-
 from c2ftp.progress import _Plain, progress
 
 
@@ -23,14 +21,8 @@ def test_disabled_bar_is_silent_and_still_counts(capsys):
     assert capsys.readouterr().err == ""
 
 
-def test_without_tqdm_the_plain_counter_is_used(monkeypatch, capsys):
-    real_import = builtins.__import__
-
-    def no_tqdm(name, *a, **k):
-        if name == "tqdm":
-            raise ImportError("no tqdm")
-        return real_import(name, *a, **k)
-    monkeypatch.setattr(builtins, "__import__", no_tqdm)
+def test_without_tqdm_the_plain_counter_is_used(hide_import, capsys):
+    hide_import("tqdm")
     p = progress(total=2, desc="y")
     assert isinstance(p, _Plain)
     p.update()

@@ -62,14 +62,26 @@ def test_mean_error_relative_to_constant_velocity_by_hand():
     assert float(mean_error_vs_cv(gauss, torch.ones(2, 1), fut, cv, steps=[0, 2])) == pytest.approx(0.625)
 
 
-def test_cosine_schedule_runs_from_the_rate_to_the_floor():
-    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1e-3)
-    sched = make_scheduler(opt, "cosine", epochs=5, decay_every=10, decay=0.5)
+def rates(kind, lr, epochs, decay_every, decay, n=5):
+    """The learning rate of each of the first n epochs under make_scheduler's schedule."""
+    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=lr)
+    sched = make_scheduler(opt, kind, epochs=epochs, decay_every=decay_every, decay=decay)
     lrs = []
-    for _ in range(5):
+    for _ in range(n):
         lrs.append(opt.param_groups[0]["lr"])
         opt.step()
         sched.step()
+    return lrs, sched
+
+
+def test_step_schedule_decays_every_n_epochs():
+    assert rates("step", 1.0, 9, 2, 0.5)[0] == [1.0, 1.0, 0.5, 0.5, 0.25]
+    assert rates("step", 1.0, 9, 0, 0.5, n=1)[1].step_size == 1  # decay_every 0: every epoch
+
+
+def test_cosine_schedule_runs_from_the_rate_to_the_floor():
+    lrs, _ = rates("cosine", 1e-3, 5, 10, 0.5)
+    opt = torch.optim.SGD([torch.nn.Parameter(torch.zeros(1))], lr=1e-3)
     assert lrs[0] == pytest.approx(1e-3) and lrs[-1] == pytest.approx(COSINE_FLOOR * 1e-3)
     mid = COSINE_FLOOR * 1e-3 + (1e-3 - COSINE_FLOOR * 1e-3) * 0.5 * (1 + math.cos(math.pi * 2 / 4))
     assert lrs[2] == pytest.approx(mid)
