@@ -123,6 +123,9 @@ class TrainConfig:
     refine_fde_weight: float = 1.0
     refine_sample_weight: float = 0.1
     refine_jerk_weight: float = 1.0
+    # x min-of-K ADE over the first second (the near horizon the refinement otherwise trades
+    # for the endpoint; docs/RESULTS.md, "Where the peer still wins"); 0: none
+    refine_near_weight: float = 0.0
     vlstm_epochs: int = 8
     vlstm_lr: float = 1e-3
     # the winner-takes-all MLP peer baseline (c2ftp train wta, c2ftp/modules/wta.py): K
@@ -222,7 +225,7 @@ def check_train_config(tc: TrainConfig) -> None:
     if min(tc.wta_k, tc.wta_hidden, tc.wta_layers) < 1:
         raise ConfigError(f"wta_k={tc.wta_k}, wta_hidden={tc.wta_hidden}, wta_layers={tc.wta_layers}; expected >= 1")
     for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight", "refine_fde_weight",
-                 "refine_sample_weight", "refine_jerk_weight", "joint_jerk_weight", "wta_ce_weight", "lat_focal_gamma", "lat_balance"):
+                 "refine_sample_weight", "refine_jerk_weight", "refine_near_weight", "joint_jerk_weight", "wta_ce_weight", "lat_focal_gamma", "lat_balance"):
         if getattr(tc, name) < 0:
             raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 

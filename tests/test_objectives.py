@@ -258,6 +258,30 @@ def test_refine_objective_sums_its_terms_with_their_weights_and_cycles_tau():
     assert (plain.fde_weight, plain.sample_weight, plain.jerk_weight, plain.seed, plain.calls) == (1.0, 0.1, 1.0, 0, 0)
 
 
+def test_refine_objective_near_term_is_the_min_of_k_ade_over_the_first_second():
+    """The near term picks its own best sample over the first 5 steps (1 s at 5 Hz): here
+    not the ADE winner, and a different value over 4 or 6 steps."""
+    from c2ftp.training.objectives import NEAR_STEPS, RefineObjective
+    fut = torch.zeros(1, 25, 2)
+    pred = torch.zeros(1, 2, 25, 2)
+    pred[0, 0, :5, 0] = 1.0  # 1 m off in the first second, on the truth after: ADE 0.2
+    pred[0, 1, :4, 1] = 0.5  # 0.5 m off for 4 steps, 0.1 m at step 5, 3 m after: ADE 2.5
+    pred[0, 1, 4, 1] = 0.1
+    pred[0, 1, 5:, 1] = 3.0
+    obj = RefineObjective(StubSampler(pred), StubSampler(pred), 2, (3,), "by_probability", "latin_hypercube",
+                          near_weight=2.0)
+    t = obj.losses(pred, fut)
+    assert NEAR_STEPS == 5
+    assert float(t["min_ade_near"]) == pytest.approx(2.1 / 5, rel=1e-6)  # 4 steps: 0.5, 6 steps: 5/6
+    assert float(t["min_ade"]) == pytest.approx(0.2, rel=1e-6)
+    plain = RefineObjective(StubSampler(pred), StubSampler(pred), 2, (3,), "by_probability", "latin_hypercube")
+    assert plain.near_weight == 0.0
+    assert float(obj.total(t) - plain.total(t)) == pytest.approx(2.0 * 2.1 / 5, rel=1e-5)
+    hist, nbrs, mask = torch.zeros(1, 16, 2), torch.zeros(1, 39, 16, 2), torch.zeros(1, 39, dtype=torch.bool)
+    lat = lon = torch.zeros(1, dtype=torch.long)
+    assert float(obj(hist, fut, nbrs, mask, lat, lon).detach()) == pytest.approx(float(obj.total(t)), rel=1e-6)
+
+
 def test_refine_objective_coarse_samples_are_the_runtimes_draws():
     from c2ftp.training.objectives import RefineObjective
     from c2ftp_runtime.sampling import draw_samples

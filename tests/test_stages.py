@@ -96,6 +96,20 @@ def test_refine_stage_trains_the_denoiser_from_the_joint_coarse_module(data, tmp
     assert d.cfg.eps_basis == 4
 
 
+def test_refine_near_weight_reaches_the_objective_and_its_validation(data, tmp_path, capsys):
+    """With no learning (lr 0) the two runs validate the same refined samples: the near term,
+    weighted 1000, is all the difference."""
+    vals = {}
+    for w in (0, 1000):
+        run = checkpoint.save_untrained_run(tmp_path / f"w{w}", get_preset("edge"))
+        capsys.readouterr()
+        rows = train(data, run, "refine", "--train-set", "joint_k=4", "--train-set", "refine_taus=2",
+                     "--train-set", "refine_lr=0", "--train-set", f"refine_near_weight={w}", "--max-train-samples", "16")
+        assert "minADE@1s" in capsys.readouterr().out
+        vals[w] = float(rows[0]["val_metric"])
+    assert vals[1000] > vals[0] + 1.0
+
+
 def test_refine_without_a_joint_stage_starts_from_coarse(data, tmp_path):
     run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
     train(data, run, "refine", "--train-set", "joint_k=4", "--train-set", "refine_taus=1", "--max-train-samples", "16")

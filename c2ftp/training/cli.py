@@ -201,7 +201,7 @@ def run_refine(a, run_dir: Path, val: Batch, tc, device, payload: dict, common: 
     denoiser.load_state_dict(dck["state_dict"])
     obj = RefineObjective(coarse.to(device), denoiser, tc.joint_k, tc.refine_taus, tc.refine_placement,
                           tc.refine_noise, tc.refine_fde_weight, tc.refine_sample_weight,
-                          tc.refine_jerk_weight, seed=a.seed)
+                          tc.refine_jerk_weight, seed=a.seed, near_weight=tc.refine_near_weight)
     vsub = val.index(slice(0, REFINE_VAL)).to(device)
     v_samples = obj.coarse_samples(vsub.hist, vsub.nbrs, vsub.nbrs_mask, seed=4321)
     base = obj.losses(v_samples, vsub.fut)
@@ -211,11 +211,12 @@ def run_refine(a, run_dir: Path, val: Batch, tc, device, payload: dict, common: 
         tot, parts = 0.0, []
         for tau in tc.refine_taus:
             t = obj.losses(m.refine(v_samples, chi, tau), vsub.fut)
-            tot += float(t["min_ade"] + tc.refine_fde_weight * t["min_fde"] + tc.refine_sample_weight * t["mean_ade"]
-                         + tc.refine_jerk_weight * t["jerk"])
+            tot += float(obj.total(t))
             parts.append(f"tau {tau}: minADE {float(t['min_ade']):.3f} minFDE {float(t['min_fde']):.3f} "
+                         f"minADE@1s {float(t['min_ade_near']):.3f} "
                          f"jerk {float(t['jerk']):.4f}")
         print(f"refine val (coarse samples: minADE {float(base['min_ade']):.3f} minFDE {float(base['min_fde']):.3f} "
+              f"minADE@1s {float(base['min_ade_near']):.3f} "
               f"jerk {float(base['jerk']):.4f}) " + "; ".join(parts), flush=True)
         return tot / len(tc.refine_taus)
     common["samples_per_epoch"] = (a.max_train_samples if a.max_train_samples is not None

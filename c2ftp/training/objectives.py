@@ -9,6 +9,7 @@ from torch.nn import functional as F
 from c2ftp.config import JOINT_PLACEMENTS
 from c2ftp.losses.gaussian import (bivariate_nll, mean_error_vs_cv, min_of_k_ade, mixture_mean_sq_error,
                                   sample_bivariate)
+from c2ftp.metrics.trajectory import STEPS_PER_S
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
 from c2ftp_runtime.sampling import NOISES, stratum_table
@@ -222,6 +223,9 @@ class VlstmObjective(nn.Module):
         return ((self.model(hist) - fut) ** 2).sum(-1).mean()
 
 
+NEAR_STEPS = STEPS_PER_S  # the refine stage's near term: the first second (minADE@1s of the reports)
+
+
 def jerk(traj):
     """Mean |third difference| of trajectories [..., T, 2] over their steps (m per step^3) ->
     [...] (torch twin of c2ftp.metrics.trajectory.jerk, the reported metric)."""
@@ -235,19 +239,24 @@ class RefineObjective(nn.Module):
     noise) are refined by the unrolled tau-step reverse loop, and the loss is
 
         min_k ADE_k + fde_weight min_k FDE_k + sample_weight mean_k ADE_k + jerk_weight mean_k jerk_k
+            + near_weight min_k ADE_k(first near_steps steps)
 
     on the refined samples (metres). Stage 1 only taught the estimator to remove white
     Gaussian noise from true futures; here it learns to correct the coarse samples it will
     start from, and the jerk term keeps the steps from adding roughness. tau cycles through
-    ``taus`` batch by batch so that one estimator serves every tabulated schedule."""
+    ``taus`` batch by batch so that one estimator serves every tabulated schedule. The near
+    term weighs the first NEAR_STEPS steps (the first second) once more:
+    the near horizon the whole-trajectory terms let the refinement trade for the endpoint."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, taus, placement: str, noise: str,
-                 fde_weight: float = 1.0, sample_weight: float = 0.1, jerk_weight: float = 1.0, seed: int = 0):
+                 fde_weight: float = 1.0, sample_weight: float = 0.1, jerk_weight: float = 1.0, seed: int = 0,
+                 near_weight: float = 0.0):
         super().__init__()
         self.coarse, self.denoiser, self.k = coarse, denoiser, int(k)
         self.taus = tuple(int(t) for t in taus)
         self.placement, self.noise = placement, noise
         self.fde_weight, self.sample_weight, self.jerk_weight = float(fde_weight), float(sample_weight), float(jerk_weight)
+        self.near_weight = float(near_weight)
         self.seed = int(seed)
         self.calls = 0
         for p in self.coarse.parameters():
@@ -272,7 +281,13 @@ class RefineObjective(nn.Module):
         err = (pred - fut[:, None]).norm(dim=-1)  # [B, K, T]
         ade, fde = err.mean(-1), err[..., -1]
         return {"min_ade": ade.min(1).values.mean(), "min_fde": fde.min(1).values.mean(),
-                "mean_ade": ade.mean(), "jerk": jerk(pred).mean()}
+                "mean_ade": ade.mean(), "jerk": jerk(pred).mean(),
+                "min_ade_near": err[..., :NEAR_STEPS].mean(-1).min(1).values.mean()}
+
+    def total(self, t: dict):
+        """The loss of ``losses``' terms (the training loss, and the refine stage's val score)."""
+        return (t["min_ade"] + self.fde_weight * t["min_fde"] + self.sample_weight * t["mean_ade"]
+                + self.jerk_weight * t["jerk"] + self.near_weight * t["min_ade_near"])
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         tau = self.taus[self.calls % len(self.taus)]
@@ -280,9 +295,7 @@ class RefineObjective(nn.Module):
         samples = self.coarse_samples(hist, nbrs, nbrs_mask, self.seed * 1_000_003 + self.calls)
         self.calls += 1
         chi = self.denoiser.context(hist, nbrs, nbrs_mask)
-        t = self.losses(self.denoiser.refine(samples, chi, tau), fut)
-        return (t["min_ade"] + self.fde_weight * t["min_fde"] + self.sample_weight * t["mean_ade"]
-                + self.jerk_weight * t["jerk"])
+        return self.total(self.losses(self.denoiser.refine(samples, chi, tau), fut))
 
 
 class WtaObjective(nn.Module):
