@@ -1,0 +1,123 @@
+"""The CommonRoad reader on scenes written here: the even-odd point-in-polygon rule on
+slanted and concave polygons, lanelet containment over the nearest centre line, lane
+numbers across same- and opposite-direction neighbours, every field of a row, and each
+error naming the file."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from c2ftp.data.commonroad import _inside, lane_bounds, read_commonroad
+from c2ftp.data.tracks import DataFormatError
+
+
+def test_inside_even_odd_rule_on_a_triangle_and_a_concave_polygon():
+    tri = np.array([(0.0, 0.0), (10.0, 0.0), (5.0, 10.0)])
+    px = np.array([5.0, 7.0, 8.0, 1.0, 3.0, 5.0, 5.0, -5.0, -5.0])
+    py = np.array([3.0, 5.0, 5.0, 5.0, 5.0, 11.0, -1.0, 0.0, 10.0])
+    # at y = 5 the slanted edges are at x = 2.5 and 7.5; the last two level with vertices
+    # (an edge counts its lower end only: half-open in y)
+    assert _inside(px, py, tri).tolist() == [True, True, False, False, True, False, False, False, False]
+    ell = np.array([(0.0, 0.0), (10.0, 0.0), (10.0, 2.0), (2.0, 2.0), (2.0, 6.0), (0.0, 6.0)])
+    px = np.array([1.0, 5.0, 5.0, 1.0, 11.0])
+    py = np.array([5.0, 1.0, 4.0, 7.0, 1.0])
+    assert _inside(px, py, ell).tolist() == [True, True, False, False, False]  # (5, 4): in the notch
+
+
+def bound(points):
+    return "".join(f"<point><x>{x}</x><y>{y}</y></point>" for x, y in points)
+
+
+def lanelet(lid, left, right, adj_left=None, adj_right=None):
+    adj = ""
+    for side, a in (("Left", adj_left), ("Right", adj_right)):
+        if a is not None:
+            adj += f'<adjacent{side} ref="{a[0]}" drivingDir="{a[1]}"/>'
+    return (f'<lanelet id="{lid}"><leftBound>{bound(left)}</leftBound><rightBound>{bound(right)}</rightBound>'
+            f"{adj}</lanelet>")
+
+
+def obstacle(oid, states, length=4.5, width=1.8):
+    """states: (step, x, y, orientation or None); the first is the initial state."""
+    def st(tag, step, x, y, ori):
+        o = f"<orientation><exact>{ori}</exact></orientation>" if ori is not None else ""
+        return (f"<{tag}><position><point><x>{x}</x><y>{y}</y></point></position>{o}"
+                f"<time><exact>{step}</exact></time></{tag}>")
+    shape = f"<shape><rectangle><length>{length}</length><width>{width}</width></rectangle></shape>" if length else ""
+    first, rest = states[0], states[1:]
+    traj = "".join(st("state", *s) for s in rest)
+    return (f'<dynamicObstacle id="{oid}"><type>car</type>{shape}{st("initialState", *first)}'
+            f"<trajectory>{traj}</trajectory></dynamicObstacle>")
+
+
+def three_lanes():
+    """Along +x: A (leftmost, y 4..14, 10 m wide) and B (y 0..4) in one direction; C (y -4..0)
+    oncoming (-x). Two-point bounds (the least a bound may have)."""
+    a = lanelet(1, [(0, 14), (100, 14)], [(0, 4), (100, 4)], adj_right=(2, "same"))
+    b = lanelet(2, [(0, 4), (100, 4)], [(0, 0), (100, 0)], adj_left=(1, "same"), adj_right=(3, "opposite"))
+    c = lanelet(3, [(100, -4), (0, -4)], [(100, 0), (0, 0)], adj_left=(2, "opposite"))
+    return a + b + c
+
+
+def write_scene(path, body, attrs='timeStepSize="0.04" benchmarkID="TEST-1"'):
+    path.write_text(f'<?xml version="1.0"?><commonRoad {attrs}>{body}</commonRoad>')
+    return path
+
+
+def test_rows_take_the_containing_lanelet_over_the_nearest_centre_line(tmp_path):
+    """Vehicle 7 at y 4.5 is inside A (lane 1) but 2.5 m from B's centre line and 4.5 m from
+    A's; vehicle 8 in B is lane 2 (one same-direction hop from A); vehicle 9 oncoming in C:
+    an opposite neighbour is no hop, lane 1, heading pi."""
+    body = three_lanes()
+    body += obstacle(7, [(0, 10.0, 4.5, 0.0), (1, 11.0, 4.5, 0.0)])
+    body += obstacle(8, [(0, 20.0, 2.0, None), (1, 21.0, 2.0, None)], length=5.0, width=2.0)
+    body += obstacle(9, [(0, 50.0, -2.0, np.pi), (1, 49.0, -2.0, np.pi)], length=None)
+    t = read_commonroad(write_scene(tmp_path / "scene.xml", body))
+    assert t.vehicle_id.tolist() == [7, 7, 8, 8, 9, 9] and t.vehicle_id.dtype == np.int64
+    assert t.lane.tolist() == [1, 1, 2, 2, 1, 1]
+    assert t.heading_rad[:4] == pytest.approx([0.0] * 4, abs=1e-9)
+    assert np.abs(t.heading_rad[4:]) == pytest.approx([np.pi] * 2)
+    assert t.recording.tolist() == ["TEST-1"] * 6
+    assert t.t_s.tolist() == pytest.approx([0.0, 0.04] * 3)
+    assert t.x_m.tolist() == [10.0, 11.0, 20.0, 21.0, 50.0, 49.0] and t.y_m.tolist() == [4.5, 4.5, 2.0, 2.0, -2.0, -2.0]
+    assert t.length_m[:4].tolist() == [4.5, 4.5, 5.0, 5.0] and t.width_m[:4].tolist() == [1.8, 1.8, 2.0, 2.0]
+    assert np.isnan(t.length_m[4:]).all() and np.isnan(t.width_m[4:]).all()  # no rectangle
+
+
+def test_a_row_in_no_lanelet_takes_the_nearest_centre_line_and_rows_come_sorted(tmp_path):
+    body = three_lanes() + obstacle(5, [(3, 30.0, 15.0, None), (1, 28.0, 15.5, None), (2, 29.0, 15.2, None)])
+    t = read_commonroad(write_scene(tmp_path / "scene.xml", body, attrs=""))
+    assert t.lane.tolist() == [1, 1, 1]  # 1 m above A, the nearest centre line is A's
+    assert t.t_s.tolist() == pytest.approx([0.1, 0.2, 0.3])  # timeStepSize defaults to 0.1 s
+    assert t.x_m.tolist() == [28.0, 29.0, 30.0]
+    assert t.recording.tolist() == ["scene"] * 3  # no benchmarkID: the file's stem
+
+
+def test_lane_bounds_of_the_named_scene(tmp_path):
+    p = write_scene(tmp_path / "scene.xml", three_lanes() + obstacle(5, [(0, 1.0, 1.0, None)]), attrs="")
+    b = lane_bounds([p], "scene")
+    assert len(b) == 6 and b[0].tolist() == [[0.0, 14.0], [100.0, 14.0]] and b[1].tolist() == [[0.0, 4.0], [100.0, 4.0]]
+    assert lane_bounds([p], "other") == []
+
+
+@pytest.mark.parametrize("body,match", [
+    (lanelet(1, [(0, 4)], [(0, 0), (9, 0)]), r"a lanelet bound has 1 points; expected >= 2"),
+    (lanelet(1, [(0, 4), (9, 4)], [(0, 0)]), r"a lanelet bound has 1 points; expected >= 2"),
+    (obstacle(5, [(0, 1.0, 1.0, None)]), r"no <lanelet> elements: expected a CommonRoad scene"),
+    (three_lanes(), r"no dynamic obstacles with states"),
+    (three_lanes() + obstacle(5, [(0, 1.0, 1.0, None)]).replace("<time><exact>0</exact></time>", ""),
+     r"obstacle 5: a state without an exact position point and time step"),
+])
+def test_bad_scenes_are_refused_naming_the_file(tmp_path, body, match):
+    with pytest.raises(DataFormatError, match=r"bad\.xml: " + match):
+        read_commonroad(write_scene(tmp_path / "bad.xml", body))
+
+
+def test_not_a_commonroad_file_is_refused_naming_the_file(tmp_path):
+    p = tmp_path / "x.xml"
+    p.write_text("<osm></osm>")
+    with pytest.raises(DataFormatError, match=r"x\.xml: root element <osm>; expected <commonRoad>"):
+        read_commonroad(p)
+    p.write_text("<commonRoad>\n<lanelet>")
+    with pytest.raises(DataFormatError, match=r"x\.xml: line 2: not valid XML"):
+        read_commonroad(p)
