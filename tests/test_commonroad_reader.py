@@ -121,3 +121,40 @@ def test_not_a_commonroad_file_is_refused_naming_the_file(tmp_path):
     p.write_text("<commonRoad>\n<lanelet>")
     with pytest.raises(DataFormatError, match=r"x\.xml: line 2: not valid XML"):
         read_commonroad(p)
+
+
+def test_centre_line_segments_drop_repeated_points_and_keep_short_ones():
+    from c2ftp.data.commonroad import _centre_tangents
+    ll = {"left": np.array([(0.0, 2.0), (0.5, 2.0), (0.5, 2.0), (20.0, 4.0)]),
+          "right": np.array([(0.0, 0.0), (0.5, 0.0), (0.5, 0.0), (20.0, 0.0)])}
+    starts, dirs, lengths = _centre_tangents(ll)
+    assert starts.tolist() == [[0.0, 1.0], [0.5, 1.0]]  # the centre line: the bounds' mean
+    assert lengths == pytest.approx([0.5, np.hypot(19.5, 1.0)])
+    assert dirs[0].tolist() == [1.0, 0.0] and dirs[1] == pytest.approx(np.array([19.5, 1.0]) / np.hypot(19.5, 1.0))
+
+
+def test_point_at_arc_length_along_a_bent_polyline_clipped_to_its_ends():
+    from c2ftp.data.commonroad import _point_at
+    starts = np.array([(0.0, 0.0), (10.0, 0.0)])
+    dirs = np.array([(1.0, 0.0), (0.0, 1.0)])
+    lengths = np.array([10.0, 10.0])  # (0, 0) -> (10, 0) -> (10, 10)
+    s = np.array([0.5, 5.0, 10.0, 15.0, 20.0, -3.0, 25.0])
+    want = [(0.5, 0.0), (5.0, 0.0), (10.0, 0.0), (10.0, 5.0), (10.0, 10.0), (0.0, 0.0), (10.0, 10.0)]
+    assert _point_at(starts, dirs, lengths, s).tolist() == pytest.approx(np.array(want))
+
+
+def test_heading_on_an_arc_is_the_tangent_and_is_cut_at_the_lanelet_ends():
+    """A quarter circle of radius 50 m in 1-degree segments: at its middle the 30 m chord is
+    parallel to the tangent (135 deg); at its start the chord runs from the start to 15 m on."""
+    from c2ftp.data.commonroad import _nearest_on
+    a = np.radians(np.arange(0, 91))
+    c = np.stack([50 * np.cos(a), 50 * np.sin(a)], axis=1)
+    seg = np.diff(c, axis=0)
+    n = np.linalg.norm(seg, axis=1)
+    starts, dirs = c[:-1], seg / n[:, None]
+    mid = 50 * np.array([np.cos(np.pi / 4), np.sin(np.pi / 4)]) * 1.02  # 1 m outside the arc
+    dist, d = _nearest_on(np.array([mid[0], c[0, 0]]), np.array([mid[1], c[0, 1]]), starts, dirs, n)
+    assert dist[0] == pytest.approx(1.0, abs=0.02) and dist[1] == pytest.approx(0.0, abs=1e-9)
+    assert np.degrees(np.arctan2(d[0, 1], d[0, 0])) == pytest.approx(135.0, abs=0.05)
+    # at the start: the chord from s = 0 to s = 15 m (15 / 50 rad of arc): half of it, 4.3 deg
+    assert np.degrees(np.arctan2(d[1, 1], d[1, 0])) == pytest.approx(90 + np.degrees(15 / 50 / 2), abs=0.05)
