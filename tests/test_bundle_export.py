@@ -105,3 +105,72 @@ def test_an_unknown_placement_or_noise_is_refused_before_anything_is_written(tin
     with pytest.raises(InputError, match=match):
         export_bundle(run, tmp_path / "b", **kw)
     assert not (tmp_path / "b").exists() and list(tmp_path.iterdir()) == []
+
+
+def test_manifest_describes_the_models_conventions(manifest):
+    """The fields an integrator reads to feed and read the graphs: each from the run's preset
+    and feature spec, each rule written out."""
+    from c2ftp.config import EDGE
+    from c2ftp.training import checkpoint
+    from c2ftp_runtime.featurize import DEFAULT_SPEC as s
+    run, bundle, m = manifest
+    mc = EDGE.model
+    assert m["estimator_kind"] == mc.eps_kind and m["social_pooling"] == mc.social
+    assert m["neighbour_encoding"]["kind"] == "slots" and "ascending cell index" in m["neighbour_encoding"]["rule"]
+    assert m["units"]["position"] == "m" and m["units"]["time"] == "s" and "target frame" in m["units"]["frame"]
+    assert {k: m["grid"][k] for k in ("rows", "cols", "cell_m", "half_range_m", "target_cell")} == {
+        "rows": s.grid_rows, "cols": s.grid_cols, "cell_m": s.cell_m, "half_range_m": s.half_range_m,
+        "target_cell": s.target_cell}
+    assert m["grid"]["cell_index"].startswith("col * rows + row")
+    assert m["modes"] == {"count": 6, "index": "lat * num_lon + lon", "lat": ["keep", "left", "right"],
+                          "lon": ["normal", "braking"]}
+    assert "top_mode" in m["sampling"]["rule"] and "by_probability" in m["sampling"]["rule"]
+    assert "latin_hypercube" in m["sampling"]["noise_rule"]
+    d = m["diffusion"]
+    assert (d["schedule"], d["beta_start"], d["beta_end"]) == ("linear", mc.beta_start, mc.beta_end)
+    assert m["metrics"] == {}
+    cck, dck = checkpoint.load(run / "coarse.pt"), checkpoint.load(run / "denoiser.pt")
+    assert m["provenance"]["data"] == cck.get("data")
+    assert m["provenance"]["training_history"] == {"coarse": len(cck.get("history", [])),
+                                                   "denoiser": len(dck.get("history", []))}
+
+
+def test_the_graphs_have_no_op_whose_output_can_be_empty(manifest):
+    """Every slot goes through the LSTM (encode_all_slots): no NonZero, whose empty output
+    (an LSTM batch of 0) once aborted onnxruntime."""
+    _, bundle, _ = manifest
+    for role in GRAPH_FILES:
+        ops = {n.op_type for n in onnx.load(str(bundle / GRAPH_FILES[role])).graph.node}
+        assert "NonZero" not in ops, role
+
+
+def test_created_utc_is_utc_in_any_time_zone_and_metrics_are_kept(tiny_bundle, tmp_path, monkeypatch):
+    import time
+    run, _ = tiny_bundle
+    monkeypatch.setenv("TZ", "Asia/Tokyo")  # UTC + 9 h
+    time.tzset()
+    try:
+        before = time.time()
+        export_bundle(run, tmp_path / "b", metrics={"ngsim": {"minADE": [0.5]}})
+    finally:
+        monkeypatch.delenv("TZ")
+        time.tzset()
+    j = json.loads((tmp_path / "b" / "manifest.json").read_text())
+    import calendar
+    stamp = calendar.timegm(time.strptime(j["created_utc"], "%Y-%m-%dT%H:%M:%SZ"))
+    assert before - 2 <= stamp <= time.time() + 2
+    assert j["metrics"] == {"ngsim": {"minADE": [0.5]}}
+
+
+def test_a_preset_of_another_context_width_exports_its_own_shapes(tmp_path):
+    from dataclasses import replace
+
+    from c2ftp.config import EDGE
+    from c2ftp.training.checkpoint import save_untrained_run
+    preset = replace(EDGE, model=replace(EDGE.model, ctx_dim=32))
+    run = save_untrained_run(tmp_path / "run", preset, scale=(1.0, 15.0))
+    export_bundle(run, tmp_path / "b")
+    j = json.loads((tmp_path / "b" / "manifest.json").read_text())
+    assert j["graphs"]["context"]["outputs"][0]["shape"] == ["B", 32]
+    model = onnx.load(str(tmp_path / "b" / GRAPH_FILES["estimator"]))
+    assert signature(model.graph.input)[1] == {"name": "context", "shape": ["B", 32], "dtype": "float32"}
