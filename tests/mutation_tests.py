@@ -34,7 +34,7 @@ TESTS = {
     # c2ftp: data
     "c2ftp/data/augment.py": ["tests/test_augment.py"],
     "c2ftp/data/samples.py": ["tests/test_batches.py", "tests/test_bites.py", "tests/test_featurize.py", "tests/test_readers.py"],
-    "c2ftp/data/ngsim_metric.py": ["tests/test_prepare.py", "tests/test_bites.py", "tests/test_readers.py"],
+    "c2ftp/data/ngsim_metric.py": ["tests/test_reader_fields.py", "tests/test_prepare.py", "tests/test_bites.py", "tests/test_readers.py"],
     "c2ftp/data/ngsim.py": ["tests/test_reader_fields.py", "tests/test_readers.py"],
     "c2ftp/data/highd.py": ["tests/test_reader_fields.py", "tests/test_readers.py"],
     "c2ftp/data/commonroad.py": ["tests/test_commonroad_reader.py", "tests/test_frames.py", "tests/test_replay.py",

@@ -178,3 +178,31 @@ def test_highd_frames_out_of_order_name_the_tracks_file(tmp_path):
     p.write_text("\n".join(lines) + "\n")
     with pytest.raises(DataFormatError, match=r"01_tracks\.csv: line 5: vehicle 1 time 0\.080 s does not increase after 0\.120 s"):
         read_highd(p)
+
+
+def write_metric(path, rows):
+    path.write_text("Vehicle_ID,Frame_ID,Global_Time,local_x(m),local_y(m)\n"
+                    + "".join(f"{v},{f},{1118846978900 + 100 * f},{x},{y}\n" for v, f, x, y in rows))
+    return path
+
+
+def test_ngsim_metric_every_field_and_lanes_of_3_66_m(tmp_path):
+    from c2ftp.data.ngsim_metric import read_ngsim_metric
+    rows = [(42, 100 + i, x, 10.0 + i) for i, x in enumerate((0.5, 3.65, 3.67, 7.4, 18.4))]
+    t = read_ngsim_metric(write_metric(tmp_path / "42.csv", rows))
+    assert t.vehicle_id.dtype == np.int64 and t.lane.dtype == np.int64 and t.vehicle_id.tolist() == [42] * 5
+    assert t.lane.tolist() == [1, 1, 2, 3, 6]  # floor(x / 3.66) + 1
+    assert t.t_s == pytest.approx(0.1 * np.arange(100, 105))
+    assert t.recording.tolist() == ["us101@1118846978900"] * 5
+    assert t.heading_rad.tolist() == [ALONG_Y_RAD] * 5
+
+
+def test_ngsim_metric_errors_name_the_file(tmp_path):
+    from c2ftp.data.ngsim_metric import read_ngsim_metric
+    p = tmp_path / "7.csv"
+    p.write_text("Vehicle_ID,Frame_ID,local_x(m)\n7,1,0.5\n")
+    with pytest.raises(DataFormatError, match=r"7\.csv: missing column\(s\) \['Global_Time', 'local_y\(m\)'\]"):
+        read_ngsim_metric(p)
+    write_metric(p, [(7, 5, 1.0, 0.0), (7, 4, 1.0, 1.0)])
+    with pytest.raises(DataFormatError, match=r"7\.csv: line 3: vehicle 7 time 0\.400 s does not increase"):
+        read_ngsim_metric(p)
