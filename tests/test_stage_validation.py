@@ -1,0 +1,78 @@
+"""Each stage's validation metric (the number early stopping and the best-epoch choice read)
+recomputed here from the checkpoint the stage wrote. With the learning rate at 0 the weights
+stay as built, so the logged value must be the metric of exactly those weights on the whole
+validation split."""
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from c2ftp.cli import main  # noqa: E402
+from c2ftp.data.batches import Batch, load_split  # noqa: E402
+from c2ftp.losses.gaussian import bivariate_nll  # noqa: E402
+from c2ftp.training import checkpoint  # noqa: E402
+from c2ftp.training.objectives import pick_mode, true_mode  # noqa: E402
+
+from .test_stages import split  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    d = tmp_path_factory.mktemp("val_metric")
+    np.savez(d / "train.npz", **split(32, 3))
+    np.savez(d / "val.npz", **split(600, 4))  # more than one validation chunk (512)
+    return d
+
+
+def run_stage(data, out, stage, *extra):
+    assert main(["train", stage, "--data", str(data), "--out", str(out), "--epochs", "1", "--batch-size", "16",
+                 "--quiet", "--seed", "2", "--max-train-samples", "16", "--train-set", f"{stage}_lr=0", *extra]) == 0
+    with open(out / f"{stage}_log.csv") as f:
+        (row,) = list(csv.DictReader(f))
+    return float(row["val_metric"]), checkpoint.build_model(checkpoint.load(out / f"{stage}.pt"))[0].eval()
+
+
+def val(data):
+    return Batch.from_samples(load_split([data], "val"))
+
+
+def test_coarse_validation_is_the_nll_of_the_true_modes_gaussian(data, tmp_path):
+    got, m = run_stage(data, tmp_path / "c", "coarse")
+    v = val(data)
+    with torch.no_grad():
+        g, _, _ = m(v.hist, v.nbrs, v.nbrs_mask)
+        want = float(bivariate_nll(pick_mode(g, true_mode(v.lat, v.lon, m.cfg.num_lon)), v.fut))
+    assert got == pytest.approx(want, rel=1e-4)
+
+
+def test_denoiser_validation_is_the_noise_loss_with_its_fixed_draws(data, tmp_path):
+    got, m = run_stage(data, tmp_path / "d", "denoiser")
+    v = val(data)
+    gen = torch.Generator().manual_seed(1234)
+    tot = 0.0
+    with torch.no_grad():
+        for i in range(0, len(v), 512):
+            b = v.index(slice(i, i + 512))
+            tot += float(m.noise_loss(b.fut, m.context(b.hist, b.nbrs, b.nbrs_mask), 4, generator=gen)) * len(b)
+    assert got == pytest.approx(tot / len(v), rel=1e-4)
+
+
+def test_vlstm_validation_is_the_squared_error_summed_over_axes(data, tmp_path):
+    got, m = run_stage(data, tmp_path / "v", "vlstm")
+    v = val(data)
+    with torch.no_grad():
+        want = float(((m(v.hist) - v.fut) ** 2).sum(-1).mean())
+    assert got == pytest.approx(want, rel=1e-4)
+
+
+def test_wta_validation_is_min_ade_plus_min_fde(data, tmp_path):
+    got, m = run_stage(data, tmp_path / "w", "wta", "--train-set", "wta_hidden=32")
+    v = val(data)
+    with torch.no_grad():
+        d = (m(v.hist, v.nbrs, v.nbrs_mask)[0] - v.fut[:, None]).norm(dim=-1)
+    want = float(d.mean(-1).min(-1).values.mean() + d[..., -1].min(-1).values.mean())
+    assert got == pytest.approx(want, rel=1e-4)
