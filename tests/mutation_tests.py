@@ -33,7 +33,7 @@ TESTS = {
     "runtime/c2ftp_runtime/errors.py": ["runtime/tests/test_runtime_core.py", "tests/test_cli_errors.py"],
     # c2ftp: data
     "c2ftp/data/augment.py": ["tests/test_augment.py"],
-    "c2ftp/data/samples.py": ["tests/test_batches.py", "tests/test_bites.py", "tests/test_featurize.py", "tests/test_readers.py"],
+    "c2ftp/data/samples.py": ["tests/test_samples_build.py", "tests/test_batches.py", "tests/test_bites.py", "tests/test_featurize.py", "tests/test_readers.py"],
     "c2ftp/data/ngsim_metric.py": ["tests/test_reader_fields.py", "tests/test_prepare.py", "tests/test_bites.py", "tests/test_readers.py"],
     "c2ftp/data/ngsim.py": ["tests/test_reader_fields.py", "tests/test_readers.py"],
     "c2ftp/data/highd.py": ["tests/test_reader_fields.py", "tests/test_readers.py"],

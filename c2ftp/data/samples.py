@@ -53,7 +53,11 @@ class SampleSet:
             missing = [k for k in ARRAY_NAMES if k not in z.files]
             if missing:
                 raise DataFormatError(f"{path}: missing arrays {missing}; expected {list(ARRAY_NAMES)}")
-            return SampleSet(**{k: z[k] for k in ARRAY_NAMES})
+            try:
+                return SampleSet(**{k: z[k] for k in ARRAY_NAMES})
+            except ValueError as e:  # an object array: a pickle, which is never loaded
+                raise DataFormatError(f"{path}: an array is pickled Python objects ({e}); expected "
+                                      "plain numeric and string arrays as `c2ftp prepare` writes") from None
 
 
 def _labels(g, av, as_, v_hist, v_fut, spec: FeatureSpec):
