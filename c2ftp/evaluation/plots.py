@@ -11,6 +11,18 @@ from c2ftp.io import atomic_write_bytes
 
 def case_study(path: Path, hist, fut, refined, coarse_mean, title: str = "", n: int = 4, nbrs=None,
                nbrs_mask=None) -> None:
+    """The first n targets side by side (target frame, metres; hist [N, 16, 2], fut and
+    coarse_mean [N, 25, 2], refined [N, K, 25, 2], nbrs [N, 39, 16, 2]) -> a PNG at path."""
+    import matplotlib.pyplot as plt
+    fig = case_study_figure(hist, fut, refined, coarse_mean, title, n, nbrs, nbrs_mask)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def case_study_figure(hist, fut, refined, coarse_mean, title: str = "", n: int = 4, nbrs=None, nbrs_mask=None):
+    """case_study's matplotlib figure (the caller closes it)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -35,10 +47,7 @@ def case_study(path: Path, hist, fut, refined, coarse_mean, title: str = "", n: 
     axes[0][0].legend(loc="upper left", fontsize=7)
     fig.suptitle(title or "C2F-TP predictions (target frame)")
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
+    return fig
 
 
 def pick_cases(fut, n: int = 4, seed: int = 0):
