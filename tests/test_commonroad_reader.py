@@ -22,6 +22,9 @@ def test_inside_even_odd_rule_on_a_triangle_and_a_concave_polygon():
     px = np.array([1.0, 5.0, 5.0, 1.0, 11.0])
     py = np.array([5.0, 1.0, 4.0, 7.0, 1.0])
     assert _inside(px, py, ell).tolist() == [True, True, False, False, False]  # (5, 4): in the notch
+    u = np.array([(0.0, 0.0), (10.0, 0.0), (10.0, 6.0), (8.0, 6.0), (8.0, 2.0), (2.0, 2.0), (2.0, 6.0), (0.0, 6.0)])
+    # (1, 4): three edges to its right (x = 2, 8, 10): inside; (5, 4): two, in the U's gap
+    assert _inside(np.array([1.0, 5.0]), np.array([4.0, 4.0]), u).tolist() == [True, False]
 
 
 def bound(points):
@@ -72,16 +75,18 @@ def test_rows_take_the_containing_lanelet_over_the_nearest_centre_line(tmp_path)
     body += obstacle(7, [(0, 10.0, 4.5, 0.0), (1, 11.0, 4.5, 0.0)])
     body += obstacle(8, [(0, 20.0, 2.0, None), (1, 21.0, 2.0, None)], length=5.0, width=2.0)
     body += obstacle(9, [(0, 50.0, -2.0, np.pi), (1, 49.0, -2.0, np.pi)], length=None)
+    body += obstacle(10, [(0, 90.0, 5.2, 0.0)])  # in A, 3.2 m from B's centre line, 3.8 from A's
     t = read_commonroad(write_scene(tmp_path / "scene.xml", body))
-    assert t.vehicle_id.tolist() == [7, 7, 8, 8, 9, 9] and t.vehicle_id.dtype == np.int64
-    assert t.lane.tolist() == [1, 1, 2, 2, 1, 1]
+    assert t.vehicle_id.tolist() == [7, 7, 8, 8, 9, 9, 10] and t.vehicle_id.dtype == np.int64
+    assert t.lane.tolist() == [1, 1, 2, 2, 1, 1, 1] and t.lane.dtype == np.int64
     assert t.heading_rad[:4] == pytest.approx([0.0] * 4, abs=1e-9)
-    assert np.abs(t.heading_rad[4:]) == pytest.approx([np.pi] * 2)
-    assert t.recording.tolist() == ["TEST-1"] * 6
-    assert t.t_s.tolist() == pytest.approx([0.0, 0.04] * 3)
-    assert t.x_m.tolist() == [10.0, 11.0, 20.0, 21.0, 50.0, 49.0] and t.y_m.tolist() == [4.5, 4.5, 2.0, 2.0, -2.0, -2.0]
+    assert np.abs(t.heading_rad[4:6]) == pytest.approx([np.pi] * 2)
+    assert t.recording.tolist() == ["TEST-1"] * 7
+    assert t.t_s.tolist() == pytest.approx([0.0, 0.04] * 3 + [0.0])
+    assert t.x_m.tolist() == [10.0, 11.0, 20.0, 21.0, 50.0, 49.0, 90.0]
+    assert t.y_m.tolist() == [4.5, 4.5, 2.0, 2.0, -2.0, -2.0, 5.2]
     assert t.length_m[:4].tolist() == [4.5, 4.5, 5.0, 5.0] and t.width_m[:4].tolist() == [1.8, 1.8, 2.0, 2.0]
-    assert np.isnan(t.length_m[4:]).all() and np.isnan(t.width_m[4:]).all()  # no rectangle
+    assert np.isnan(t.length_m[4:6]).all() and np.isnan(t.width_m[4:6]).all()  # no rectangle
 
 
 def test_a_row_in_no_lanelet_takes_the_nearest_centre_line_and_rows_come_sorted(tmp_path):
@@ -144,17 +149,61 @@ def test_point_at_arc_length_along_a_bent_polyline_clipped_to_its_ends():
 
 
 def test_heading_on_an_arc_is_the_tangent_and_is_cut_at_the_lanelet_ends():
-    """A quarter circle of radius 50 m in 1-degree segments: at its middle the 30 m chord is
-    parallel to the tangent (135 deg); at its start the chord runs from the start to 15 m on."""
+    """A quarter circle of radius 50 m in 1-degree segments: near its middle (45.5 deg) the
+    30 m chord is parallel to the tangent (135.5 deg); at its start the chord runs from the start to 15 m on."""
     from c2ftp.data.commonroad import _nearest_on
     a = np.radians(np.arange(0, 91))
     c = np.stack([50 * np.cos(a), 50 * np.sin(a)], axis=1)
     seg = np.diff(c, axis=0)
     n = np.linalg.norm(seg, axis=1)
     starts, dirs = c[:-1], seg / n[:, None]
-    mid = 50 * np.array([np.cos(np.pi / 4), np.sin(np.pi / 4)]) * 1.02  # 1 m outside the arc
+    b = np.radians(45.5)  # mid-segment, 1 m outside the arc
+    mid = 51 * np.array([np.cos(b), np.sin(b)])
     dist, d = _nearest_on(np.array([mid[0], c[0, 0]]), np.array([mid[1], c[0, 1]]), starts, dirs, n)
-    assert dist[0] == pytest.approx(1.0, abs=0.02) and dist[1] == pytest.approx(0.0, abs=1e-9)
-    assert np.degrees(np.arctan2(d[0, 1], d[0, 0])) == pytest.approx(135.0, abs=0.05)
+    assert dist[0] == pytest.approx(1.0, abs=0.005) and dist[1] == pytest.approx(0.0, abs=1e-9)
+    assert np.degrees(np.arctan2(d[0, 1], d[0, 0])) == pytest.approx(135.5, abs=0.02)
     # at the start: the chord from s = 0 to s = 15 m (15 / 50 rad of arc): half of it, 4.3 deg
     assert np.degrees(np.arctan2(d[1, 1], d[1, 0])) == pytest.approx(90 + np.degrees(15 / 50 / 2), abs=0.05)
+
+
+def test_overlapping_lanelets_are_told_apart_by_the_vehicles_orientation(tmp_path):
+    """P (+x, lane 2: right of Q) and M (-x, lane 1) cover the same strip y 0..4: a row
+    oriented east takes P, one oriented west M, one without an orientation the first
+    lanelet in the file. A degenerate lanelet (one point) first in the file is skipped; a
+    row outside every lanelet takes the nearest centre line's lane and heading (R, north)."""
+    deg = lanelet(9, [(500, 500), (500, 500)], [(500, 500), (500, 500)])
+    q = lanelet(1, [(0, 8), (100, 8)], [(0, 4), (100, 4)], adj_right=(2, "same"))
+    p = lanelet(2, [(0, 4), (100, 4)], [(0, 0), (100, 0)], adj_left=(1, "same"))
+    m = lanelet(3, [(100, 0), (0, 0)], [(100, 4), (0, 4)])
+    r = lanelet(4, [(196, 0), (196, 100)], [(200, 0), (200, 100)])  # northbound, x 196..200
+    body = deg + p + m + q + r
+    body += obstacle(1, [(0, 50.0, 2.0, 0.1)]) + obstacle(2, [(0, 50.0, 2.0, np.pi - 0.1)])
+    body += obstacle(3, [(0, 50.0, 2.0, None)]) + obstacle(4, [(0, 210.0, 50.0, None)])
+    t = read_commonroad(write_scene(tmp_path / "s.xml", body))
+    assert t.lane.tolist() == [2, 1, 2, 1]
+    assert t.heading_rad[0] == pytest.approx(0.0) and abs(t.heading_rad[1]) == pytest.approx(np.pi)
+    assert t.heading_rad[2] == pytest.approx(0.0) and t.heading_rad[3] == pytest.approx(np.pi / 2)
+
+
+def test_lane_numbers_chains_missing_references_cycles_and_late_links():
+    from c2ftp.data.commonroad import _lane_numbers
+
+    def ll(left=None, right=None, succ=(), pred=()):
+        return {"adj_left": left, "adj_right": right, "succ": list(succ), "pred": list(pred)}
+    # an unlinked lanelet first; three lanes 2 | 3 | 4 (lane 3 for the rightmost), the
+    # leftmost's left reference to a lanelet the map lacks
+    lanelets = {1: ll(), 2: ll(left=99, right=3), 3: ll(left=2, right=4), 4: ll(left=3)}
+    assert _lane_numbers(lanelets) == {1: 1, 2: 1, 3: 2, 4: 3}
+    # adjacency in a cycle (a map error) ends after one round
+    assert _lane_numbers({1: ll(left=2, right=2), 2: ll(left=1, right=1)}) == {1: 2, 2: 2}
+    assert _lane_numbers({1: ll(left=2), 2: ll(left=3), 3: ll(left=2)})[1] == 3  # a cycle past the start
+    # 5 takes its number from 6, which takes it from 2 (lane 2) only on the second pass
+    lanelets = {1: ll(right=2), 2: ll(left=1, succ=[6]), 5: ll(pred=[6]), 6: ll(pred=[2])}
+    assert _lane_numbers(lanelets) == {1: 1, 2: 2, 5: 2, 6: 2}
+
+
+def test_an_unreadable_path_is_refused_naming_it(tmp_path):
+    d = tmp_path / "scene.xml"
+    d.mkdir()  # a directory where a file was expected
+    with pytest.raises(DataFormatError, match=r"scene\.xml: cannot read: "):
+        read_commonroad(d)
