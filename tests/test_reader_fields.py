@@ -62,11 +62,13 @@ def test_ngsim_csv_without_location_is_named_by_the_file_and_period(tmp_path):
 def test_ngsim_csv_interleaved_locations_come_out_sorted_by_recording_vehicle_and_time(tmp_path):
     a = ngsim_rows(1, range(10, 14), 12.0, 0.0, 20.0, 2)
     b = ngsim_rows(1, range(10, 14), 24.0, 0.0, 20.0, 5)
-    rows = [r for pair in zip(a, b) for r in pair]  # us-101, i-80, us-101, ...
-    t = read_ngsim(write_csv(tmp_path / "open.csv", rows, ["us-101", "i-80"] * 4))
-    assert t.recording.tolist() == ["i-80@1118846978900"] * 4 + ["us-101@1118846978900"] * 4
-    assert t.lane.tolist() == [5] * 4 + [2] * 4
-    assert t.t_s == pytest.approx([1.0, 1.1, 1.2, 1.3] * 2)
+    c = ngsim_rows(1, range(10, 14), 6.0, 0.0, 20.0, 1)
+    rows = [r for trio in zip(a, b, c) for r in trio]  # us-101, i-80, lankershim, us-101, ...
+    t = read_ngsim(write_csv(tmp_path / "open.csv", rows, ["us-101", "i-80", "lankershim"] * 4))
+    assert t.recording.tolist() == (["i-80@1118846978900"] * 4 + ["lankershim@1118846978900"] * 4
+                                    + ["us-101@1118846978900"] * 4)
+    assert t.lane.tolist() == [5] * 4 + [1] * 4 + [2] * 4
+    assert t.t_s == pytest.approx([1.0, 1.1, 1.2, 1.3] * 3)
 
 
 def test_ngsim_csv_interleaved_a_vehicle_out_of_order_is_refused_with_its_times(tmp_path):
