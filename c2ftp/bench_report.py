@@ -41,13 +41,23 @@ def markdown(rep: dict) -> str:
 
 
 def plot(rep: dict, path: Path) -> None:
-    """Left: p50 per call against the number of targets (1 thread), with the 10 Hz budget;
-    right: p50 per target. One line per tau; the baseline dashed."""
-    import matplotlib
-    matplotlib.use("Agg")
+    """plot_figure as a PNG at path (written atomically)."""
     import matplotlib.pyplot as plt
 
     from c2ftp.io import atomic_write_bytes
+    fig = plot_figure(rep)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def plot_figure(rep: dict):
+    """Left: p50 per call against the number of targets (1 thread), with the 10 Hz budget;
+    right: p50 per target. One line per tau; the baseline dashed. The caller closes it."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
     colours = {3: "tab:green", 10: "tab:blue", 15: "tab:purple"}
     for preset in sorted({r["preset"] for r in rep["results"]}):
@@ -75,7 +85,4 @@ def plot(rep: dict, path: Path) -> None:
     axes[1].set_title("cost per target")
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
+    return fig
