@@ -65,7 +65,7 @@ TESTS = {
     # the CLI
     "c2ftp/cli.py": ["tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_bench.py"],
     "c2ftp/config.py": ["tests/test_config.py", "tests/test_training_recipe.py", "tests/test_cli_errors.py"],
-    "c2ftp/replay.py": ["tests/test_replay.py"],
+    "c2ftp/replay.py": ["tests/test_replay_parts.py", "tests/test_replay.py"],
     "c2ftp/evaluation/plots.py": ["tests/test_plots.py", "tests/test_cli.py", "tests/test_replay.py"],
     "c2ftp/bench_report.py": ["tests/test_bench_report.py", "tests/test_bench.py"],
     "c2ftp/benchmark.py": ["tests/test_bench.py", "tests/test_cli_errors.py"],

@@ -1,0 +1,116 @@
+"""The pieces of `c2ftp replay` on inputs known by construction: the tracker's object lists
+(times, who is present, interpolated positions, lanes, jitter, dropout), the latency bins by
+scene size, memory per minute, and the refusals."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from c2ftp.data.tracks import DataFormatError, TrackTable
+from c2ftp.replay import _by_objects, _lists, _per_minute, replay
+
+
+def tracks(heading=False):
+    """Vehicle 1 on 0..2 s, vehicle 2 on 1..3 s, rows every 0.1 s, y = 10 t, lanes 1 / 2, and
+    vehicle 2 changing to lane 3 at 2 s."""
+    t1, t2 = np.round(np.arange(0, 2.01, 0.1), 6), np.round(np.arange(1.0, 3.01, 0.1), 6)
+    lane2 = np.where(t2 < 2.0 - 1e-9, 2, 3)
+    return TrackTable(recording=np.array(["r"] * (t1.size + t2.size)), vehicle_id=np.r_[np.ones(t1.size, int), np.full(t2.size, 2)],
+                      t_s=np.r_[t1, t2], x_m=np.r_[np.zeros(t1.size), np.full(t2.size, 3.5)], y_m=np.r_[10 * t1, 10 * t2],
+                      lane=np.r_[np.ones(t1.size, int), lane2],
+                      heading_rad=np.r_[np.full(t1.size, 1.5), np.full(t2.size, 1.6)] if heading else None)
+
+
+def test_object_lists_at_the_nominal_rate_without_jitter_or_dropout():
+    lists = list(_lists(tracks(), 2.0, 0.0, 0.0, None, np.random.default_rng(0)))
+    times = [ts for ts, *_ in lists]
+    assert times == pytest.approx([0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0])
+    assert [ids.tolist() for _, ids, *_ in lists] == [[1], [1], [1, 2], [1, 2], [1, 2], [2], [2]]
+    ts, ids, x, y, lane, head = lists[3]  # t = 1.5
+    assert x.tolist() == [0.0, 3.5] and y == pytest.approx([15.0, 15.0]) and lane.tolist() == [1, 2]
+    assert ids.dtype == np.int64 and lane.dtype == np.int64 and np.isnan(head).all()
+    assert lists[4][4].tolist() == [1, 3]  # at 2.0 s: the row at the list's time
+    assert lists[5][4].tolist() == [3]
+
+
+def test_object_lists_between_rows_interpolate_and_carry_headings():
+    ts, ids, x, y, lane, head = next(iter(_lists(tracks(heading=True), 4.0, 0.0, 0.0, None, np.random.default_rng(0))))
+    lists = list(_lists(tracks(heading=True), 4.0, 0.0, 0.0, None, np.random.default_rng(0)))
+    ts, ids, x, y, lane, head = lists[5]  # t = 1.25 s, between the rows of 1.2 and 1.3 s
+    assert ts == pytest.approx(1.25) and y == pytest.approx([12.5, 12.5]) and head.tolist() == [1.5, 1.6]
+    assert len(lists) == 13
+
+
+def test_object_lists_stop_at_the_duration_and_jitter_keeps_time_increasing():
+    assert len(list(_lists(tracks(), 2.0, 0.0, 0.0, 1.0, np.random.default_rng(0)))) == 3  # 0, 0.5, 1.0 s
+    times = [ts for ts, *_ in _lists(tracks(), 10.0, 0.08, 0.0, None, np.random.default_rng(1))]
+    assert len(times) == 31 and np.all(np.diff(times) > 0) and min(times) >= 0.0 and max(times) <= 3.0
+    nominal = np.arange(31) / 10.0
+    off = np.array(times) - nominal
+    assert np.abs(off[1:-1]).max() <= 0.08 + 1e-9 and np.abs(off[1:-1]).max() > 0.04  # jitter is there
+
+
+def test_dropout_leaves_out_about_its_share_of_objects():
+    full = sum(ids.size for _, ids, *_ in _lists(tracks(), 10.0, 0.0, 0.0, None, np.random.default_rng(2)))
+    kept = sum(ids.size for _, ids, *_ in _lists(tracks(), 10.0, 0.0, 0.3, None, np.random.default_rng(2)))
+    assert full == 42 and 0.55 * full < kept < 0.85 * full
+
+
+def test_latency_bins_are_cumulative_by_scene_size():
+    ticks = [{"objects": n, "ms": ms} for n, ms in ((5, 1.0), (16, 2.0), (40, 3.0), (70, 4.0))]
+    b = _by_objects(ticks)
+    assert list(b) == ["<=8", "<=16", "<=32", "<=48", "<=64", ">64"]
+    assert [b[k]["ticks"] for k in b] == [1, 2, 2, 3, 3, 1]  # 16 objects: in "<=16"
+    assert b["<=16"]["p50"] == 1.5 and b["<=48"]["p50"] == 2.0 and b[">64"]["p99"] == 4.0
+    assert b["<=48"]["p99"] == pytest.approx(np.percentile([1.0, 2.0, 3.0], 99))
+    assert "<=8" not in _by_objects([{"objects": 9, "ms": 1.0}])  # empty bins are left out
+
+
+def test_memory_is_the_median_of_each_minute_of_recording_time():
+    ticks = [{"t_s": t, "rss_mb": r} for t, r in ((100.0, 1.0), (130.0, 2.0), (160.5, 3.0), (225.0, 4.0))]
+    assert _per_minute(ticks) == [1.5, 3.0, 4.0]
+
+
+@pytest.mark.parametrize("kw,match", [
+    ({"rate_hz": 0}, r"rate_hz=0, cadence_hz=10.0; expected 0 < cadence_hz <= rate_hz"),
+    ({"cadence_hz": 0}, r"rate_hz=10.0, cadence_hz=0; expected"),
+    ({"rate_hz": 5, "cadence_hz": 10}, r"rate_hz=5, cadence_hz=10; expected"),
+    ({"dropout": 1.0}, r"dropout=1.0, jitter_ms=0.0; expected 0 <= dropout < 1, jitter >= 0"),
+    ({"dropout": -0.1}, r"dropout=-0.1"),
+    ({"jitter_ms": -1}, r"jitter_ms=-1; expected"),
+    ({"recording": "x"}, r"recording 'x' not in the input; found \['r'\]"),
+])
+def test_replay_refuses_bad_settings_naming_them(kw, match):
+    with pytest.raises(DataFormatError, match=match):
+        replay(tracks(), None, show=False, **kw)
+
+
+def test_replay_report_counts_ticks_objects_and_statuses():
+    """The default bundle on the two vehicles (and a second, smaller recording the default
+    choice passes over): one tick per list at cadence = rate, every second list at half;
+    a status per object per tick; nothing scored, for no track reaches 5 s further."""
+    t = tracks()
+    other = TrackTable(recording=np.array(["s"] * 3), vehicle_id=np.array([9, 9, 9]), t_s=np.array([0.0, 0.1, 0.2]),
+                       x_m=np.zeros(3), y_m=np.array([0.0, 1.0, 2.0]), lane=np.ones(3, int))
+    both = TrackTable.concat([t, other])
+    rep = replay(both, None, rate_hz=10, cadence_hz=10, dropout=0.0, jitter_ms=0.0, show=False)
+    assert rep["recording"] == "r" and rep["ticks"] == 31
+    assert rep["objects_per_tick"]["max"] == 2
+    assert sum(rep["status_counts"].values()) == round(rep["objects_per_tick"]["mean"] * rep["ticks"])
+    assert rep["status_counts"]["full"] == 0  # 3 s of recording: no full 3 s history before its end
+    assert rep["accuracy_5s"] == {"full": {"n": 0}, "short": {"n": 0}}
+    assert rep["tick_ms"]["p50"] <= rep["tick_ms"]["p99"] <= rep["tick_ms"]["max"]
+    assert rep["rss_mb"]["max"] >= rep["rss_mb"]["end"] > 0
+    assert replay(both, None, rate_hz=10, cadence_hz=5, show=False)["ticks"] == 16
+
+
+def test_no_tick_before_the_first_object_is_seen():
+    """With 95 % of the detections missed, the first lists are empty: the predictor has no
+    object yet, and those lists make no tick."""
+    t = tracks()
+    rng = np.random.default_rng(4)
+    lists = list(_lists(t, 10.0, 0.0, 0.95, None, rng))
+    first = next(i for i, (_, ids, *_) in enumerate(lists) if ids.size)
+    assert first > 0
+    rep = replay(t, None, rate_hz=10, cadence_hz=10, dropout=0.95, seed=4, duration_s=None, show=False)
+    assert rep["ticks"] == len(lists) - first
