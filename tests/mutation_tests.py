@@ -53,7 +53,7 @@ TESTS = {
                                      "tests/test_wta.py", "tests/test_model.py"],
     "c2ftp/training/loop.py": ["tests/test_loop.py", "tests/test_training_recipe.py"],
     "c2ftp/training/checkpoint.py": ["tests/test_checkpoint.py", "tests/test_stages.py", "tests/test_model.py", "tests/test_wta.py"],
-    "c2ftp/training/cli.py": ["tests/test_stage_validation.py", "tests/test_stages.py", "tests/test_model.py", "tests/test_wta.py", "tests/test_cli_errors.py"],
+    "c2ftp/training/cli.py": ["tests/test_stage_validation.py", "tests/test_stages.py", "tests/test_cli_errors.py"],
     "c2ftp/evaluation/report.py": ["tests/test_report.py", "tests/test_training_recipe.py", "tests/test_wta.py", "tests/test_cli.py"],
     "c2ftp/evaluation/cli.py": ["tests/test_evaluation_cli.py", "tests/test_cli.py", "tests/test_wta.py", "tests/test_cli_errors.py"],
     # export
