@@ -1,0 +1,169 @@
+"""The benchmark's pieces, fast: percentiles, the timed session's clock, the inputs, one
+configuration on the untrained bundle, and run_benchmark's loop over presets, threads,
+batches and taus (with a recorded stand-in for each configuration). Speed itself is never
+asserted; `c2ftp bench --quick` end to end is tests/test_bench.py."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torch")
+
+from c2ftp import benchmark as bm  # noqa: E402
+
+
+def test_percentiles_of_known_timings():
+    r = bm.percentiles([1.0, 2.0, 3.0, 4.0, 100.0])
+    assert r == {"p50": 3.0, "p90": pytest.approx(61.6), "p99": pytest.approx(96.16), "n": 5}
+
+
+def test_timed_session_adds_only_the_time_inside_the_session():
+    import time
+
+    class Slow:
+        def run(self, feeds, check):
+            time.sleep(0.02)
+            return (feeds, check)
+
+        def bind(self, inputs, outputs):
+            return ("io", inputs, outputs)
+
+        def run_binding(self, io):
+            time.sleep(0.02)
+
+    clock = [1.0]
+    s = bm.TimedSession(Slow(), clock)
+    assert s.run({"a": 1}, False) == ({"a": 1}, False)
+    assert 1.015 < clock[0] < 1.5
+    assert s.bind("i", "o") == ("io", "i", "o")
+    s.run_binding(None)
+    assert 1.035 < clock[0] < 2.0
+
+
+def test_matmul_rate_is_two_n_cubed_over_the_best_time(monkeypatch):
+    times = iter([0.0, 0.5, 1.0, 1.25, 2.0, 3.0])  # three calls: 0.5, 0.25, 1.0 s
+
+    monkeypatch.setattr(bm.time, "perf_counter", lambda: next(times))
+    assert bm.matmul_gflops(1, n=100, repeats=3) == pytest.approx(2 * 100 ** 3 / 0.25 / 1e9)
+
+
+def test_inputs_are_the_busiest_moment_of_the_sample_topped_up_or_a_seeded_draw(tmp_path):
+    from c2ftp import assets
+    s = assets.sample_samples()
+    t, counts = np.unique(np.round(s.t_s, 1), return_counts=True)
+    busiest = np.flatnonzero(np.isclose(s.t_s, t[np.argmax(counts)]))
+    h, nb, m = bm.make_inputs(n=busiest.size + 3)
+    assert np.array_equal(h[:busiest.size], s.hist[busiest]) and h.shape[0] == busiest.size + 3
+    assert nb.shape == (busiest.size + 3, 39, 16, 2) and m.shape == (busiest.size + 3, 39)
+    assert np.array_equal(bm.make_inputs(n=2)[0], s.hist[busiest[:2]])
+    n = 20
+    hist = np.arange(n, dtype=np.float32)[:, None, None] * np.ones((1, 16, 2), np.float32)
+    np.savez(tmp_path / "t.npz", hist=hist, nbrs=np.zeros((n, 39, 16, 2), np.float32), nbrs_mask=np.zeros((n, 39), bool))
+    h, _, _ = bm.make_inputs(n=5, npz=tmp_path / "t.npz", seed=3)
+    want = np.sort(np.random.default_rng(3).choice(n, 5, replace=False))
+    assert h[:, 0, 0].tolist() == want.tolist()
+
+
+def test_one_configuration_reports_consistent_figures(tiny_bundle):
+    run, bundle = tiny_bundle
+    inputs = bm.make_inputs(n=4)
+    r = bm.bench_config(bundle, run, 3, 2, 1, inputs, calls=3, warmup=1, baseline=(bundle, run), block=2)
+    assert (r["tau"], r["batch"], r["threads"]) == (3, 2, 1)
+    assert r["runtime_ms"]["n"] == r["torch_ms"]["n"] == r["baseline"]["runtime_ms"]["n"] == 3
+    p50 = r["runtime_ms"]["p50"]
+    assert r["per_target_ms"] == pytest.approx(p50 / 2) and r["flops_per_target"] == pytest.approx(r["flops"] / 2)
+    assert r["runtime_gflops_per_s"] == pytest.approx(r["flops"] / (p50 / 1e3) / 1e9)
+    assert r["runtime_over_torch_p50"] == pytest.approx(p50 / r["torch_ms"]["p50"])
+    assert 0.0 < r["outside_onnxruntime_share"] < 1.0  # the runtime's own numpy work is never nothing
+    b = r["baseline"]
+    assert b["speedup_p50"] == pytest.approx(b["runtime_ms"]["p50"] / p50)
+    assert b["per_target_ms"] == pytest.approx(b["runtime_ms"]["p50"] / 2)
+    assert b["flops"] > r["flops"] > 0  # the baseline counted with every cell encoded
+    # FLOPs grow with tau and the batch
+    assert bm.bench_config(bundle, run, 10, 2, 1, inputs, 1, 0, with_torch=False)["flops"] > r["flops"]
+    assert "torch_ms" not in bm.bench_config(bundle, run, 3, 4, 1, inputs, 1, 0, with_torch=False)
+
+
+def test_run_benchmark_loops_over_presets_threads_batches_and_taus(monkeypatch):
+    calls = []
+
+    def fake(bundle, run_dir, tau, batch, threads, inputs, n, warmup, base, block=None, providers=None):
+        calls.append((bundle, tau, batch, threads, n, warmup, base))
+        p50 = 2000.0 if bundle == "ref" else 1.0  # the reference preset: 2 s per call
+        out = {"runtime_ms": {"p50": p50, "n": n}, "torch_ms": {"p50": 3.0}, "runtime_gflops_per_s": 10.0}
+        if base:
+            out["baseline"] = {"runtime_ms": {"p50": 5.0}, "speedup_p50": 5.0}
+        return out
+    monkeypatch.setattr(bm, "bench_config", fake)
+    monkeypatch.setattr(bm, "matmul_gflops", lambda th: 100.0 * th)
+    monkeypatch.setattr(bm, "make_inputs", lambda n, npz=None: ("inputs", n))
+    bundles = {"edge": ("edge", "run", True), "ref": ("ref", "refrun", False)}
+    lines = []
+    rep = bm.run_benchmark(bundles, calls=10, warmup=2, quick=False, max_seconds_per_config=15.0,
+                           baseline=("base", None), batches=(1, 8, 32), progress_cb=lines.append)
+    timed = [c for c in calls if not (c[4] == 1 and c[5] == 0)]  # the probes: 1 call, no warm-up
+    edge = [c for c in timed if c[0] == "edge"]
+    assert [(c[1], c[2], c[3]) for c in edge] == [(t, b, th) for th in (1, 2) for b in (1, 8, 32) for t in (3, 10, 15)]
+    assert all(c[4] == 10 and c[5] == 2 and c[6] == ("base", None) for c in edge)
+    ref = [c for c in timed if c[0] == "ref"]
+    assert [(c[2], c[3]) for c in ref] == [(b, th) for th in (1, 2) for b in (1, 32) for _ in range(3)]
+    # 2.003 s per call (runtime + torch) x 10 calls > 15 s: int(15 / 2.003) = 7 calls, the probe the warm-up
+    assert all(c[4] == 7 and c[5] == 0 and c[6] is None for c in ref)
+    assert len(rep["results"]) == len(edge) + len(ref) == 18 + 12
+    r0 = rep["results"][0]
+    assert r0["preset"] == "edge" and r0["trained_weights"] is True and r0["compute_floor_ratio"] == 0.1
+    assert rep["results"][9]["compute_floor_ratio"] == 0.05  # 2 threads: floor 200 GFLOP/s
+    assert rep["matmul_gflops_per_s"] == {"1": 100.0, "2": 200.0} and rep["baseline"] == "base"
+    assert rep["paper_ms"] == {"3": 186, "10": 269, "15": 288} and rep["k"] == 20 and rep["quick"] is False
+    assert lines[0] == ("     edge tau= 3 B= 1 threads=1: runtime p50     1.00 ms, torch p50     3.00 ms, "
+                        "baseline p50     5.00 ms (5.0x) (n=10)")
+    calls.clear()
+    bm.run_benchmark({"ref": ("ref", "refrun", False)}, calls=10, warmup=2, max_seconds_per_config=1.0, batches=(1,),
+                     progress_cb=lines.append)
+    assert {c[4] for c in calls if c[5] == 0 and c[4] != 1} == {3}  # at least MIN_CALLS_SLOW = 3 calls
+    calls.clear()
+    q = bm.run_benchmark({"ref": ("ref", "refrun", False)}, calls=3, warmup=1, quick=True, batches=(4, 8),
+                         progress_cb=lines.append)
+    assert [(c[2], c[4], c[5]) for c in calls] == [(4, 3, 1)] * 6  # no reference batch asked: the first
+    assert q["inputs"] == "embedded NGSIM sample" and q["baseline"] is None and q["quick"] is True
+
+
+def test_bench_cli_passes_its_options_and_writes_every_output(monkeypatch, tmp_path, capsys):
+    """`c2ftp bench` with run_benchmark recorded: the shipped bundle and run by default, a
+    baseline's run only when it has a denoiser, --quick's 3 calls and 1 warm-up, --block and
+    --providers, then the JSON, the table and the plot."""
+    import json
+
+    from c2ftp import assets
+    from c2ftp.cli import main
+
+    from .test_bench_report import report, result
+    got = {}
+
+    def fake(bundles, **kw):
+        got.update(bundles=bundles, **kw)
+        return report([result(3, 1)])
+    monkeypatch.setattr(bm, "run_benchmark", fake)
+    base = tmp_path / "base"
+    (base / "run").mkdir(parents=True)
+    out = tmp_path / "b.json"
+    assert main(["bench", "--json", str(out), "--quick", "--edge-only", "--baseline", str(base), "--block", "4",
+                 "--providers", "CPUExecutionProvider,Other", "--batches", "1,2", "--markdown", str(tmp_path / "b.md"),
+                 "--plot", str(tmp_path / "b.png"), "--max-seconds", "7"]) == 0
+    assert got["bundles"] == {"edge": (assets.bundle_dir(), assets.RUN_DIR, True)}
+    assert got["baseline"] == (base, None)  # no denoiser.pt in its run: no FLOPs for it
+    assert (got["calls"], got["warmup"], got["quick"], got["block"], got["batches"]) == (3, 1, True, 4, (1, 2))
+    assert got["providers"] == ["CPUExecutionProvider", "Other"] and got["max_seconds_per_config"] == 7.0
+    assert got["inputs_npz"] is None
+    assert json.loads(out.read_text())["results"][0]["tau"] == 3
+    md = (tmp_path / "b.md").read_text()
+    assert md.endswith("\n") and md.strip() in capsys.readouterr().out
+    assert (tmp_path / "b.png").read_bytes()[:4] == b"\x89PNG"
+    got.clear()
+    (base / "run" / "denoiser.pt").write_bytes(b"")
+    inputs = tmp_path / "x.npz"
+    assert main(["bench", "--json", str(out), "--edge-only", "--baseline", str(base), "--calls", "9",
+                 "--inputs", str(inputs), "--bundle", str(tmp_path), "--checkpoint", str(base)]) == 0
+    assert got["bundles"] == {"edge": (tmp_path, base, True)} and got["baseline"] == (base, base / "run")
+    assert (got["calls"], got["warmup"], got["quick"], got["block"], got["batches"]) == (9, 5, False, 10, bm.BATCHES)
+    assert got["providers"] is None and got["inputs_npz"] == inputs
