@@ -207,3 +207,25 @@ def test_an_unreadable_path_is_refused_naming_it(tmp_path):
     d.mkdir()  # a directory where a file was expected
     with pytest.raises(DataFormatError, match=r"scene\.xml: cannot read: "):
         read_commonroad(d)
+
+
+def test_crossing_lanelets_are_scored_by_the_cosine_not_by_chord_length(tmp_path):
+    """P (+x, 10 m long, lane 2 right of Q) crosses M (60 deg, 60 m long, lane 1) at (5, 2): a
+    row oriented 50 deg takes M (cos 10 deg against cos 50 deg), one oriented 20 deg takes P,
+    however much longer M's heading chord is than P's."""
+    q = lanelet(1, [(0, 8), (10, 8)], [(0, 4), (10, 4)], adj_right=(2, "same"))
+    p = lanelet(2, [(0, 4), (10, 4)], [(0, 0), (10, 0)], adj_left=(1, "same"))
+    u, n = np.array([0.5, np.sqrt(3) / 2]), np.array([-np.sqrt(3) / 2, 0.5])  # along M, to its left
+    c0, c1 = np.array([5.0, 2.0]) - 20 * u, np.array([5.0, 2.0]) + 40 * u
+    m = lanelet(3, [tuple(c0 + 2 * n), tuple(c1 + 2 * n)], [tuple(c0 - 2 * n), tuple(c1 - 2 * n)])
+    body = q + p + m + obstacle(1, [(0, 5.0, 2.0, np.radians(50))]) + obstacle(2, [(0, 5.0, 2.0, np.radians(20))])
+    t = read_commonroad(write_scene(tmp_path / "x.xml", body))
+    assert t.lane.tolist() == [1, 2]
+    assert np.degrees(t.heading_rad).tolist() == pytest.approx([60.0, 0.0], abs=1e-6)
+
+
+def test_an_obstacle_without_an_initial_state_keeps_its_trajectory(tmp_path):
+    ob = obstacle(5, [(0, 10.0, 2.0, None), (1, 11.0, 2.0, None), (2, 12.0, 2.0, None)])
+    start, end = ob.index("<initialState>"), ob.index("</initialState>") + len("</initialState>")
+    t = read_commonroad(write_scene(tmp_path / "s.xml", three_lanes() + ob[:start] + ob[end:]))
+    assert t.x_m.tolist() == [11.0, 12.0] and t.vehicle_id.tolist() == [5, 5]
