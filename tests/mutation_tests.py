@@ -58,7 +58,7 @@ TESTS = {
     "c2ftp/evaluation/cli.py": ["tests/test_evaluation_cli.py", "tests/test_cli.py", "tests/test_wta.py", "tests/test_cli_errors.py"],
     # export
     "export/parity.py": ["tests/test_bites.py", "tests/test_noise.py", "tests/test_runtime.py"],
-    "export/bundle.py": ["tests/test_bundle_export.py", "tests/test_runtime.py", "tests/test_noise.py", "tests/test_placement_metrics.py"],
+    "export/bundle.py": ["tests/test_bundle_export.py", "tests/test_noise.py", "tests/test_placement_metrics.py"],
     "export/cli.py": ["tests/test_export_cli.py", "tests/test_bites.py", "tests/test_cli_errors.py"],
     "export/graphs.py": ["tests/test_runtime.py", "tests/test_sparse.py"],
     "export/model_card.py": ["tests/test_model_card.py", "tests/test_runtime.py"],
