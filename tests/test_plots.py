@@ -30,7 +30,7 @@ def xy(line):
 
 def test_each_panel_draws_neighbours_samples_history_truth_and_coarse_mean():
     import matplotlib.pyplot as plt
-    hist, fut, refined, mean, nbrs, mask = arrays()
+    hist, fut, refined, mean, nbrs, mask = arrays(k=3)
     fig = case_study_figure(hist, fut, refined, mean, "a title", n=2, nbrs=nbrs, nbrs_mask=mask)
     try:
         axes = fig.axes
@@ -38,14 +38,14 @@ def test_each_panel_draws_neighbours_samples_history_truth_and_coarse_mean():
         for i, ax in enumerate(axes):
             cells = np.flatnonzero(mask[i])
             lines = ax.get_lines()
-            assert len(lines) == 2 * len(cells) + 2 + 3  # each neighbour: track + last position
+            assert len(lines) == 2 * len(cells) + 3 + 3  # each neighbour: track + last position
             for j, c in enumerate(cells):
                 assert np.array_equal(xy(lines[2 * j]), nbrs[i, c])
                 assert np.array_equal(xy(lines[2 * j + 1]), nbrs[i, c, -1:])
             rest = lines[2 * len(cells):]
-            assert np.array_equal(xy(rest[0]), refined[i, 0]) and np.array_equal(xy(rest[1]), refined[i, 1])
-            assert np.array_equal(xy(rest[2]), hist[i]) and np.array_equal(xy(rest[3]), fut[i])
-            assert np.array_equal(xy(rest[4]), mean[i])
+            assert all(np.array_equal(xy(rest[k]), refined[i, k]) for k in range(3))
+            assert np.array_equal(xy(rest[3]), hist[i]) and np.array_equal(xy(rest[4]), fut[i])
+            assert np.array_equal(xy(rest[5]), mean[i])
             assert ax.get_xlim() == (-6.0, 6.0) and ax.get_xlabel() == "lateral x (m)"
         assert axes[0].get_ylabel() == "longitudinal y (m)" and axes[1].get_ylabel() == ""
         labels = [t.get_text() for t in axes[0].get_legend().get_texts()]
@@ -82,4 +82,25 @@ def test_pick_cases_takes_n_of_the_10n_most_lateral_in_order():
         idx = pick_cases(fut, n=4, seed=seed)
         assert idx.shape == (4,) and np.all(np.diff(idx) > 0) and set(idx) <= set(lateral)
     assert not np.array_equal(pick_cases(fut, seed=0), pick_cases(fut, seed=1))
+    assert np.array_equal(pick_cases(fut, seed=3), pick_cases(fut, seed=3)) and pick_cases(fut).shape == (4,)
+    assert np.array_equal(pick_cases(fut), pick_cases(fut, seed=0))
     assert pick_cases(fut[:3], n=4).tolist() == [0, 1, 2]  # fewer targets than n: all of them
+
+
+def test_defaults_four_panels_and_case_study_hands_everything_to_the_figure(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    import c2ftp.evaluation.plots as plots
+    hist, fut, refined, mean, nbrs, mask = arrays(n=6)
+    fig = case_study_figure(hist, fut, refined, mean)
+    try:
+        assert len(fig.axes) == 4
+    finally:
+        plt.close(fig)
+    got = []
+    real = plots.case_study_figure
+    monkeypatch.setattr(plots, "case_study_figure", lambda *a: got.append(a) or real(*a))
+    case_study(tmp_path / "c.png", hist, fut, refined, mean, "t", 3, nbrs, mask)
+    case_study(tmp_path / "d.png", hist, fut, refined, mean)
+    assert got[0][4:6] == ("t", 3) and got[0][6] is nbrs and got[0][7] is mask
+    assert got[1][4:] == ("", 4, None, None)
