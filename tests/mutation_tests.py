@@ -67,7 +67,7 @@ TESTS = {
     "c2ftp/config.py": ["tests/test_config.py", "tests/test_training_recipe.py", "tests/test_cli_errors.py"],
     "c2ftp/replay.py": ["tests/test_replay_parts.py", "tests/test_replay.py"],
     "c2ftp/evaluation/plots.py": ["tests/test_plots.py", "tests/test_cli.py", "tests/test_replay.py"],
-    "c2ftp/bench_report.py": ["tests/test_bench_report.py", "tests/test_bench.py"],
+    "c2ftp/bench_report.py": ["tests/test_bench_report.py"],
     # not tests/test_bench.py: 25 s a mutant, every function; its pieces are tests/test_benchmark_parts.py
     "c2ftp/benchmark.py": ["tests/test_benchmark_parts.py", "tests/test_cli_errors.py"],
     "c2ftp/demo.py": ["tests/test_demo.py", "tests/test_cli_errors.py"],
