@@ -30,3 +30,20 @@ def test_demo_writes_its_report_latency_and_plot(tmp_path, capsys):
         assert f"tau = {tau:>2}:" in said
     assert "(paper: 269 ms)" in said and "predict_tracks at t = " in said and "too short" in said
     assert f"wrote {out}/demo.json and {out}/demo_predictions.png" in said
+    # what it evaluated: the embedded sample's test-split vehicles, seed 0, the bundle's tau and K
+    import numpy as np
+
+    from c2ftp import assets
+    from c2ftp.data.samples import build_samples, split_masks
+    from c2ftp.evaluation.cli import predict_bundle
+    from c2ftp.metrics.trajectory import min_ade_fde, rmse_by_horizon
+    tracks = assets.sample_tracks()
+    assert f"bundle: {DEFAULT_BUNDLE}" in said
+    assert (f"sample: {assets.SAMPLE_CSV.name}: {len(tracks)} rows, {np.unique(tracks.vehicle_id).size} vehicles"
+            in said)
+    s = build_samples(tracks)
+    test = s.subset(split_masks(s, "vehicle")["test"])
+    again = predict_bundle(DEFAULT_BUNDLE, test, steps=m.default_steps, k=m.k, seed=0, show=False)
+    ade, fde = min_ade_fde(again["refined"], test.fut)
+    assert rep["models"]["c2ftp"]["minADE"] == ade and rep["models"]["c2ftp"]["minFDE"] == fde
+    assert rep["models"]["c2ftp_coarse"]["rmse"] == rmse_by_horizon(again["means"], test.fut)
