@@ -55,7 +55,7 @@ TESTS = {
     "c2ftp/training/checkpoint.py": ["tests/test_checkpoint.py", "tests/test_stages.py", "tests/test_model.py", "tests/test_wta.py"],
     "c2ftp/training/cli.py": ["tests/test_stage_validation.py", "tests/test_stages.py", "tests/test_cli_errors.py"],
     "c2ftp/evaluation/report.py": ["tests/test_report.py", "tests/test_training_recipe.py", "tests/test_wta.py", "tests/test_cli.py"],
-    "c2ftp/evaluation/cli.py": ["tests/test_evaluation_cli.py", "tests/test_cli.py", "tests/test_cli_errors.py"],
+    "c2ftp/evaluation/cli.py": ["tests/test_evaluate_wiring.py", "tests/test_evaluation_cli.py", "tests/test_cli.py", "tests/test_cli_errors.py"],
     # export
     "export/parity.py": ["tests/test_bites.py", "tests/test_noise.py", "tests/test_runtime.py"],
     "export/bundle.py": ["tests/test_bundle_export.py", "tests/test_noise.py", "tests/test_placement_metrics.py"],

@@ -1,0 +1,72 @@
+"""`c2ftp evaluate` wired end to end on the untrained bundle and a small written split: the
+report is the bundle's own samples scored at the asked tau, K and seed, the grid comes from
+--grid-val, several seeds are aggregated, the plot is drawn once, the JSON is written."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from c2ftp.cli import build_parser, main
+from c2ftp.evaluation import cli as ev
+from c2ftp.metrics.trajectory import min_ade_fde
+
+from .test_stages import split
+
+
+@pytest.fixture(scope="module")
+def npz(tmp_path_factory):
+    d = tmp_path_factory.mktemp("eval")
+    np.savez(d / "test.npz", **split(12, 5))
+    np.savez(d / "val.npz", **split(20, 6))
+    return d
+
+
+def args(*argv):
+    return build_parser().parse_args(["evaluate", *argv])
+
+
+def test_report_is_the_bundles_samples_at_the_asked_tau_k_and_seed(tiny_bundle, npz):
+    _, bundle = tiny_bundle
+    a = args("--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4", "--seed", "2",
+             "--grid-val", str(npz / "val.npz"))
+    rep = ev.evaluate(a, show=False)
+    s = ev.load_eval_samples(a)
+    out = ev.predict_bundle(bundle, s, 3, 4, 2, False)
+    ade, fde = min_ade_fde(out["refined"], s.fut)
+    assert (rep["steps"], rep["k"]) == (3, 4)
+    assert rep["models"]["c2ftp"]["minADE"] == pytest.approx(ade) and rep["models"]["c2ftp"]["minFDE"] == pytest.approx(fde)
+    assert rep["evaluated"]["samples"] == 12 and rep["evaluated"]["split"] == "as given"
+    assert rep["evaluated"]["inputs"] == [str(npz / "test.npz")]
+    m = json.loads((bundle / "manifest.json").read_text())
+    assert rep["evaluated"]["bundle"]["graphs_sha256"] == {r: g["sha256"] for r, g in m["graphs"].items()}
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.metrics.kinematic_grid import choose_grid
+    v = SampleSet.load(npz / "val.npz")
+    best, _ = choose_grid(v.hist, v.fut, 0.2)
+    assert rep["cv_grid"]["spec"] == best.to_dict() and rep["cv_grid"]["chosen_on"] == "validation split"
+
+
+def test_defaults_are_the_bundles_tau_and_k(tiny_bundle, npz):
+    _, bundle = tiny_bundle
+    d = json.loads((bundle / "manifest.json").read_text())["diffusion"]
+    assert ev.resolve_steps_k(args("--bundle", str(bundle), "--data", "x")) == (d["default_steps"], d["k"])
+    assert ev.resolve_steps_k(args("--bundle", str(bundle), "--data", "x", "--steps", "3", "--k", "5")) == (3, 5)
+
+
+def test_several_seeds_are_aggregated_and_the_plot_drawn_once(tiny_bundle, npz, tmp_path, monkeypatch, capsys):
+    _, bundle = tiny_bundle
+    drawn = []
+    monkeypatch.setattr(ev, "case_study", lambda path, *a, **k: drawn.append((path, k["title"])))
+    out = tmp_path / "r.json"
+    assert main(["evaluate", "--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4",
+                 "--seeds", "0,1", "--json", str(out), "--plot", str(tmp_path / "p.png")]) == 0
+    said = capsys.readouterr().out
+    assert "sampling seeds [0, 1]: the table shows their mean" in said
+    assert f"evaluated 12 samples (split: as given) of {npz / 'test.npz'}" in said and f"wrote {out}" in said
+    assert drawn == [(str(tmp_path / "p.png"), "C2F-TP, tau = 3, K = 4")]
+    rep = json.loads(out.read_text())
+    one = [ev.evaluate(args("--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4",
+                            "--seed", str(sd)), show=False)["models"]["c2ftp"]["minFDE"][-1] for sd in (0, 1)]
+    assert rep["models"]["c2ftp"]["minFDE"][-1] == pytest.approx(np.mean(one))
