@@ -12,15 +12,12 @@ from c2ftp.cli import build_parser, main
 from c2ftp.evaluation import cli as ev
 from c2ftp.metrics.trajectory import min_ade_fde
 
-from .test_stages import split
+from .test_stages import write_splits
 
 
 @pytest.fixture(scope="module")
 def npz(tmp_path_factory):
-    d = tmp_path_factory.mktemp("eval")
-    np.savez(d / "test.npz", **split(12, 5))
-    np.savez(d / "val.npz", **split(20, 6))
-    return d
+    return write_splits(tmp_path_factory.mktemp("eval"), test=12, val=20)
 
 
 def args(*argv):

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import csv
 
-import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
@@ -17,15 +16,12 @@ from c2ftp.losses.gaussian import bivariate_nll  # noqa: E402
 from c2ftp.training import checkpoint  # noqa: E402
 from c2ftp.training.objectives import pick_mode, true_mode  # noqa: E402
 
-from .test_stages import split  # noqa: E402
+from .test_stages import write_splits  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def data(tmp_path_factory):
-    d = tmp_path_factory.mktemp("val_metric")
-    np.savez(d / "train.npz", **split(32, 3))
-    np.savez(d / "val.npz", **split(600, 4))  # more than one validation chunk (512)
-    return d
+def data(tmp_path_factory):  # more validation samples than one chunk (512)
+    return write_splits(tmp_path_factory.mktemp("val_metric"), train=32, val=600)
 
 
 def run_stage(data, out, stage, *extra):

@@ -26,12 +26,16 @@ def split(n, seed):
                 recording=np.zeros(n, np.int64), vehicle_id=np.arange(n), t_s=np.zeros(n))
 
 
+def write_splits(d, **sizes):
+    """write_splits(dir, train=48, val=24): each split's .npz of that many synthetic samples."""
+    for i, (name, n) in enumerate(sizes.items()):
+        np.savez(d / f"{name}.npz", **split(n, i + 1))
+    return d
+
+
 @pytest.fixture(scope="module")
 def data(tmp_path_factory):
-    d = tmp_path_factory.mktemp("synthetic")
-    np.savez(d / "train.npz", **split(48, 1))
-    np.savez(d / "val.npz", **split(24, 2))
-    return d
+    return write_splits(tmp_path_factory.mktemp("synthetic"), train=48, val=24)
 
 
 def weights(path):
