@@ -34,6 +34,7 @@ def test_markdown_rows_put_every_figure_in_its_column():
                         "99 GFLOP/s (2 threads). K = 20; inputs: synthetic. Paper: the authors' GPU figures.")
     assert lines[1] == "Baseline (timed in the same run, interleaved): `benchmarks/baselines/x`."
     assert lines[3].endswith("| baseline p50 ms | baseline MFLOP per target | speed-up | paper ms |")
+    assert lines[4] == "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     assert lines[5] == ("| edge | 10 | 4 | 1 | 9.00 / 12.00 / 16.00 | 2.250 | 7.25 | 12.5 | 1.2 % | 25.0 % | "
                         "80.0 | 400 | 9.5x | 31 |")
     assert lines[6] == "| edge* | 3 | 1 | 1 | 2.30 / 3.00 / 4.00 | 2.300 |  | 12.5 | 1.2 % | 25.0 % | | | | 10 |"
@@ -72,3 +73,47 @@ def test_plot_draws_each_tau_at_one_thread_against_the_batch(tmp_path):
         plt.close(fig)
     plot(rep, tmp_path / "b.png")
     assert (tmp_path / "b.png").read_bytes()[:4] == b"\x89PNG" and len(list(tmp_path.iterdir())) == 1
+
+
+def test_markdown_large_figures_other_k_and_a_baseline_without_flops():
+    big = result(10, 1)
+    big.update(flops_per_target=1e12, compute_floor_ratio=0.5)
+    big["baseline"]["flops"] = 4e12
+    nof = result(15, 2)
+    nof["baseline"]["flops"] = None
+    rep = report([big, nof])
+    rep["k"] = 5
+    lines = markdown(rep).splitlines()
+    assert "K = 5;" in lines[0]
+    assert "| 1000000.0 | 50.0 % |" in lines[5] and "| 4000000 | 9.5x |" in lines[5]
+    assert lines[6].endswith("| 40.0 |  | 9.5x | 45 |")  # no baseline FLOPs: an empty cell
+
+
+def test_plot_markers_per_preset_taus_present_and_titles(tmp_path):
+    import matplotlib.pyplot as plt
+    ref = result(15, 1, base=False)
+    ref["preset"] = "reference"
+    rep = report([result(10, 1), result(10, 4), result(15, 1), ref])
+    del rep["k"]
+    fig = plot_figure(rep)
+    try:
+        left, right = fig.axes
+        lines = {ln.get_label(): ln for ln in left.get_lines()}
+        assert lines["edge, tau=10"].get_marker() == "o" and lines["reference, tau=15"].get_marker() == "s"
+        assert "edge, tau=15" in lines and "edge, tau=3" not in lines  # tau 3 has no result: the others still drawn
+        assert "baseline, tau=15" in lines and "baseline, tau=10" in lines
+        right_lines = right.get_lines()
+        assert [list(ln.get_xdata()) for ln in right_lines if ln.get_label() == "edge, tau=10"] == [[1, 4]]
+        assert any(list(ln.get_ydata()) == [20.0, 20.0] and list(ln.get_xdata()) == [1, 4] for ln in right_lines)
+        assert left.get_legend() is not None and right.get_legend() is None
+        assert left.get_title() == "whole scene, K = 20"  # a report without k: the default 20
+        assert list(lines["baseline, tau=10"].get_xdata()) == [1, 4]
+        assert list(lines["baseline, tau=10"].get_ydata()) == [20.0, 80.0]
+    finally:
+        plt.close(fig)
+    rep["k"] = 5
+    fig = plot_figure(rep)
+    try:
+        assert fig.axes[0].get_title() == "whole scene, K = 5"
+    finally:
+        plt.close(fig)
