@@ -65,7 +65,8 @@ TESTS = {
     # the CLI
     "c2ftp/cli.py": ["tests/test_cli_parser.py", "tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_benchmark_parts.py"],
     "c2ftp/config.py": ["tests/test_config.py", "tests/test_training_recipe.py", "tests/test_cli_errors.py"],
-    "c2ftp/replay.py": ["tests/test_replay_parts.py", "tests/test_replay.py"],
+    # not tests/test_replay.py (the embedded recording end to end, with its GIF): its pieces are test_replay_parts.py
+    "c2ftp/replay.py": ["tests/test_replay_parts.py"],
     "c2ftp/evaluation/plots.py": ["tests/test_plots.py", "tests/test_cli.py", "tests/test_replay.py"],
     "c2ftp/bench_report.py": ["tests/test_bench_report.py"],
     # not tests/test_bench.py: 25 s a mutant, every function; its pieces are tests/test_benchmark_parts.py

@@ -114,3 +114,39 @@ def test_no_tick_before_the_first_object_is_seen():
     assert first > 0
     rep = replay(t, None, rate_hz=10, cadence_hz=10, dropout=0.95, seed=4, duration_s=None, show=False)
     assert rep["ticks"] == len(lists) - first
+
+
+def test_video_draws_the_vehicles_and_their_samples_per_frame(tmp_path, monkeypatch):
+    """Two frames on the two-vehicle scene: the GIF is written atomically; each drawn frame
+    puts the objects at their positions and one line per predicted sample, titled with the
+    time and counts; the map's polylines are drawn when given, else the tracks."""
+    import matplotlib.pyplot as plt
+
+    from c2ftp import replay as rp
+    t = tracks()
+    traj = np.zeros((2, 3, 25, 2), np.float32)
+    traj[1, :, :, 0] = 3.5
+    frames = [(1.0, np.array([1, 2]), np.array([0.0, 3.5]), np.array([10.0, 10.0]), np.array([1, 2]), traj),
+              (1.5, np.array([1]), np.array([0.0]), np.array([15.0]), np.array([1]), traj[:1])]
+    drawn = []
+    real_close = plt.close
+
+    def spy(fig):
+        ax = fig.axes[0]
+        drawn.append((ax.get_title(), len(ax.get_lines()), ax.collections[-1].get_offsets().tolist(),
+                      ax.get_xlim(), ax.get_xlabel(), ax.get_aspect()))
+        real_close(fig)
+    monkeypatch.setattr(plt, "close", spy)
+    road = [np.array([[-2.0, 0.0], [-2.0, 40.0]]), np.array([[6.0, 0.0], [6.0, 40.0]])]
+    rp.write_video(tmp_path / "v.gif", t, frames, road=road)
+    title, n_lines, dots, xlim, xlabel, aspect = drawn[0]
+    assert title == "r  t = 1.5 s  (1 objects, 1 predicted)"  # the last frame drawn
+    assert n_lines == 2 + 3 and dots == [[0.0, 15.0]]  # the two bounds + one line per sample
+    assert xlim == (np.min(t.x_m) - 5, np.max(t.x_m) + 5) and xlabel == "x (m)" and aspect == 1.0
+    data = (tmp_path / "v.gif").read_bytes()
+    assert data[:6] in (b"GIF87a", b"GIF89a") and [p.name for p in tmp_path.iterdir()] == ["v.gif"]
+    drawn.clear()
+    f0, f1 = frames
+    rp.write_video(tmp_path / "w.gif", t, [f0, f0, f0, f1, f0, f0], max_frames=2)  # no map: the tracks
+    title, n_lines, *_ = drawn[0]
+    assert n_lines == 3 and title.startswith("r  t = 1.5 s")  # every third frame (0 and 3) of 6
