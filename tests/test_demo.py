@@ -47,3 +47,14 @@ def test_demo_writes_its_report_latency_and_plot(tmp_path, capsys):
     ade, fde = min_ade_fde(again["refined"], test.fut)
     assert rep["models"]["c2ftp"]["minADE"] == ade and rep["models"]["c2ftp"]["minFDE"] == fde
     assert rep["models"]["c2ftp_coarse"]["rmse"] == rmse_by_horizon(again["means"], test.fut)
+    # the integrator's path: the scene at the median time of the sample, its last 3 s of rows
+    from c2ftp_runtime import Predictor
+    t_now = float(np.round(np.median(tracks.t_s), 1))
+    recent = (tracks.t_s <= t_now + 1e-6) & (tracks.t_s > t_now - 3.05)
+    tp = Predictor(DEFAULT_BUNDLE, seed=0).predict_tracks(tracks.vehicle_id[recent], tracks.t_s[recent], tracks.x_m[recent],
+                                                         tracks.y_m[recent], tracks.lane[recent])
+    full = int(np.sum(tp.status == "full"))
+    assert (f"predict_tracks at t = {t_now:.1f} s: {tp.vehicle_ids.size} vehicles predicted ({full} with 3 s of "
+            f"history, {tp.vehicle_ids.size - full} shorter), {tp.too_short_ids.size} too short") in said
+    # one prediction takes more than 50 us and less than 10 s on any CPU: milliseconds, measured
+    assert all(0.05 < v < 10_000 for v in d["latency_ms_p50"].values())
