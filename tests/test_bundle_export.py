@@ -30,14 +30,18 @@ def signature(values) -> list[dict]:
     return out
 
 
-@pytest.fixture(scope="module")
-def manifest(tiny_bundle):
-    run, bundle = tiny_bundle
-    return run, bundle, json.loads((bundle / "manifest.json").read_text())
+def exported(tmp_path):
+    """An untrained edge run exported in the test itself (not by a fixture: mutmut 3 gives a
+    function only the tests whose own calls reach it) -> (run, bundle, manifest JSON)."""
+    from c2ftp.config import EDGE
+    from c2ftp.training.checkpoint import save_untrained_run
+    run = save_untrained_run(tmp_path / "run", EDGE, scale=(1.0, 15.0))
+    export_bundle(run, tmp_path / "bundle")
+    return run, tmp_path / "bundle", json.loads((tmp_path / "bundle" / "manifest.json").read_text())
 
 
-def test_each_graphs_signature_hash_size_and_opset_are_the_files(manifest):
-    run, bundle, m = manifest
+def test_each_graphs_signature_hash_size_and_opset_are_the_files(tmp_path):
+    run, bundle, m = exported(tmp_path)
     assert set(m["graphs"]) == set(GRAPH_FILES) == {"coarse", "context", "estimator"}
     for role, g in m["graphs"].items():
         path = bundle / GRAPH_FILES[role]
@@ -55,9 +59,9 @@ def test_each_graphs_signature_hash_size_and_opset_are_the_files(manifest):
     assert m["graphs"]["coarse"]["inputs"][1]["shape"] == ["B", "S", 16, 2]
 
 
-def test_manifest_diffusion_preset_and_provenance_come_from_the_run(manifest):
+def test_manifest_diffusion_preset_and_provenance_come_from_the_run(tmp_path):
     from c2ftp.training import checkpoint
-    run, bundle, m = manifest
+    run, bundle, m = exported(tmp_path)
     coarse, denoiser, preset = checkpoint.load_run(run)
     d = m["diffusion"]
     assert sorted(int(t) for t in d["schedules"]) == list(TAUS) and d["default_steps"] == 10
@@ -107,13 +111,13 @@ def test_an_unknown_placement_or_noise_is_refused_before_anything_is_written(tin
     assert not (tmp_path / "b").exists() and list(tmp_path.iterdir()) == []
 
 
-def test_manifest_describes_the_models_conventions(manifest):
+def test_manifest_describes_the_models_conventions(tmp_path):
     """The fields an integrator reads to feed and read the graphs: each from the run's preset
     and feature spec, each rule written out."""
     from c2ftp.config import EDGE
     from c2ftp.training import checkpoint
     from c2ftp_runtime.featurize import DEFAULT_SPEC as s
-    run, bundle, m = manifest
+    run, bundle, m = exported(tmp_path)
     mc = EDGE.model
     assert m["estimator_kind"] == mc.eps_kind and m["social_pooling"] == mc.social
     assert m["neighbour_encoding"]["kind"] == "slots" and "ascending cell index" in m["neighbour_encoding"]["rule"]
@@ -135,10 +139,10 @@ def test_manifest_describes_the_models_conventions(manifest):
                                                    "denoiser": len(dck.get("history", []))}
 
 
-def test_the_graphs_have_no_op_whose_output_can_be_empty(manifest):
+def test_the_graphs_have_no_op_whose_output_can_be_empty(tmp_path):
     """Every slot goes through the LSTM (encode_all_slots): no NonZero, whose empty output
     (an LSTM batch of 0) once aborted onnxruntime."""
-    _, bundle, _ = manifest
+    _, bundle, _ = exported(tmp_path)
     for role in GRAPH_FILES:
         ops = {n.op_type for n in onnx.load(str(bundle / GRAPH_FILES[role])).graph.node}
         assert "NonZero" not in ops, role
