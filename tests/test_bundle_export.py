@@ -31,8 +31,8 @@ def signature(values) -> list[dict]:
 
 
 def exported(tmp_path):
-    """An untrained edge run exported in the test itself (not by a fixture: mutmut 3 gives a
-    function only the tests whose own calls reach it) -> (run, bundle, manifest JSON)."""
+    """An untrained edge run exported in the test itself (not by a shared fixture, whose work
+    mutmut 3 credits to the first test that sets it up only) -> (run, bundle, manifest JSON)."""
     from c2ftp.config import EDGE
     from c2ftp.training.checkpoint import save_untrained_run
     run = save_untrained_run(tmp_path / "run", EDGE, scale=(1.0, 15.0))
