@@ -150,3 +150,15 @@ def test_video_draws_the_vehicles_and_their_samples_per_frame(tmp_path, monkeypa
     rp.write_video(tmp_path / "w.gif", t, [f0, f0, f0, f1, f0, f0], max_frames=2)  # no map: the tracks
     title, n_lines, *_ = drawn[0]
     assert n_lines == 3 and title.startswith("r  t = 1.5 s")  # every third frame (0 and 3) of 6
+
+
+def test_resident_memory_is_the_kernels_count_in_megabytes():
+    """/proc/self/statm's resident pages x 4 KiB, against /proc/self/status's VmRSS (kB)."""
+    from pathlib import Path
+
+    from c2ftp.replay import _rss_mb
+    status = Path("/proc/self/status")
+    if not status.exists():
+        pytest.skip("no /proc (not Linux): the resource fallback is used")
+    kb = next(int(line.split()[1]) for line in status.read_text().splitlines() if line.startswith("VmRSS:"))
+    assert _rss_mb() == pytest.approx(kb * 1024 / 1e6, rel=0.05)
