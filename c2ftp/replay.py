@@ -125,7 +125,6 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
                 continue
             out = sp.predict()
             ticks.append({"t_s": ts, "ms": (time.perf_counter() - t_a) * 1e3, "objects": int(out.ids.size),
-                          "predicted": int(0 if out.tracks is None else out.tracks.vehicle_ids.size),
                           "rss_mb": _rss_mb()})
             for s_ in out.status:
                 statuses[str(s_)] += 1

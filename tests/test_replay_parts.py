@@ -162,3 +162,25 @@ def test_resident_memory_is_the_kernels_count_in_megabytes():
         pytest.skip("no /proc (not Linux): the resource fallback is used")
     kb = next(int(line.split()[1]) for line in status.read_text().splitlines() if line.startswith("VmRSS:"))
     assert _rss_mb() == pytest.approx(kb * 1024 / 1e6, rel=0.05)
+
+
+def test_replay_scores_the_predictions_whose_track_reaches_5_s_further(tmp_path):
+    """Two vehicles straight at 15 m/s for 12 s, lists at 10 Hz, predictions at 2 Hz (25 ticks
+    at 0, 0.5 .. 12 s): at 0 s each has one row (too short), before 3 s a short history, from
+    3 s on a full one; a prediction is scored when its track runs 5 s past the tick (ticks up
+    to 7 s: 9 full and 5 short ticks per vehicle). A straight road is easy: well under a metre."""
+    t = np.round(np.arange(0, 12.001, 0.1), 6)
+    n = t.size
+    tt = TrackTable(recording=np.array(["r"] * 2 * n), vehicle_id=np.r_[np.ones(n, int), np.full(n, 2)],
+                    t_s=np.r_[t, t], x_m=np.r_[np.zeros(n), np.full(n, 3.7)], y_m=np.r_[15 * t, 15 * t + 20],
+                    lane=np.r_[np.ones(n, int), np.full(n, 2)])
+    rep = replay(tt, None, rate_hz=10, cadence_hz=2, duration_s=None, show=False, video=tmp_path / "v.gif")
+    assert rep["ticks"] == 25 and rep["objects_per_tick"] == {"mean": 2.0, "max": 2}
+    assert rep["status_counts"] == {"full": 2 * 19, "short": 2 * 5, "too_short": 2}
+    acc = rep["accuracy_5s"]
+    assert acc["full"]["n"] == 2 * 9 and acc["short"]["n"] == 2 * 5
+    for s in ("full", "short"):
+        assert 0 < acc[s]["minADE"] < acc[s]["minFDE"] < 1.0
+    assert rep["video"] == str(tmp_path / "v.gif") and (tmp_path / "v.gif").stat().st_size > 1000
+    assert rep["tick_ms_by_objects"]["<=8"]["ticks"] == 25
+    assert replay(tt, None, rate_hz=10, cadence_hz=2, duration_s=5.0, show=False)["ticks"] == 11  # 0 .. 5 s
