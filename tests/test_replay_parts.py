@@ -184,3 +184,9 @@ def test_replay_scores_the_predictions_whose_track_reaches_5_s_further(tmp_path)
     assert rep["video"] == str(tmp_path / "v.gif") and (tmp_path / "v.gif").stat().st_size > 1000
     assert rep["tick_ms_by_objects"]["<=8"]["ticks"] == 25
     assert replay(tt, None, rate_hz=10, cadence_hz=2, duration_s=5.0, show=False)["ticks"] == 11  # 0 .. 5 s
+
+
+def test_slow_rates_are_accepted():
+    """1 Hz lists, a prediction every other list: 0..3 s gives 4 lists and 2 ticks."""
+    rep = replay(tracks(), None, rate_hz=1.0, cadence_hz=0.5, duration_s=None, show=False)
+    assert rep["ticks"] == 2 and rep["rate_hz"] == 1.0 and rep["cadence_hz"] == 0.5
