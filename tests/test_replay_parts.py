@@ -190,3 +190,22 @@ def test_slow_rates_are_accepted():
     """1 Hz lists, a prediction every other list: 0..3 s gives 4 lists and 2 ticks."""
     rep = replay(tracks(), None, rate_hz=1.0, cadence_hz=0.5, duration_s=None, show=False)
     assert rep["ticks"] == 2 and rep["rate_hz"] == 1.0 and rep["cadence_hz"] == 0.5
+
+
+def test_replay_report_units_threads_map_and_progress(tmp_path, capsys):
+    """Tick times in milliseconds, memory in MB from the first tick to the last, the
+    predictor's threads, the map callable asked for the replayed recording, the progress bar
+    on by default, and at most 10 recording names in a refusal."""
+    from c2ftp_runtime import Predictor, default_bundle
+    p = Predictor(default_bundle(), steps=3, threads=1)
+    asked = []
+    rep = replay(tracks(), p, rate_hz=10, cadence_hz=10, video=tmp_path / "v.gif",
+                 road=lambda rec: asked.append(rec) or [np.array([[0.0, 0.0], [0.0, 30.0]])])
+    assert asked == ["r"] and rep["threads"] == 1
+    assert 0.05 < rep["tick_ms"]["p50"] <= rep["tick_ms"]["p99"] <= rep["tick_ms"]["max"] < 10_000
+    assert 0 < rep["rss_mb"]["start"] and 0 < rep["rss_mb"]["end"] <= rep["rss_mb"]["max"]
+    assert "replay r" in capsys.readouterr().err  # the progress bar, shown by default
+    many = TrackTable.concat([TrackTable(recording=np.array([f"r{i:02d}"]), vehicle_id=np.array([i]), t_s=np.array([0.0]),
+                                         x_m=np.zeros(1), y_m=np.zeros(1), lane=np.ones(1, int)) for i in range(12)])
+    with pytest.raises(DataFormatError, match=r"found \['r00', .*'r09'\]$"):
+        replay(many, p, recording="x", show=False)

@@ -137,6 +137,7 @@ class Predictor:
         self.plausibility = bool(plausibility)
         if threads is not None and (not _is_int(threads) or threads < 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
+        self.threads = threads  # onnxruntime's intra-op threads per session (None: its default)
         self.steps, self.k, self.seed = int(steps), int(k), int(seed)
         self.spec = m.feature_spec
         self.max_gap_s, self.min_history_s = float(max_gap_s), float(min_history_s)
