@@ -70,6 +70,9 @@ def configure(pyproject: Path, path: str) -> None:
              f"also_copy = {json.dumps(also)}\n"
              f"pytest_add_cli_args_test_selection = {json.dumps(TESTS.get(path, DEFAULT))}\n"
              'pytest_add_cli_args = ["-p", "no:cacheprovider"]\n'
+             # a mutant's tests may use 10 x (their clean time + 1 s) of CPU (mutmut's default,
+             # 30 x, let a mutant that trains 12 epochs instead of 1 hold a lane for minutes)
+             "timeout_multiplier = 5.0\n"
              # message texts are checked by the tests' match= patterns, not mutant by mutant
              'disable_mutation_types = ["string.wrap", "string.lower", "string.upper"]\n')
     pyproject.write_text(text[:i] + block + (text[j:] if j > 0 else ""))
