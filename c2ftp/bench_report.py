@@ -1,7 +1,6 @@
 """Markdown table and plot of a ``c2ftp bench`` report (schema c2ftp-bench/2)."""
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 
@@ -42,14 +41,8 @@ def markdown(rep: dict) -> str:
 
 def plot(rep: dict, path: Path) -> None:
     """plot_figure as a PNG at path (written atomically)."""
-    import matplotlib.pyplot as plt
-
-    from c2ftp.io import atomic_write_bytes
-    fig = plot_figure(rep)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
+    from c2ftp.io import write_png
+    write_png(plot_figure(rep), path, dpi=110)
 
 
 def plot_figure(rep: dict):

@@ -1,24 +1,18 @@
 """Case-study figure: history, ground truth, the K refined samples, the coarse mean."""
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 
-from c2ftp.io import atomic_write_bytes
+from c2ftp.io import write_png
 
 
 def case_study(path: Path, hist, fut, refined, coarse_mean, title: str = "", n: int = 4, nbrs=None,
                nbrs_mask=None) -> None:
     """The first n targets side by side (target frame, metres; hist [N, 16, 2], fut and
     coarse_mean [N, 25, 2], refined [N, K, 25, 2], nbrs [N, 39, 16, 2]) -> a PNG at path."""
-    import matplotlib.pyplot as plt
-    fig = case_study_figure(hist, fut, refined, coarse_mean, title, n, nbrs, nbrs_mask)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100)
-    plt.close(fig)
-    atomic_write_bytes(Path(path), buf.getvalue())
+    write_png(case_study_figure(hist, fut, refined, coarse_mean, title, n, nbrs, nbrs_mask), path, dpi=100)
 
 
 def case_study_figure(hist, fut, refined, coarse_mean, title: str = "", n: int = 4, nbrs=None, nbrs_mask=None):

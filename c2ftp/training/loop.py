@@ -16,7 +16,7 @@ from torch import nn
 
 from c2ftp.config import LR_SCHEDULES
 from c2ftp.data.batches import Batch
-from c2ftp.io import atomic_write_bytes
+from c2ftp.io import atomic_write_bytes, write_png
 from c2ftp.progress import progress
 
 from . import checkpoint
@@ -49,10 +49,7 @@ def write_log(run_dir: Path, stage: str, rows: list[dict]):
     ax.plot(ep, [r["val_metric"] for r in rows], "s-", label="validation metric")
     ax.set_xlabel("epoch"); ax.set_title(f"{stage} training"); ax.legend(); ax.grid(alpha=0.3)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    atomic_write_bytes(run_dir / f"{stage}_loss.png", buf.getvalue())
+    write_png(fig, run_dir / f"{stage}_loss.png", dpi=110)
 
 
 COSINE_FLOOR = 0.02  # the cosine schedule ends at this fraction of the initial rate

@@ -239,7 +239,7 @@ class RefineObjective(nn.Module):
     noise) are refined by the unrolled tau-step reverse loop, and the loss is
 
         min_k ADE_k + fde_weight min_k FDE_k + sample_weight mean_k ADE_k + jerk_weight mean_k jerk_k
-            + near_weight min_k ADE_k(first near_steps steps)
+            + near_weight min_k ADE_k(first NEAR_STEPS steps)
 
     on the refined samples (metres). Stage 1 only taught the estimator to remove white
     Gaussian noise from true futures; here it learns to correct the coarse samples it will
