@@ -74,6 +74,10 @@ def configure(pyproject: Path, path: str) -> None:
              # a mutant's tests may use 10 x (their clean time + 1 s) of CPU (mutmut's default,
              # 30 x, let a mutant that trains 12 epochs instead of 1 hold a lane for minutes)
              "timeout_multiplier = 5.0\n"
+             # each mutant forks from a server that never ran a test: forked straight from the
+             # process that ran the suite for its stats, torch's OpenMP pool (libgomp) waits on
+             # its lost threads in the child (a futex, no CPU) until the wall-clock limit
+             'process_isolation = "forkserver"\n'
              # message texts are checked by the tests' match= patterns, not mutant by mutant
              'disable_mutation_types = ["string.wrap", "string.lower", "string.upper"]\n')
     pyproject.write_text(text[:i] + block + (text[j:] if j > 0 else ""))

@@ -209,3 +209,175 @@ def test_replay_report_units_threads_map_and_progress(tmp_path, capsys):
                                          x_m=np.zeros(1), y_m=np.zeros(1), lane=np.ones(1, int)) for i in range(12)])
     with pytest.raises(DataFormatError, match=r"found \['r00', .*'r09'\]$"):
         replay(many, p, recording="x", show=False)
+
+
+class _Spy:
+    """A ScenePredictor that records what replay hands it: every update's arguments and every
+    prediction with the time it was asked at."""
+
+    @staticmethod
+    def install(monkeypatch):
+        import c2ftp_runtime
+        real = c2ftp_runtime.ScenePredictor
+        made = []
+
+        class Spy(real):
+            def __init__(self, *a, **kw):
+                super().__init__(*a, **kw)
+                self.updates, self.outs = [], []
+                made.append(self)
+
+            def update(self, t_s, ids, x_m, y_m, heading_rad=None, lane=None):
+                self.updates.append((t_s, np.array(ids), heading_rad, lane))
+                super().update(t_s, ids, x_m, y_m, heading_rad=heading_rad, lane=lane)
+
+            def predict(self, *a, **kw):
+                out = super().predict(*a, **kw)
+                self.outs.append((self.updates[-1][0], out))
+                return out
+        monkeypatch.setattr(c2ftp_runtime, "ScenePredictor", Spy)
+        return made
+
+
+def test_replay_hands_the_lanes_and_headings_to_the_scene_predictor(monkeypatch):
+    """Headings go to the ScenePredictor when the list has one (NaN: none), lanes when any is
+    a lane id (>= 0; lane 0 is one); the predictor given is the one used."""
+    from c2ftp_runtime import Predictor, default_bundle
+    made = _Spy.install(monkeypatch)
+    p = Predictor(default_bundle(), steps=3, threads=1)
+    replay(tracks(heading=True), p, rate_hz=2, cadence_hz=2, show=False)
+    sp = made[-1]
+    assert sp.predictor is p
+    t, ids, head, lane = sp.updates[3]  # t = 1.5 s: both vehicles
+    assert ids.tolist() == [1, 2] and head.tolist() == [1.5, 1.6] and lane.tolist() == [1, 2]
+    replay(tracks(), p, rate_hz=2, cadence_hz=2, show=False)  # no headings recorded
+    assert all(h is None for _, _, h, _ in made[-1].updates)
+    tt = tracks(heading=True)
+    tt.heading_rad[tt.vehicle_id == 1] = np.nan  # vehicle 1 without, vehicle 2 with a heading
+    tt.lane[:] = 0
+    replay(tt, p, rate_hz=2, cadence_hz=2, show=False)
+    ups = made[-1].updates
+    assert ups[0][2] is None and ups[3][2][1] == 1.6 and np.isnan(ups[3][2][0])  # 0 s: vehicle 1 alone
+    assert all(ln.tolist() == [0] * ids.size for _, ids, _, ln in ups)
+    tt.lane[:] = -1  # no lane known
+    replay(tt, p, rate_hz=2, cadence_hz=2, show=False)
+    assert all(ln is None for *_, ln in made[-1].updates)
+
+
+def test_replay_scores_each_prediction_against_the_recorded_track(monkeypatch):
+    """minADE / minFDE of the K samples against the track interpolated at the 25 future steps,
+    averaged by status over the predictions whose track lasts 5 s past the tick: vehicle 1
+    ends at 9.3 s (ticks 0.5 .. 4 s scored), vehicle 2 at 12.3 s (0.5 .. 7 s); the truth here is
+    known in closed form (straight at 15 m/s)."""
+    made = _Spy.install(monkeypatch)
+    t1, t2 = np.round(np.arange(0, 9.301, 0.1), 6), np.round(np.arange(0, 12.301, 0.1), 6)
+    tt = TrackTable(recording=np.array(["r"] * (t1.size + t2.size)), vehicle_id=np.r_[np.ones(t1.size, int), np.full(t2.size, 2)],
+                    t_s=np.r_[t1, t2], x_m=np.r_[np.zeros(t1.size), np.full(t2.size, 3.7)], y_m=np.r_[15 * t1, 15 * t2 + 20],
+                    lane=np.r_[np.ones(t1.size, int), np.full(t2.size, 2)])
+    rep = replay(tt, None, rate_hz=10, cadence_hz=2, duration_s=None, show=False)
+    want = {"full": [], "short": []}
+    for ts, out in made[-1].outs:
+        if out.tracks is None:
+            continue
+        for i, v in enumerate(out.tracks.vehicle_ids):
+            end, x0, y0 = (9.3, 0.0, 0.0) if v == 1 else (12.3, 3.7, 20.0)
+            if ts + 5.0 > end + 1e-9:
+                continue
+            fut = ts + 0.2 * np.arange(1, 26)
+            err = np.hypot(out.tracks.trajectories_xy[i, ..., 0] - x0, out.tracks.trajectories_xy[i, ..., 1] - (15 * fut + y0))
+            want[str(out.tracks.status[i])].append((err.mean(1).min(), err[:, -1].min()))
+    assert len(want["full"]) + len(want["short"]) == 8 + 14  # from 0.5 s (at 0 s a single row: too short)
+    for s, e in want.items():
+        got = rep["accuracy_5s"][s]
+        assert got["n"] == len(e)
+        assert got["minADE"] == pytest.approx(np.mean([a for a, _ in e]), rel=1e-6)
+        assert got["minFDE"] == pytest.approx(np.mean([b for _, b in e]), rel=1e-6)
+
+
+def test_replay_times_and_memory_per_tick(monkeypatch):
+    """A clock whose k-th tick takes k + 1 ms and a memory reading that changes per tick: the
+    report's percentiles, maximum, first / last / largest memory are those of the ticks."""
+    from types import SimpleNamespace
+
+    from c2ftp import replay as rp
+    calls = []
+
+    def clock():  # called at a list's start and, on a tick, at its end
+        calls.append(None)
+        n = len(calls)
+        return n * 10.0 if n % 2 else (n - 1) * 10.0 + (n // 2) * 1e-3
+    monkeypatch.setattr(rp, "time", SimpleNamespace(perf_counter=clock))
+    mem = iter([100.0] + [200.0 + (7 * k) % 11 for k in range(31)])
+    monkeypatch.setattr(rp, "_rss_mb", lambda: next(mem))
+    rep = replay(tracks(), None, rate_hz=10, cadence_hz=10, show=False)
+    assert rep["ticks"] == 31
+    assert rep["tick_ms"] == pytest.approx({"p50": 16.0, "p99": 30.7, "max": 31.0})
+    tick_mem = [200.0 + (7 * k) % 11 for k in range(31)]
+    assert rep["rss_mb"]["start"] == 100.0 and rep["rss_mb"]["end"] == tick_mem[-1] == 207.0
+    assert rep["rss_mb"]["max"] == 210.0
+
+
+def test_replay_at_a_later_clock_time_the_progress_bar_and_the_list_times(monkeypatch, capsys):
+    """A recording that starts at 25 s: the lists are the same, 25 s later; the progress bar
+    counts the lists (31 of 31, none shown when show=False); the list times replay hands on
+    are _lists' with the jitter in seconds and the seed's draws."""
+    t = tracks()
+    late = TrackTable(**{**t.__dict__, "t_s": t.t_s + 25.0})
+    a = list(_lists(t, 2.0, 0.0, 0.0, None, np.random.default_rng(0)))
+    b = list(_lists(late, 2.0, 0.0, 0.0, None, np.random.default_rng(0)))
+    assert [x[0] + 25.0 for x in a] == pytest.approx([x[0] for x in b]) and len(a) == len(b) == 7
+    assert [x[1].tolist() for x in a] == [x[1].tolist() for x in b]
+    made = _Spy.install(monkeypatch)
+    replay(late, None, rate_hz=10, cadence_hz=10, show=True)
+    assert "31/31" in capsys.readouterr().err
+    replay(late, None, rate_hz=10, cadence_hz=10, show=False)
+    assert capsys.readouterr().err == ""
+    replay(late, None, rate_hz=10, cadence_hz=10, jitter_ms=40.0, seed=3, show=False)
+    want = [x[0] for x in _lists(late, 10.0, 0.04, 0.0, 60.0, np.random.default_rng(3))]
+    assert [u[0] for u in made[-1].updates] == pytest.approx(want, rel=1e-12, abs=0)
+
+
+def test_jitter_and_dropout_draws():
+    """Jitter: list k at t0 + k / rate + the k-th uniform draw in [-jitter, jitter] (kept
+    increasing and within the recording); dropout: one uniform draw per object present, and
+    none drawn without jitter or dropout."""
+    t = tracks()
+    lists = list(_lists(t, 2.0, 0.1, 0.0, None, np.random.default_rng(5)))
+    u = np.random.default_rng(5).uniform(-0.1, 0.1, 7)
+    want = np.clip(np.arange(7) / 2.0 + u, 0.0, 3.0)
+    assert [x[0] for x in lists] == pytest.approx(np.maximum.accumulate(want), abs=1e-6)
+    rng = np.random.default_rng(6)
+    kept = [x[1].tolist() for x in _lists(t, 2.0, 0.0, 0.5, None, rng)]
+    ref = np.random.default_rng(6)
+    present = [[1], [1], [1, 2], [1, 2], [1, 2], [2], [2]]
+    assert kept == [[v for v in ids if not ref.random() < 0.5] for ids in present]
+
+
+def test_lists_edge_cases():
+    """An empty list keeps integer ids and lanes; a vehicle's last row gives its lane."""
+    lists = list(_lists(tracks(), 10.0, 0.0, 0.95, None, np.random.default_rng(4)))
+    empty = next(x for x in lists if x[1].size == 0)
+    assert empty[1].dtype == np.int64 and empty[4].dtype == np.int64
+    one = TrackTable(recording=np.array(["r"] * 3), vehicle_id=np.ones(3, int), t_s=np.array([0.0, 0.5, 1.0]),
+                     x_m=np.zeros(3), y_m=np.array([0.0, 5.0, 10.0]), lane=np.array([1, 1, 2]))
+    assert [x[4].tolist() for x in _lists(one, 2.0, 0.0, 0.0, None, np.random.default_rng(0))] == [[1], [1], [2]]
+    assert _per_minute([{"t_s": t, "rss_mb": r} for t, r in ((10.0, 1.0), (65.0, 2.0), (71.0, 3.0))]) == [1.5, 3.0]
+
+
+def test_replay_defaults_and_what_is_not_written(tmp_path):
+    """60 s of recording by default; seed 0 by default; no prediction tick is an error naming
+    the recording; a video with no predicted frame is not written."""
+    t = np.arange(0, 70.01, 1.0)
+    tt = TrackTable(recording=np.array(["r"] * t.size), vehicle_id=np.ones(t.size, int), t_s=t,
+                    x_m=np.zeros(t.size), y_m=15 * t, lane=np.ones(t.size, int))
+    assert replay(tt, None, rate_hz=1, cadence_hz=1, show=False)["ticks"] == 61
+    two = tracks()
+    a = replay(two, None, dropout=0.5, show=False)
+    assert a["status_counts"] == replay(two, None, dropout=0.5, seed=0, show=False)["status_counts"]
+    assert a["status_counts"] != replay(two, None, dropout=0.5, seed=1, show=False)["status_counts"]
+    with pytest.raises(DataFormatError, match=r"recording 'r': no prediction tick"):
+        replay(two, None, dropout=0.9999, show=False)
+    single = TrackTable(recording=np.array(["r"]), vehicle_id=np.array([1]), t_s=np.array([0.0]),
+                        x_m=np.zeros(1), y_m=np.zeros(1), lane=np.ones(1, int))
+    rep = replay(single, None, video=tmp_path / "v.gif", show=False)
+    assert rep["ticks"] == 1 and "video" not in rep and not (tmp_path / "v.gif").exists()
