@@ -86,11 +86,11 @@ def test_replay_refuses_bad_settings_naming_them(kw, match):
 
 
 def test_replay_report_counts_ticks_objects_and_statuses():
-    """The default bundle on the two vehicles (and a second, smaller recording the default
-    choice passes over): one tick per list at cadence = rate, every second list at half;
+    """The default bundle on the two vehicles (and a second, smaller recording at the same
+    time, first by name, that the default choice passes over): one tick per list at cadence = rate, every second list at half;
     a status per object per tick; nothing scored, for no track reaches 5 s further."""
     t = tracks()
-    other = TrackTable(recording=np.array(["s"] * 3), vehicle_id=np.array([9, 9, 9]), t_s=np.array([0.0, 0.1, 0.2]),
+    other = TrackTable(recording=np.array(["a"] * 3), vehicle_id=np.array([9, 9, 9]), t_s=np.array([1.0, 1.1, 1.2]),
                        x_m=np.zeros(3), y_m=np.array([0.0, 1.0, 2.0]), lane=np.ones(3, int))
     both = TrackTable.concat([t, other])
     rep = replay(both, None, rate_hz=10, cadence_hz=10, dropout=0.0, jitter_ms=0.0, show=False)
@@ -134,17 +134,21 @@ def test_video_draws_the_vehicles_and_their_samples_per_frame(tmp_path, monkeypa
     def spy(fig):
         ax = fig.axes[0]
         drawn.append((ax.get_title(), len(ax.get_lines()), ax.collections[-1].get_offsets().tolist(),
-                      ax.get_xlim(), ax.get_xlabel(), ax.get_aspect()))
+                      ax.get_xlim(), ax.get_xlabel(), ax.get_aspect(), ax.get_ylim(), ax.get_ylabel()))
         real_close(fig)
     monkeypatch.setattr(plt, "close", spy)
     road = [np.array([[-2.0, 0.0], [-2.0, 40.0]]), np.array([[6.0, 0.0], [6.0, 40.0]])]
     rp.write_video(tmp_path / "v.gif", t, frames, road=road)
-    title, n_lines, dots, xlim, xlabel, aspect = drawn[0]
+    title, n_lines, dots, xlim, xlabel, aspect, ylim, ylabel = drawn[0]
+    assert ylim == (np.min(t.y_m) - 5, np.max(t.y_m) + 5) and ylabel == "y (m)"
     assert title == "r  t = 1.5 s  (1 objects, 1 predicted)"  # the last frame drawn
     assert n_lines == 2 + 3 and dots == [[0.0, 15.0]]  # the two bounds + one line per sample
     assert xlim == (np.min(t.x_m) - 5, np.max(t.x_m) + 5) and xlabel == "x (m)" and aspect == 1.0
     data = (tmp_path / "v.gif").read_bytes()
     assert data[:6] in (b"GIF87a", b"GIF89a") and [p.name for p in tmp_path.iterdir()] == ["v.gif"]
+    from PIL import Image
+    with Image.open(tmp_path / "v.gif") as gif:
+        assert gif.n_frames == 2 and gif.info["duration"] == 100  # 10 frames per second
     drawn.clear()
     f0, f1 = frames
     rp.write_video(tmp_path / "w.gif", t, [f0, f0, f0, f1, f0, f0], max_frames=2)  # no map: the tracks
@@ -313,7 +317,7 @@ def test_replay_times_and_memory_per_tick(monkeypatch):
     assert rep["ticks"] == 31
     assert rep["tick_ms"] == pytest.approx({"p50": 16.0, "p99": 30.7, "max": 31.0})
     tick_mem = [200.0 + (7 * k) % 11 for k in range(31)]
-    assert rep["rss_mb"]["start"] == 100.0 and rep["rss_mb"]["end"] == tick_mem[-1] == 207.0
+    assert rep["rss_mb"]["start"] == 100.0 and rep["rss_mb"]["end"] == tick_mem[-1] == 201.0
     assert rep["rss_mb"]["max"] == 210.0
 
 
@@ -381,3 +385,23 @@ def test_replay_defaults_and_what_is_not_written(tmp_path):
                         x_m=np.zeros(1), y_m=np.zeros(1), lane=np.ones(1, int))
     rep = replay(single, None, video=tmp_path / "v.gif", show=False)
     assert rep["ticks"] == 1 and "video" not in rep and not (tmp_path / "v.gif").exists()
+
+
+def test_video_keeps_at_most_150_frames_by_default(tmp_path, monkeypatch):
+    """300 frames: every second one is animated (the animation is stopped before drawing)."""
+    import matplotlib.animation
+
+    from c2ftp import replay as rp
+
+    class Stop(Exception):
+        pass
+
+    def stub(fig, draw, frames, **kw):
+        got.append(frames)
+        raise Stop
+    got = []
+    monkeypatch.setattr(matplotlib.animation, "FuncAnimation", stub)
+    f = (0.0, np.array([1]), np.zeros(1), np.zeros(1), np.array([1]), np.zeros((1, 1, 25, 2), np.float32))
+    with pytest.raises(Stop):
+        rp.write_video(tmp_path / "v.gif", tracks(), [f] * 300)
+    assert got == [150] and not (tmp_path / "v.gif").exists()
