@@ -44,6 +44,10 @@ class ModelConfig:
     # history step (not in the paper: with our small data the LSTM otherwise spends its
     # capacity re-learning kinematics and loses to constant velocity at every horizon)
     cv_residual: bool = True
+    # the residual at future step t (1 .. T_f) multiplied by t / T_f, so that the first steps'
+    # residuals are small numbers by construction (as the WTA peer's integrated steps are)
+    # instead of a fraction of pos_scale_m the decoder has to hit (issue 22: the near horizon)
+    residual_ramp: bool = False
     # refinement stage: context encoder
     ctx_dim: int = 256
     ctx_heads: int = 2

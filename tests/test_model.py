@@ -40,6 +40,23 @@ def test_shapes():
     assert eps.shape == (3, 5, 25, 2)
 
 
+@pytest.mark.parametrize("ramp", [False, True])
+def test_decoder_means_are_residuals_on_constant_velocity(ramp):
+    """A decoder whose output is the constant (1, 1): each mode's mean is constant velocity +
+    pos_scale_m, or with residual_ramp + pos_scale_m x t / 25 at future step t."""
+    from dataclasses import replace
+    c = CoarseModule(replace(EDGE.model, residual_ramp=ramp)).eval()
+    with torch.no_grad():
+        c.dec_out.weight.zero_()
+        c.dec_out.bias.copy_(torch.tensor([1.0, 1.0, 0.0, 0.0, 0.0]))
+        h, nb, m = tensors(2)
+        gauss, _, _ = c(h, nb, m)
+        cv = c.constant_velocity(h)
+    t = torch.arange(1, 26, dtype=torch.float32)[:, None] / 25 if ramp else torch.ones(25, 1)
+    want = cv[:, None] + torch.tensor(EDGE.model.pos_scale_m) * t
+    assert torch.allclose(gauss[..., :2], want.expand(-1, 6, -1, -1), atol=1e-5)
+
+
 @pytest.mark.parametrize("all_slots", [False, True])
 def test_absent_neighbour_changes_nothing(all_slots):
     torch.manual_seed(0)

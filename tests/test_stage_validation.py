@@ -72,3 +72,28 @@ def test_wta_validation_is_min_ade_plus_min_fde(data, tmp_path):
         d = (m(v.hist, v.nbrs, v.nbrs_mask)[0] - v.fut[:, None]).norm(dim=-1)
     want = float(d.mean(-1).min(-1).values.mean() + d[..., -1].min(-1).values.mean())
     assert got == pytest.approx(want, rel=1e-4)
+
+
+def test_refine_validation_is_its_objective_on_the_first_targets_averaged_over_taus(data, tmp_path, monkeypatch):
+    """Stage 3's score: the objective's own total (every weight as configured) of the refined
+    samples of the first REFINE_VAL validation targets (fixed draws, seed 4321), the mean over
+    its taus; the denoiser keeps its stage-1 position scale."""
+    from c2ftp.config import get_preset
+    from c2ftp.training import cli as tcli
+    from c2ftp.training.objectives import RefineObjective
+    monkeypatch.setattr(tcli, "REFINE_VAL", 20)
+    run = checkpoint.save_untrained_run(tmp_path / "r", get_preset("edge"), scale=(1.5, 20.0))
+    weights = {"refine_fde_weight": 0.7, "refine_sample_weight": 0.3, "refine_jerk_weight": 5.0, "refine_near_weight": 0.2}
+    extra = ["--train-set", "joint_k=4", "--train-set", "refine_taus=2,3"]
+    for k, w in weights.items():
+        extra += ["--train-set", f"{k}={w}"]
+    got, den = run_stage(data, run, "refine", *extra)
+    coarse, _ = checkpoint.build_model(checkpoint.load(run / "coarse.pt"))
+    assert den.scale.tolist() == [1.5, 20.0]
+    obj = RefineObjective(coarse, den, 4, (2, 3), "by_probability", "latin_hypercube", 0.7, 0.3, 5.0, near_weight=0.2)
+    v = val(data).index(slice(0, 20))
+    with torch.no_grad():
+        s = obj.coarse_samples(v.hist, v.nbrs, v.nbrs_mask, seed=4321)
+        chi = den.context(v.hist, v.nbrs, v.nbrs_mask)
+        want = sum(float(obj.total(obj.losses(den.refine(s, chi, tau), v.fut))) for tau in (2, 3)) / 2
+    assert got == pytest.approx(want, rel=1e-4)

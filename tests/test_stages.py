@@ -120,6 +120,24 @@ def test_refine_without_a_joint_stage_starts_from_coarse(data, tmp_path):
     assert checkpoint.load(run / "refine.pt")["coarse_file"] == str(run / "coarse.pt")
 
 
+def test_refine_from_another_runs_init_and_its_samples_per_epoch(data, tmp_path, monkeypatch):
+    """--init: the coarse module and stage-1 denoiser come from that run; the epoch's sample
+    count is --max-train-samples, else refine_samples_per_epoch."""
+    from c2ftp.training import cli as tcli
+    init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
+    out = tmp_path / "out"
+    train(data, out, "refine", "--init", str(init), "--train-set", "joint_k=4", "--train-set", "refine_taus=1",
+          "--max-train-samples", "16")
+    ck = checkpoint.load(out / "refine.pt")
+    assert ck["init"] == str(init) and ck["coarse_file"] == str(init / "coarse.pt")
+    seen = []
+    monkeypatch.setattr(tcli, "fit", lambda **kw: seen.append(kw["samples_per_epoch"]))
+    for extra in (["--max-train-samples", "16"], ["--train-set", "refine_samples_per_epoch=12"]):
+        assert main(["train", "refine", "--data", str(data), "--out", str(init), "--quiet",
+                     "--train-set", "joint_k=4", *extra]) == 0
+    assert seen == [16, 12]
+
+
 def test_joint_from_another_runs_init(data, tmp_path):
     init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
     out = tmp_path / "out"

@@ -62,6 +62,8 @@ class CoarseModule(nn.Module):
         self.register_buffer("mode_onehots", onehots, persistent=False)  # [M, 5]
         self.register_buffer("pos_scale", torch.tensor(cfg.pos_scale_m, dtype=torch.float32),
                              persistent=False)
+        tf = spec.num_fut_steps
+        self.register_buffer("ramp", torch.arange(1, tf + 1, dtype=torch.float32) / tf, persistent=False)
 
     def encode_slots(self, slot_nbrs, slot_mask):
         """[B, S, T_h, 2] -> [B, S, T_h, enc], zero at unused slots whatever their input."""
@@ -115,6 +117,8 @@ class CoarseModule(nn.Module):
         out = self.dec_out(self.dec(x)[0]).view(b, m, tf, 5)
         sc = self.pos_scale
         mu = out[..., :2] * sc
+        if self.cfg.residual_ramp:
+            mu = mu * self.ramp[:, None]
         if self.cfg.cv_residual:
             mu = mu + self.constant_velocity(hist)[:, None]
         gauss = torch.cat([mu, torch.exp(out[..., 2:4]) * sc, torch.tanh(out[..., 4:5])], dim=-1)
