@@ -138,6 +138,17 @@ def test_refine_from_another_runs_init_and_its_samples_per_epoch(data, tmp_path,
     assert seen == [16, 12]
 
 
+def test_refine_keeps_the_stage_1_denoisers_architecture(data, tmp_path):
+    """A stage-1 denoiser narrower than the command's preset: refine.pt records the denoiser's
+    own architecture, so it builds and loads."""
+    from dataclasses import replace
+    p = get_preset("edge")
+    run = checkpoint.save_untrained_run(tmp_path / "run", replace(p, model=replace(p.model, ctx_dim=64, ctx_ff_dim=64)))
+    train(data, run, "refine", "--train-set", "joint_k=4", "--train-set", "refine_taus=1", "--max-train-samples", "16")
+    den, _ = checkpoint.build_model(checkpoint.load(run / "refine.pt"))
+    assert den.cfg.ctx_dim == 64 and den.cfg.ctx_ff_dim == 64
+
+
 def test_joint_from_another_runs_init(data, tmp_path):
     init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
     out = tmp_path / "out"
