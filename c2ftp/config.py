@@ -109,6 +109,9 @@ class TrainConfig:
     # weight of the coarse samples' mean |third difference| (m per step^3) beside min-of-K in
     # the joint stage; 0: none
     joint_jerk_weight: float = 0.0
+    # weight of the coarse samples' min-of-K ADE over the first second beside min-of-K in the
+    # joint stage (the stage otherwise trades the first second for the endpoint); 0: none
+    joint_near_weight: float = 0.0
     # the joint stage's sample noise: "independent" draws or "latin_hypercube" (stratified,
     # c2ftp_runtime.sampling.latin_hypercube); train with the noise the bundle samples with
     joint_noise: str = "independent"
@@ -229,7 +232,7 @@ def check_train_config(tc: TrainConfig) -> None:
     if min(tc.wta_k, tc.wta_hidden, tc.wta_layers) < 1:
         raise ConfigError(f"wta_k={tc.wta_k}, wta_hidden={tc.wta_hidden}, wta_layers={tc.wta_layers}; expected >= 1")
     for name in ("joint_coarse_weight", "coarse_mse_weight", "joint_mse_weight", "refine_fde_weight",
-                 "refine_sample_weight", "refine_jerk_weight", "refine_near_weight", "joint_jerk_weight", "wta_ce_weight", "lat_focal_gamma", "lat_balance"):
+                 "refine_sample_weight", "refine_jerk_weight", "refine_near_weight", "joint_jerk_weight", "joint_near_weight", "wta_ce_weight", "lat_focal_gamma", "lat_balance"):
         if getattr(tc, name) < 0:
             raise ConfigError(f"{name}={getattr(tc, name)}; expected >= 0")
 

@@ -149,6 +149,16 @@ def test_refine_keeps_the_stage_1_denoisers_architecture(data, tmp_path):
     assert den.cfg.ctx_dim == 64 and den.cfg.ctx_ff_dim == 64
 
 
+def test_joint_weights_reach_the_objective(data, tmp_path, monkeypatch):
+    from c2ftp.training import cli as tcli
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    seen = []
+    monkeypatch.setattr(tcli, "fit", lambda **kw: seen.append(kw["objective"]))
+    assert main(["train", "joint", "--data", str(data), "--out", str(run), "--quiet", "--train-set", "joint_near_weight=0.4",
+                 "--train-set", "joint_jerk_weight=0.7"]) == 0
+    assert seen[0].near_weight == 0.4 and seen[0].jerk_weight == 0.7
+
+
 def test_joint_from_another_runs_init(data, tmp_path):
     init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
     out = tmp_path / "out"

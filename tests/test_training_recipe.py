@@ -142,6 +142,7 @@ def test_early_stopping_stops_after_patience_epochs_without_improvement(tmp_path
                                                ("joint_mse_weight", -0.1, ">= 0"),
                                                ("joint_coarse_weight", -1.0, ">= 0"),
                                                ("joint_jerk_weight", -1.0, ">= 0"),
+                                               ("joint_near_weight", -1.0, ">= 0"),
                                                ("joint_placement", "top_mode", "expected one of"),
                                                ("aug_mirror_p", 1.5, "probability"),
                                                ("aug_truncate_p", -0.1, "probability"),
@@ -242,6 +243,36 @@ def test_joint_by_probability_samples_the_runtimes_modes_and_trains_them():
     assert gauss.grad[np.arange(b), want[:, 0], :, 0].abs().min() > 0  # sample 0's own mode
     with pytest.raises(ValueError, match="placement"):
         JointObjective(coarse, den, 20, 2, placement="top_mode")
+
+
+@pytest.mark.parametrize("placement", ["true_mode", "by_probability"])
+def test_joint_near_term_is_the_coarse_samples_first_second_min_of_k(placement):
+    """joint_near_weight w adds w x the min-of-K ADE of the coarse samples over the first
+    second: every mode's mean 0.3 m beside the truth over the first 5 steps and 5 m after,
+    sigmas of 1 um, so the term is 0.3 w (the later steps do not enter it)."""
+    from c2ftp.config import EDGE
+    from c2ftp.modules.coarse import CoarseModule
+    from c2ftp.modules.denoiser import Denoiser
+    from c2ftp.training.objectives import JointObjective
+    torch.manual_seed(0)
+    coarse, den = CoarseModule(EDGE.model), Denoiser(EDGE.model)
+    b, t = 4, 25
+    gauss = torch.zeros(b, 6, t, 5)
+    gauss[..., :5, 0] = 0.3
+    gauss[..., 5:, 0] = 5.0
+    gauss[..., 2:4] = 1e-6
+    p_lat = torch.tensor([[0.6, 0.3, 0.1]]).repeat(b, 1)
+    p_lon = torch.tensor([[0.8, 0.2]]).repeat(b, 1)
+    coarse.forward = lambda hist, nbrs, mask: (gauss, p_lat, p_lon)
+    hist, fut = torch.zeros(b, 16, 2), torch.zeros(b, t, 2)
+    nbrs, mask = torch.zeros(b, 39, 16, 2), torch.zeros(b, 39, dtype=torch.bool)
+    lat, lon = torch.zeros(b, dtype=torch.long), torch.zeros(b, dtype=torch.long)
+    losses = {}
+    for w in (0.0, 2.0):
+        torch.manual_seed(1)
+        obj = JointObjective(coarse, den, k=5, steps=2, placement=placement, near_weight=w)
+        losses[w] = obj(hist, fut, nbrs, mask, lat, lon)
+    assert float((losses[2.0] - losses[0.0]).detach()) == pytest.approx(2 * 0.3, rel=1e-3)
 
 
 @pytest.mark.parametrize("placement", ["true_mode", "by_probability"])

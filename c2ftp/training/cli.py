@@ -120,7 +120,7 @@ def run_train(a) -> None:
         denoiser.to(device).eval()
         obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps, tc.joint_coarse_weight,
                              tc.joint_mse_weight, tc.joint_noise, tc.joint_placement, lat_w,
-                             jerk_weight=tc.joint_jerk_weight)
+                             jerk_weight=tc.joint_jerk_weight, near_weight=tc.joint_near_weight)
         gen = torch.Generator().manual_seed(4321)
         vsub = val.index(slice(0, 1000))
         z_val = torch.randn(len(vsub), tc.joint_k, 1, 2, generator=gen)

@@ -114,6 +114,9 @@ class DenoiserObjective(nn.Module):
         return self.denoiser.noise_loss(fut, chi, self.draws)
 
 
+NEAR_STEPS = STEPS_PER_S  # the near terms (joint and refine stages): the first second (minADE@1s of the reports)
+
+
 class JointObjective(nn.Module):
     """Coarse trained through the frozen denoiser: min-of-K ADE of the refined samples of the
     true mode's Gaussian + maneuver cross-entropy (docs/DESIGN.md §3, stage 2), plus
@@ -125,12 +128,15 @@ class JointObjective(nn.Module):
     ``jerk_weight`` x the mean |third difference| of the K coarse samples the denoiser starts
     from (m per step^3, ``jerk``): min-of-K leaves the shape of a mode's mean and sigma over
     time free, and the samples grow rougher than real motion the longer this stage runs
-    (docs/RESULTS.md, "Shipped edge model (bundle 1.5)")."""
+    (docs/RESULTS.md, "Shipped edge model (bundle 1.5)"). ``near_weight`` x the min-of-K ADE
+    of those coarse samples over the first NEAR_STEPS steps: the whole-trajectory term lets
+    this stage trade the first second for the endpoint (docs/RESULTS.md, "Where the peer
+    still wins")."""
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, steps: int,
                  coarse_weight: float = 0.0, mse_weight: float = 0.0, noise: str = "independent",
                  placement: str = "true_mode", lat_weighting: LateralWeighting = PLAIN,
-                 jerk_weight: float = 0.0):
+                 jerk_weight: float = 0.0, near_weight: float = 0.0):
         super().__init__()
         if noise not in NOISES:
             raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
@@ -141,6 +147,7 @@ class JointObjective(nn.Module):
         self.coarse_weight = float(coarse_weight)
         self.mse_weight = float(mse_weight)
         self.jerk_weight = float(jerk_weight)
+        self.near_weight = float(near_weight)
         self.noise = noise  # train with the noise the bundle will sample with
         # the steps of the reported horizons (1-5 s): the first steps' constant-velocity error
         # is a few cm, and their ratio would swamp the loss
@@ -211,6 +218,8 @@ class JointObjective(nn.Module):
                 gauss[0], probs, fut, self.coarse.constant_velocity(hist), steps=self.horizon_steps)
         if self.jerk_weight:
             loss = loss + self.jerk_weight * jerk(samples[0]).mean()
+        if self.near_weight:
+            loss = loss + self.near_weight * min_of_k_ade(samples[0][:, :, :NEAR_STEPS], fut[:, :NEAR_STEPS])
         return loss
 
 
@@ -221,9 +230,6 @@ class VlstmObjective(nn.Module):
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         return ((self.model(hist) - fut) ** 2).sum(-1).mean()
-
-
-NEAR_STEPS = STEPS_PER_S  # the refine stage's near term: the first second (minADE@1s of the reports)
 
 
 def jerk(traj):
