@@ -245,34 +245,40 @@ def test_joint_by_probability_samples_the_runtimes_modes_and_trains_them():
         JointObjective(coarse, den, 20, 2, placement="top_mode")
 
 
-@pytest.mark.parametrize("placement", ["true_mode", "by_probability"])
-def test_joint_near_term_is_the_coarse_samples_first_second_min_of_k(placement):
-    """joint_near_weight w adds w x the min-of-K ADE of the coarse samples over the first
-    second: every mode's mean 0.3 m beside the truth over the first 5 steps and 5 m after,
-    sigmas of 1 um, so the term is 0.3 w (the later steps do not enter it)."""
+def joint_term(gauss, placement, **weight):
+    """The JointObjective's loss with ``weight`` (one of its term weights) minus without it, on
+    4 targets whose coarse module returns ``gauss`` [4, 6, 25, 5] (the same draws for both)."""
     from c2ftp.config import EDGE
     from c2ftp.modules.coarse import CoarseModule
     from c2ftp.modules.denoiser import Denoiser
     from c2ftp.training.objectives import JointObjective
     torch.manual_seed(0)
     coarse, den = CoarseModule(EDGE.model), Denoiser(EDGE.model)
-    b, t = 4, 25
-    gauss = torch.zeros(b, 6, t, 5)
-    gauss[..., :5, 0] = 0.3
-    gauss[..., 5:, 0] = 5.0
-    gauss[..., 2:4] = 1e-6
+    b, t = gauss.shape[0], gauss.shape[2]
     p_lat = torch.tensor([[0.6, 0.3, 0.1]]).repeat(b, 1)
     p_lon = torch.tensor([[0.8, 0.2]]).repeat(b, 1)
     coarse.forward = lambda hist, nbrs, mask: (gauss, p_lat, p_lon)
     hist, fut = torch.zeros(b, 16, 2), torch.zeros(b, t, 2)
     nbrs, mask = torch.zeros(b, 39, 16, 2), torch.zeros(b, 39, dtype=torch.bool)
     lat, lon = torch.zeros(b, dtype=torch.long), torch.zeros(b, dtype=torch.long)
-    losses = {}
-    for w in (0.0, 2.0):
-        torch.manual_seed(1)
-        obj = JointObjective(coarse, den, k=5, steps=2, placement=placement, near_weight=w)
-        losses[w] = obj(hist, fut, nbrs, mask, lat, lon)
-    assert float((losses[2.0] - losses[0.0]).detach()) == pytest.approx(2 * 0.3, rel=1e-3)
+    losses = []
+    for w in (False, True):
+        torch.manual_seed(1)  # the same draws for both
+        obj = JointObjective(coarse, den, k=5, steps=2, placement=placement, **(weight if w else {}))
+        losses.append(obj(hist, fut, nbrs, mask, lat, lon))
+    return losses[1] - losses[0]
+
+
+@pytest.mark.parametrize("placement", ["true_mode", "by_probability"])
+def test_joint_near_term_is_the_coarse_samples_first_second_min_of_k(placement):
+    """joint_near_weight w adds w x the min-of-K ADE of the coarse samples over the first
+    second: every mode's mean 0.3 m beside the truth over the first 5 steps and 5 m after,
+    sigmas of 1 um, so the term is 0.3 w (the later steps do not enter it)."""
+    gauss = torch.zeros(4, 6, 25, 5)
+    gauss[..., :5, 0] = 0.3
+    gauss[..., 5:, 0] = 5.0
+    gauss[..., 2:4] = 1e-6
+    assert float(joint_term(gauss, placement, near_weight=2.0).detach()) == pytest.approx(2 * 0.3, rel=1e-3)
 
 
 @pytest.mark.parametrize("placement", ["true_mode", "by_probability"])
@@ -281,29 +287,13 @@ def test_joint_jerk_term_is_the_coarse_samples_third_difference(placement):
     denoiser starts from: every mode's mean follows y = 0.01 t^3 (third difference 0.06 m
     per step^3 at every step) with sigmas of 1 um, so the term is 0.06 w whatever the
     denoiser does to the samples afterwards, and its gradient reaches the Gaussians."""
-    from c2ftp.config import EDGE
-    from c2ftp.modules.coarse import CoarseModule
-    from c2ftp.modules.denoiser import Denoiser
-    from c2ftp.training.objectives import JointObjective
-    torch.manual_seed(0)
-    coarse, den = CoarseModule(EDGE.model), Denoiser(EDGE.model)
-    b, t = 4, 25
-    gauss = torch.zeros(b, 6, t, 5)
+    t = 25
+    gauss = torch.zeros(4, 6, t, 5)
     gauss[..., 1] = 0.01 * torch.arange(t, dtype=torch.float32) ** 3
     gauss[..., 2:4] = 1e-6
     gauss.requires_grad_(True)
-    p_lat = torch.tensor([[0.6, 0.3, 0.1]]).repeat(b, 1)
-    p_lon = torch.tensor([[0.8, 0.2]]).repeat(b, 1)
-    coarse.forward = lambda hist, nbrs, mask: (gauss, p_lat, p_lon)
-    hist, fut = torch.zeros(b, 16, 2), torch.zeros(b, t, 2)
-    nbrs, mask = torch.zeros(b, 39, 16, 2), torch.zeros(b, 39, dtype=torch.bool)
-    lat, lon = torch.zeros(b, dtype=torch.long), torch.zeros(b, dtype=torch.long)
-    losses = {}
-    for w in (0.0, 2.0):
-        torch.manual_seed(1)  # the same draws for both weights
-        obj = JointObjective(coarse, den, k=5, steps=2, placement=placement, jerk_weight=w)
-        losses[w] = obj(hist, fut, nbrs, mask, lat, lon)
-    assert float((losses[2.0] - losses[0.0]).detach()) == pytest.approx(2 * 0.06, rel=1e-3)
+    diff = joint_term(gauss, placement, jerk_weight=2.0)
+    assert float(diff.detach()) == pytest.approx(2 * 0.06, rel=1e-3)
     gauss.grad = None
-    (losses[2.0] - losses[0.0]).backward()
+    diff.backward()
     assert gauss.grad[..., 1].abs().sum() > 0
