@@ -176,6 +176,8 @@ def test_provenance_reads_each_data_directorys_summary(tmp_path):
                                     '"splits": {"train": {"samples": 7}, "val": {"samples": 2}}}')
     assert provenance([a, b]) == [{"dir": str(a), "source": "ngsim-metric", "files": 2,
                                    "samples": {"train": 7, "val": 2}}, {"dir": str(b)}]
+    (b / "summary.json").write_text('{"source": "mona"}')  # an older summary: no files or splits listed
+    assert provenance([b]) == [{"dir": str(b), "source": "mona", "files": 0, "samples": {}}]
 
 
 def test_a_stage_records_its_preset_overrides_and_data(data, tmp_path):

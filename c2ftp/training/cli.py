@@ -46,11 +46,11 @@ def provenance(dirs) -> list[dict]:
 def run_train(a) -> None:
     preset = with_overrides(get_preset(a.preset), batch_size=a.batch_size,
                             samples_per_epoch=a.max_train_samples)
-    model_overrides = parse_model_overrides(getattr(a, "model_set", None))
+    model_overrides = parse_model_overrides(a.model_set)
     if model_overrides:
         preset = replace(preset, model=replace(preset.model, **model_overrides))
         check_model_config(preset.model)
-    train_overrides = parse_train_overrides(getattr(a, "train_set", None))
+    train_overrides = parse_train_overrides(a.train_set)
     if train_overrides:
         preset = replace(preset, train=replace(preset.train, **train_overrides))
     check_train_config(preset.train)
