@@ -84,3 +84,51 @@ def test_refusals_name_what_is_wrong_and_write_nothing(tmp_path):
         expand_paths("ngsim-metric", [])
     one = tmp_path / "short" / "1.csv"
     assert expand_paths("ngsim-metric", [one, tmp_path / "short"]) == [one, one, tmp_path / "short" / "2.csv"]
+
+
+def test_a_source_split_by_recording_keeps_each_recording_in_one_part(tmp_path, monkeypatch):
+    """Five recordings of two vehicles each, split the way CommonRoad's scenes are (by
+    recording, 70 / 10 / 20 %): 3 / 1 / 1 recordings, every one whole in its part."""
+    from c2ftp.data import prepare as prep
+    for period in range(1, 6):
+        write_vehicles(tmp_path / "src" / f"r{period}", n=2, period=period)
+    monkeypatch.setitem(prep.SPLIT_BY, "ngsim-metric", "recording")
+    s = prepare("ngsim-metric", sorted((tmp_path / "src").iterdir()), tmp_path / "out", show_progress=False)
+    assert s["split"] == "by-recording"
+    assert [s["splits"][k]["recordings"] for k in ("train", "val", "test")] == [3, 1, 1]
+    assert [s["splits"][k]["vehicles"] for k in ("train", "val", "test")] == [6, 2, 2]
+    parts = [set(SampleSet.load(tmp_path / "out" / f"{k}.npz").recording.tolist()) for k in ("train", "val", "test")]
+    assert not (parts[0] & parts[1] or parts[0] & parts[2] or parts[1] & parts[2])
+
+
+def test_describe_counts_each_maneuver_class(tmp_path):
+    src = write_vehicles(tmp_path / "src", n=2)
+    prepare("ngsim-metric", [src], tmp_path / "out", split="all", show_progress=False)
+    s = SampleSet.load(tmp_path / "out" / "all.npz")
+    n = len(s)
+    lat, lon = np.zeros(n, np.int64), np.zeros(n, np.int64)
+    lat[:3], lon[:5] = [1, 2, 2], 1
+    d = describe(SampleSet(**{**s.arrays(), "lat": lat, "lon": lon}))
+    assert list(d["lat"].values()) == [n - 3, 1, 2] and list(d["lon"].values()) == [n - 5, 5]
+
+
+def test_prepare_reports_progress_and_its_time(tmp_path, monkeypatch, capsys):
+    """Progress bars by default (the files read, the recordings built: 5 of 5), none with
+    show_progress=False; the summary's seconds are the wall time of the whole run, in ms."""
+    from types import SimpleNamespace
+
+    from c2ftp.data import prepare as prep
+    for period in range(1, 6):
+        write_vehicles(tmp_path / "src" / f"r{period}", n=1, period=period)
+    src = sorted((tmp_path / "src").iterdir())
+    clock = iter([100.0, 102.34567])
+    monkeypatch.setattr(prep, "time", SimpleNamespace(perf_counter=lambda: next(clock)))
+    s = prepare("ngsim-metric", src, tmp_path / "out", split="all")
+    err = capsys.readouterr().err
+    read, build = err.split("build samples", 1)
+    assert "read ngsim-metric" in read and "5/5" in read  # 5 files
+    assert "5/5" in build.split("\r")[-1]  # 5 recordings, all built (the bar's last refresh)
+    assert s["seconds"] == 2.346
+    clock = iter([0.0, 1.0])
+    prepare("ngsim-metric", src, tmp_path / "out2", split="all", show_progress=False)
+    assert capsys.readouterr().err == ""
