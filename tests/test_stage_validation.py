@@ -45,6 +45,19 @@ def test_coarse_validation_is_the_nll_of_the_true_modes_gaussian(data, tmp_path)
     assert got == pytest.approx(want, rel=1e-4)
 
 
+def test_a_large_validation_split_is_scored_on_its_seeded_subset(data, tmp_path, monkeypatch):
+    """More than VAL_MAX validation samples: the stage scores val_subset(val, --seed)."""
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.training import cli as tcli
+    monkeypatch.setattr(tcli, "VAL_MAX", 100)
+    got, m = run_stage(data, tmp_path / "c", "coarse")
+    v = Batch.from_samples(tcli.val_subset(SampleSet.load(data / "val.npz"), 2))
+    with torch.no_grad():
+        g, _, _ = m(v.hist, v.nbrs, v.nbrs_mask)
+        want = float(bivariate_nll(pick_mode(g, true_mode(v.lat, v.lon, m.cfg.num_lon)), v.fut))
+    assert len(v) == 100 and got == pytest.approx(want, rel=1e-4)
+
+
 def test_denoiser_validation_is_the_noise_loss_with_its_fixed_draws(data, tmp_path):
     got, m = run_stage(data, tmp_path / "d", "denoiser")
     v = val(data)

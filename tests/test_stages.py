@@ -159,6 +159,18 @@ def test_joint_weights_reach_the_objective(data, tmp_path, monkeypatch):
     assert seen[0].near_weight == 0.4 and seen[0].jerk_weight == 0.7
 
 
+def test_validation_keeps_at_most_val_max_distinct_samples_in_order(monkeypatch):
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.training import cli as tcli
+    monkeypatch.setattr(tcli, "VAL_MAX", 10)
+    s = SampleSet(**split(24, 3))
+    picked = {seed: tcli.val_subset(s, seed).vehicle_id.tolist() for seed in (0, 0, 1)}
+    sub = tcli.val_subset(s, 0).vehicle_id
+    assert len(sub) == 10 and len(set(sub.tolist())) == 10 and (np.diff(sub) > 0).all()
+    assert picked[0] != picked[1] and tcli.val_subset(s, 0).vehicle_id.tolist() == picked[0]
+    assert tcli.val_subset(s.subset(np.arange(10)), 5).vehicle_id.tolist() == list(range(10))  # VAL_MAX: all kept
+
+
 def test_joint_from_another_runs_init(data, tmp_path):
     init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
     out = tmp_path / "out"

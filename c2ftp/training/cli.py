@@ -43,6 +43,14 @@ def provenance(dirs) -> list[dict]:
     return out
 
 
+def val_subset(val_set, seed: int):
+    """At most VAL_MAX validation samples: a random subset of distinct ones (seeded), in order."""
+    if len(val_set) <= VAL_MAX:
+        return val_set
+    keep = np.random.default_rng(seed).choice(len(val_set), VAL_MAX, replace=False)
+    return val_set.subset(np.sort(keep))
+
+
 def run_train(a) -> None:
     preset = with_overrides(get_preset(a.preset), batch_size=a.batch_size,
                             samples_per_epoch=a.max_train_samples)
@@ -60,10 +68,7 @@ def run_train(a) -> None:
         raise ConfigError(f"--device {a.device!r}; expected cpu, cuda or cuda:N") from None
     torch.manual_seed(a.seed)
     train_set = load_split(a.data, "train")
-    val_set = load_split(a.data, "val")
-    rng = np.random.default_rng(a.seed)
-    if len(val_set) > VAL_MAX:
-        val_set = val_set.subset(np.sort(rng.choice(len(val_set), VAL_MAX, replace=False)))
+    val_set = val_subset(load_split(a.data, "val"), a.seed)
     train, val = Batch.from_samples(train_set), Batch.from_samples(val_set)
     tc, mc = preset.train, preset.model
     run_dir = Path(a.out)
