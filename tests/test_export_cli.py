@@ -28,6 +28,8 @@ def test_parity_inputs_are_a_seeded_sorted_draw(tmp_path):
     assert parity_inputs(str(tmp_path / "t.npz"), n=64)[0].shape[0] == n  # at most what the split holds
     h2, _, _ = parity_inputs(str(tmp_path / "t.npz"), n=4, seed=2)
     assert not np.array_equal(h, h2)
+    h0, _, _ = parity_inputs(str(tmp_path / "t.npz"), n=4)  # seed 0 by default
+    assert h0[:, 0, 0].tolist() == np.sort(np.random.default_rng(0).choice(n, 4, replace=False)).tolist()
 
 
 def test_parity_inputs_default_to_the_embedded_sample():
@@ -62,6 +64,8 @@ def test_export_check_writes_the_bundle_and_its_parity_report(tiny_bundle, tmp_p
     rep = json.loads((out / "parity.json").read_text())
     assert rep["max_abs_loop_m"] <= PARITY_TOL_M and f"parity ok: loop max abs {rep['max_abs_loop_m']:.3e} m" in printed
     assert rep["n_samples"] == 64 and rep["k"] == 20
+    from c2ftp_export.parity import format_report
+    assert format_report(rep) in printed  # the table, graph by graph and tau by tau
 
 
 def test_export_without_check_writes_no_parity_and_takes_the_defaults(tiny_bundle, tmp_path, capsys):
