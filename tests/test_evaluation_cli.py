@@ -71,3 +71,27 @@ def test_sample_loading_refusals(tmp_path):
     np.savez(tmp_path / "b.npz", **sample_set(3, offset=2).arrays())
     s = load_eval_samples(SimpleNamespace(data=[tmp_path / "a.npz", tmp_path / "b.npz"], source=None, paths=[]))
     assert s.vehicle_id.tolist() == [0, 10, 20, 30, 40]
+
+
+def test_baselines_run_chunk_by_chunk_over_every_sample(tmp_path, monkeypatch):
+    """in_chunks: every row once, in order, one call per chunk; the WTA peer over 7 samples in
+    chunks of 3 is the peer on all 7 at once, and a mask given as 0/1 integers reads as the bool one."""
+    from c2ftp.evaluation import cli as ecli
+    calls = []
+    out = ecli.in_chunks(lambda a, b: calls.append(len(a)) or a + b, (np.arange(7.0), np.ones(7)), size=3)
+    assert out.tolist() == [1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0] and calls == [3, 3, 1]
+    s = sample_set(7)
+    p = wta_ckpt(tmp_path / "w.pt", 1)
+    whole = predict_wta(p, s)
+    monkeypatch.setattr(ecli, "BASELINE_CHUNK", 3)
+    monkeypatch.setattr(ecli.in_chunks, "__defaults__", (3,))
+    assert np.allclose(predict_wta(p, s), whole, atol=1e-4)  # float32 sums by batch: a few um apart
+    as_int = replace(s, nbrs_mask=s.nbrs_mask.astype(np.uint8))
+    assert np.allclose(predict_wta(p, as_int), whole, atol=1e-4)
+
+
+def test_wta_without_torch_names_the_option(hide_import):
+    from c2ftp.extras import MissingExtra
+    hide_import("torch")
+    with pytest.raises(MissingExtra, match=r"c2ftp evaluate --wta needs PyTorch"):
+        wta_runs("x.pt", sample_set(2))

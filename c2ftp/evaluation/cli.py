@@ -77,26 +77,30 @@ def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=Tru
     return _outputs(refined, samples, means, gausses, probss)
 
 
-def predict_vlstm(path, s: SampleSet):
-    import torch
+BASELINE_CHUNK = 2048  # samples per forward pass of the torch baselines
 
+
+def in_chunks(fn, arrays, size: int = BASELINE_CHUNK) -> np.ndarray:
+    """fn(tensors of rows a .. a + size of every array) for consecutive a, concatenated: one
+    forward pass per chunk, in order, every row once."""
+    import torch
+    with torch.no_grad():
+        return np.concatenate([fn(*(torch.from_numpy(np.ascontiguousarray(x[a:a + size])) for x in arrays)).numpy()
+                               for a in range(0, len(arrays[0]), size)])
+
+
+def predict_vlstm(path, s: SampleSet):
     from c2ftp.training.checkpoint import build_model, load
     model, _ = build_model(load(path))
-    with torch.no_grad():
-        return np.concatenate([model(torch.from_numpy(np.ascontiguousarray(s.hist[a:a + 4096], np.float32))).numpy()
-                               for a in range(0, len(s), 4096)])
+    return in_chunks(model, (np.asarray(s.hist, np.float32),))
 
 
 def predict_wta(path, s: SampleSet) -> np.ndarray:
     """The winner-takes-all MLP peer (wta.pt) on every sample -> [N, K, 25, 2] metres."""
-    import torch
-
     from c2ftp.training.checkpoint import build_model, load
     model, _ = build_model(load(path))
-    with torch.no_grad():
-        feats = (np.asarray(s.hist, np.float32), np.asarray(s.nbrs, np.float32), np.asarray(s.nbrs_mask, bool))
-        return np.concatenate([model(*(torch.from_numpy(np.ascontiguousarray(x[a:a + 2048])) for x in feats))[0]
-                               .numpy() for a in range(0, len(s), 2048)])
+    feats = (np.asarray(s.hist, np.float32), np.asarray(s.nbrs, np.float32), np.asarray(s.nbrs_mask, bool))
+    return in_chunks(lambda *x: model(*x)[0], feats)
 
 
 def wta_runs(spec: str, s: SampleSet) -> dict | np.ndarray:
