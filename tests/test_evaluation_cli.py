@@ -95,3 +95,16 @@ def test_wta_without_torch_names_the_option(hide_import):
     hide_import("torch")
     with pytest.raises(MissingExtra, match=r"c2ftp evaluate --wta needs PyTorch"):
         wta_runs("x.pt", sample_set(2))
+
+
+def test_checkpoint_evaluation_shows_its_progress_by_chunk(tmp_path, capsys):
+    """5 samples (float64 arrays, as a split saved by hand may hold) in chunks of 2: a bar
+    "evaluate" to 3 of 3; none with show=False."""
+    from c2ftp.evaluation.cli import predict_checkpoint
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    s = sample_set(5)
+    predict_checkpoint(run, s, steps=2, k=3, seed=0, chunk=2)
+    err = capsys.readouterr().err
+    assert "evaluate" in err and "3/3" in err.split("\r")[-1]
+    predict_checkpoint(run, s, steps=2, k=3, seed=0, chunk=2, show=False)
+    assert capsys.readouterr().err == ""

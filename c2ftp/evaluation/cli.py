@@ -35,9 +35,10 @@ def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, sho
     coarse, denoiser, _ = load_run(run_dir)
     refined, samples, means, gausses, probss = [], [], [], [], []
     n = len(s)
+    feats = model_inputs(s)
     with torch.no_grad(), progress(total=(n + chunk - 1) // chunk, desc="evaluate", disable=not show) as bar:
         for a in range(0, n, chunk):
-            h, nb, m = (torch.from_numpy(x[a:a + chunk]) for x in (s.hist, s.nbrs, s.nbrs_mask))
+            h, nb, m = (torch.from_numpy(x[a:a + chunk]) for x in feats)
             gauss, p_lat, p_lon = coarse(h, nb, m)
             probs = coarse.mode_probs(p_lat, p_lon)
             mode = probs.argmax(-1)
@@ -77,6 +78,12 @@ def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=Tru
     return _outputs(refined, samples, means, gausses, probss)
 
 
+def model_inputs(s: SampleSet):
+    """(hist, nbrs, nbrs_mask) as the torch models take them: float32, float32, bool (a split
+    saved in float64 or with an integer mask reads the same)."""
+    return np.asarray(s.hist, np.float32), np.asarray(s.nbrs, np.float32), np.asarray(s.nbrs_mask, bool)
+
+
 BASELINE_CHUNK = 2048  # samples per forward pass of the torch baselines
 
 
@@ -99,8 +106,7 @@ def predict_wta(path, s: SampleSet) -> np.ndarray:
     """The winner-takes-all MLP peer (wta.pt) on every sample -> [N, K, 25, 2] metres."""
     from c2ftp.training.checkpoint import build_model, load
     model, _ = build_model(load(path))
-    feats = (np.asarray(s.hist, np.float32), np.asarray(s.nbrs, np.float32), np.asarray(s.nbrs_mask, bool))
-    return in_chunks(lambda *x: model(*x)[0], feats)
+    return in_chunks(lambda *x: model(*x)[0], model_inputs(s))
 
 
 def wta_runs(spec: str, s: SampleSet) -> dict | np.ndarray:
