@@ -171,6 +171,28 @@ def test_validation_keeps_at_most_val_max_distinct_samples_in_order(monkeypatch)
     assert tcli.val_subset(s.subset(np.arange(10)), 5).vehicle_id.tolist() == list(range(10))  # VAL_MAX: all kept
 
 
+@pytest.mark.parametrize("stage", ["coarse", "joint", "refine"])
+def test_every_stage_hands_the_training_settings_to_the_loop(data, tmp_path, monkeypatch, stage):
+    """What the loop is given: the batch and epoch sizes, the schedule (step decay, cosine,
+    patience), clipping, weight decay, the augmentations, --seed / --resume / --quiet."""
+    from c2ftp.data.augment import Augment
+    from c2ftp.training import cli as tcli
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    seen = []
+    monkeypatch.setattr(tcli, "fit", lambda **kw: seen.append(kw))
+    sets = {"lr_decay": 0.3, "lr_decay_every": 3, "grad_clip": 2.5, "weight_decay": 0.01, "lr_schedule": "cosine",
+            "early_stop_patience": 4, "aug_mirror_p": 0.25, "aug_speed_range": 0.1, "aug_truncate_p": 0.2}
+    extra = [x for k, v in sets.items() for x in ("--train-set", f"{k}={v}")]
+    assert main(["train", stage, "--data", str(data), "--out", str(run), "--batch-size", "8", "--seed", "9",
+                 "--resume", "--quiet", "--max-train-samples", "16", *extra]) == 0
+    kw = seen[0]
+    assert (kw["batch_size"], kw["samples_per_epoch"], kw["seed"], kw["resume"], kw["quiet"]) == (8, 16, 9, True, True)
+    assert (kw["decay"], kw["decay_every"], kw["grad_clip"], kw["weight_decay"]) == (0.3, 3, 2.5, 0.01)
+    assert (kw["lr_schedule"], kw["patience"], kw["device"].type) == ("cosine", 4, "cpu")
+    assert kw["augment"] == Augment(0.25, 0.1, 0.2)
+    assert kw["run_dir"] == run and len(kw["train"]) == 48
+
+
 def test_joint_from_another_runs_init(data, tmp_path):
     init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
     out = tmp_path / "out"
