@@ -212,7 +212,7 @@ def run_evaluate(a) -> None:
     import copy
 
     from .report import aggregate_seeds
-    seeds = list(a.seeds) if getattr(a, "seeds", None) else [a.seed]
+    seeds = list(a.seeds) if a.seeds else [a.seed]
     reports = []
     for i, seed in enumerate(seeds):
         b = copy.copy(a)
