@@ -178,3 +178,28 @@ def test_a_preset_of_another_context_width_exports_its_own_shapes(tmp_path):
     assert j["graphs"]["context"]["outputs"][0]["shape"] == ["B", 32]
     model = onnx.load(str(tmp_path / "b" / GRAPH_FILES["estimator"]))
     assert signature(model.graph.input)[1] == {"name": "context", "shape": ["B", 32], "dtype": "float32"}
+
+
+def test_a_coarse_module_with_the_residual_ramp_exports_at_parity(tmp_path):
+    """residual_ramp is traced into the coarse graph: the bundle's coarse Gaussians and its
+    whole loop match torch's within the export tolerance, and differ from the same weights'
+    without the ramp (so the graph holds it)."""
+    from dataclasses import replace
+
+    from c2ftp.config import EDGE
+    from c2ftp.training.checkpoint import save_untrained_run
+    from c2ftp_export.cli import PARITY_TOL_M
+    from c2ftp_export.parity import parity
+    from c2ftp_runtime.synthetic import scene_inputs
+    h, nb, m = scene_inputs(4, seed=1)
+    ramps = {}
+    for ramp in (True, False):
+        run = save_untrained_run(tmp_path / f"run{ramp}", replace(EDGE, model=replace(EDGE.model, residual_ramp=ramp)),
+                                 scale=(1.0, 15.0))
+        export_bundle(run, tmp_path / f"b{ramp}")
+        ramps[ramp] = parity(run, tmp_path / f"b{ramp}", h, nb, m, steps=(3,), k=4)
+    rep = ramps[True]
+    assert rep["max_abs_loop_m"] <= PARITY_TOL_M and all(g["max_abs"] <= PARITY_TOL_M for g in rep["graphs"].values())
+    from c2ftp_runtime import Predictor
+    means = [Predictor(tmp_path / f"b{r}", steps=3).predict(h, nb, m, seed=0).coarse[..., :2] for r in (True, False)]
+    assert np.abs(means[0] - means[1]).max() > 1e-3

@@ -68,12 +68,15 @@ def test_several_seeds_are_aggregated_and_the_plot_drawn_once(tiny_bundle, npz, 
                             "--seed", str(sd)), show=False)["models"]["c2ftp"]["minFDE"][-1] for sd in (0, 1)]
     assert rep["models"]["c2ftp"]["minFDE"][-1] == pytest.approx(np.mean(one))
     assert rep["seeds"] == [0, 1] and len(rep["spread"]["c2ftp"]["minFDE"]["per_seed"]) == 2
+    assert "sampling_seed" not in rep["evaluated"]
 
 
 def test_one_seed_is_its_report_without_a_spread(tiny_bundle, npz, tmp_path, capsys):
     _, bundle = tiny_bundle
     out = tmp_path / "r.json"
-    assert main(["evaluate", "--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4",
-                 "--seed", "1", "--json", str(out)]) == 0
-    rep = json.loads(out.read_text())
-    assert "seeds" not in rep and "spread" not in rep and "sampling seeds" not in capsys.readouterr().out
+    for seed in (["--seed", "1"], ["--seeds", "1"]):  # --seeds with one seed: that seed's own report
+        assert main(["evaluate", "--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4",
+                     *seed, "--json", str(out)]) == 0
+        rep = json.loads(out.read_text())
+        assert "seeds" not in rep and "spread" not in rep and "sampling seeds" not in capsys.readouterr().out
+        assert rep["evaluated"]["sampling_seed"] == 1

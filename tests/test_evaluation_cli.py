@@ -84,7 +84,6 @@ def test_baselines_run_chunk_by_chunk_over_every_sample(tmp_path, monkeypatch):
     p = wta_ckpt(tmp_path / "w.pt", 1)
     whole = predict_wta(p, s)
     monkeypatch.setattr(ecli, "BASELINE_CHUNK", 3)
-    monkeypatch.setattr(ecli.in_chunks, "__defaults__", (3,))
     assert np.allclose(predict_wta(p, s), whole, atol=1e-4)  # float32 sums by batch: a few um apart
     as_int = replace(s, nbrs_mask=s.nbrs_mask.astype(np.uint8))
     assert np.allclose(predict_wta(p, as_int), whole, atol=1e-4)

@@ -164,7 +164,7 @@ def test_validation_keeps_at_most_val_max_distinct_samples_in_order(monkeypatch)
     from c2ftp.training import cli as tcli
     monkeypatch.setattr(tcli, "VAL_MAX", 10)
     s = SampleSet(**split(24, 3))
-    picked = {seed: tcli.val_subset(s, seed).vehicle_id.tolist() for seed in (0, 0, 1)}
+    picked = {seed: tcli.val_subset(s, seed).vehicle_id.tolist() for seed in (0, 1)}
     sub = tcli.val_subset(s, 0).vehicle_id
     assert len(sub) == 10 and len(set(sub.tolist())) == 10 and (np.diff(sub) > 0).all()
     assert picked[0] != picked[1] and tcli.val_subset(s, 0).vehicle_id.tolist() == picked[0]
@@ -172,7 +172,7 @@ def test_validation_keeps_at_most_val_max_distinct_samples_in_order(monkeypatch)
 
 
 @pytest.mark.parametrize("stage", ["coarse", "joint", "refine"])
-def test_every_stage_hands_the_training_settings_to_the_loop(data, tmp_path, monkeypatch, stage):
+def test_the_c2ftp_stages_hand_the_training_settings_to_the_loop(data, tmp_path, monkeypatch, stage):
     """What the loop is given: the batch and epoch sizes, the schedule (step decay, cosine,
     patience), clipping, weight decay, the augmentations, --seed / --resume / --quiet."""
     from c2ftp.data.augment import Augment
@@ -191,6 +191,23 @@ def test_every_stage_hands_the_training_settings_to_the_loop(data, tmp_path, mon
     assert (kw["lr_schedule"], kw["patience"], kw["device"].type) == ("cosine", 4, "cpu")
     assert kw["augment"] == Augment(0.25, 0.1, 0.2)
     assert kw["run_dir"] == run and len(kw["train"]) == 48
+
+
+def test_joint_keeps_the_coarse_modules_architecture(data, tmp_path, capsys):
+    """A coarse.pt with the residual ramp (a field that changes no weight shape): joint.pt
+    records and rebuilds it without being told; a --model-set that disagrees is refused,
+    naming both values, before anything is trained."""
+    from dataclasses import replace
+    p = get_preset("edge")
+    run = checkpoint.save_untrained_run(tmp_path / "run", replace(p, model=replace(p.model, residual_ramp=True)))
+    train(data, run, "joint", "--max-train-samples", "16", "--train-set", "joint_k=4", "--train-set", "joint_steps=2")
+    coarse, _ = checkpoint.build_model(checkpoint.load(run / "joint.pt"))
+    assert coarse.cfg.residual_ramp is True
+    (run / "joint.pt").unlink()
+    assert main(["train", "joint", "--data", str(data), "--out", str(run), "--quiet", "--model-set", "residual_ramp=false"]) == 2
+    err = capsys.readouterr().err
+    assert "--model-set residual_ramp=False: the joint stage continues" in err and "which has residual_ramp=True" in err
+    assert not (run / "joint.pt").exists()
 
 
 def test_joint_from_another_runs_init(data, tmp_path):

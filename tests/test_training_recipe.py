@@ -273,12 +273,16 @@ def joint_term(gauss, placement, **weight):
 def test_joint_near_term_is_the_coarse_samples_first_second_min_of_k(placement):
     """joint_near_weight w adds w x the min-of-K ADE of the coarse samples over the first
     second: every mode's mean 0.3 m beside the truth over the first 5 steps and 5 m after,
-    sigmas of 1 um, so the term is 0.3 w (the later steps do not enter it)."""
+    sigmas of 1 um, so the term is 0.3 w (the later steps do not enter it, nor its gradient)."""
     gauss = torch.zeros(4, 6, 25, 5)
     gauss[..., :5, 0] = 0.3
     gauss[..., 5:, 0] = 5.0
     gauss[..., 2:4] = 1e-6
-    assert float(joint_term(gauss, placement, near_weight=2.0).detach()) == pytest.approx(2 * 0.3, rel=1e-3)
+    gauss.requires_grad_(True)
+    diff = joint_term(gauss, placement, near_weight=2.0)
+    assert float(diff.detach()) == pytest.approx(2 * 0.3, rel=1e-3)
+    diff.backward()  # the term trains the coarse means of the first second, not the later ones
+    assert gauss.grad[..., :5, 0].abs().sum() > 0 and gauss.grad[..., 5:, 0].abs().sum() == 0
 
 
 @pytest.mark.parametrize("placement", ["true_mode", "by_probability"])

@@ -87,10 +87,11 @@ def model_inputs(s: SampleSet):
 BASELINE_CHUNK = 2048  # samples per forward pass of the torch baselines
 
 
-def in_chunks(fn, arrays, size: int = BASELINE_CHUNK) -> np.ndarray:
+def in_chunks(fn, arrays, size: int | None = None) -> np.ndarray:
     """fn(tensors of rows a .. a + size of every array) for consecutive a, concatenated: one
-    forward pass per chunk, in order, every row once."""
+    forward pass per chunk (default BASELINE_CHUNK rows), in order, every row once."""
     import torch
+    size = size or BASELINE_CHUNK
     with torch.no_grad():
         return np.concatenate([fn(*(torch.from_numpy(np.ascontiguousarray(x[a:a + size])) for x in arrays)).numpy()
                                for a in range(0, len(arrays[0]), size)])
@@ -195,7 +196,7 @@ def evaluate(a, show=True) -> dict:
     rep = build_report(s.fut, refined, out["samples"], means, s.hist, a.steps, a.k, vlstm, note, grid=grid,
                        coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon), wta=wta)
     rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
-                        "inputs": [str(p) for p in (a.data or a.paths)]}
+                        "inputs": [str(p) for p in (a.data or a.paths)], "sampling_seed": a.seed}
     if a.bundle:  # which graphs the numbers are of
         from c2ftp_runtime.manifest import load_manifest
         m = load_manifest(a.bundle)

@@ -115,6 +115,8 @@ def aggregate_seeds(reports: list[dict], seeds: list[int]) -> dict:
     have zero spread)."""
     out = dict(reports[0])
     out["seeds"] = list(seeds)
+    if "evaluated" in out:  # the seeds are listed above, not the first one's
+        out["evaluated"] = {k: v for k, v in out["evaluated"].items() if k != "sampling_seed"}
     out["miss_rate_2m"] = {m: float(np.mean([r["miss_rate_2m"][m] for r in reports])) for m in reports[0]["miss_rate_2m"]}
     out["miss_rate_2m_per_seed"] = {m: [r["miss_rate_2m"][m] for r in reports] for m in reports[0]["miss_rate_2m"]}
     if "jerk" in reports[0]:

@@ -121,6 +121,16 @@ def run_train(a) -> None:
         init = Path(a.init) if a.init else run_dir
         ck_c = checkpoint.load(init / "coarse.pt")
         coarse, _ = checkpoint.build_model(ck_c)
+        # the stage continues coarse.pt's module: its architecture is coarse.pt's (a field
+        # such as residual_ramp changes no weight shape, so a mismatch would load silently)
+        c_preset = checkpoint.Preset.from_dict(ck_c["preset"])
+        c_model = c_preset.model
+        clash = sorted(k for k, v in model_overrides.items()
+                       if k not in checkpoint.DENOISER_FIELDS and getattr(c_model, k) != v)
+        if clash:
+            raise ConfigError(f"--model-set {', '.join(f'{k}={model_overrides[k]!r}' for k in clash)}: the joint stage "
+                              f"continues {init / 'coarse.pt'}, which has "
+                              f"{', '.join(f'{k}={getattr(c_model, k)!r}' for k in clash)}")
         denoiser, _ = checkpoint.build_model(checkpoint.load(init / "denoiser.pt"))
         denoiser.to(device).eval()
         obj = JointObjective(coarse, denoiser, tc.joint_k, tc.joint_steps, tc.joint_coarse_weight,
@@ -152,7 +162,8 @@ def run_train(a) -> None:
                                        else tc.joint_samples_per_epoch or tc.samples_per_epoch)
         fit(stage="joint", objective=obj, model=coarse, model_kind="coarse", validate=validate,
             epochs=epochs or tc.joint_epochs, lr=tc.joint_lr,
-            payload=dict(payload, denoiser_file=str(init / "denoiser.pt")), **common)
+            payload=dict(payload, preset=dict(payload["preset"], model=c_preset.to_dict()["model"]),
+                         denoiser_file=str(init / "denoiser.pt")), **common)
 
     elif a.stage == "refine":
         run_refine(a, run_dir, val, tc, device, payload, common, epochs, model_overrides)
