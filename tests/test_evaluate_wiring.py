@@ -80,3 +80,52 @@ def test_one_seed_is_its_report_without_a_spread(tiny_bundle, npz, tmp_path, cap
         rep = json.loads(out.read_text())
         assert "seeds" not in rep and "spread" not in rep and "sampling seeds" not in capsys.readouterr().out
         assert rep["evaluated"]["sampling_seed"] == 1
+
+
+def test_raw_files_are_split_as_their_source_is(tmp_path, monkeypatch):
+    """--source PATHS --split: the samples of that split, by the source's rule (here by
+    recording, as CommonRoad's scenes: five recordings -> one in val), test by default."""
+    from c2ftp.data import prepare as prep
+
+    from .test_prepare import write_vehicles
+    for period in range(1, 6):
+        write_vehicles(tmp_path / "src" / f"r{period}", n=2, period=period)
+    monkeypatch.setitem(prep.SPLIT_BY, "ngsim-metric", "recording")
+    paths = [str(p) for p in sorted((tmp_path / "src").iterdir())]
+    val = ev.load_eval_samples(args("--bundle", "b", "--source", "ngsim-metric", *paths, "--split", "val"))
+    test = ev.load_eval_samples(args("--bundle", "b", "--source", "ngsim-metric", *paths))
+    allp = ev.load_eval_samples(args("--bundle", "b", "--source", "ngsim-metric", *paths, "--split", "all"))
+    assert np.unique(val.recording).size == 1 and np.unique(test.recording).size == 1
+    assert set(val.recording.tolist()).isdisjoint(test.recording.tolist()) and len(allp) == 5 * len(val)
+
+
+def test_an_empty_split_is_refused_and_one_sample_is_evaluated(tiny_bundle, npz, tmp_path):
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.data.tracks import DataFormatError
+    _, bundle = tiny_bundle
+    s = SampleSet.load(npz / "test.npz")
+    for n in (0, 1):
+        np.savez(tmp_path / f"s{n}.npz", **s.subset(np.arange(n)).arrays())
+    with pytest.raises(DataFormatError, match="no samples to evaluate"):
+        ev.evaluate(args("--bundle", str(bundle), "--data", str(tmp_path / "s0.npz")), show=False)
+    rep = ev.evaluate(args("--bundle", str(bundle), "--data", str(tmp_path / "s1.npz"), "--steps", "3", "--k", "4"), show=False)
+    assert rep["evaluated"]["samples"] == 1
+
+
+def test_a_checkpoint_without_torch_names_the_option(hide_import):
+    from c2ftp.extras import MissingExtra
+    hide_import("torch")
+    with pytest.raises(MissingExtra, match=r"c2ftp evaluate --checkpoint needs PyTorch"):
+        ev.evaluate(args("--checkpoint", "run", "--data", "x.npz"), show=False)
+
+
+def test_the_checks_line_and_the_papers_note_are_printed(tiny_bundle, npz, capsys):
+    from c2ftp.evaluation.report import PAPER_NOTE, summary_ok
+    _, bundle = tiny_bundle
+    a = args("--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4")
+    assert main(["evaluate", "--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4"]) == 0
+    said = capsys.readouterr().out
+    ok = summary_ok(ev.evaluate(a, show=False))
+    assert "checks: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in ok.items()) in said
+    assert any(ok.values()) and not all(ok.values())  # both words are exercised
+    assert PAPER_NOTE in said

@@ -64,12 +64,12 @@ def test_the_vanilla_lstm_runs_over_every_sample(tmp_path):
 
 def test_sample_loading_refusals(tmp_path):
     with pytest.raises(DataFormatError, match="--source ngsim-metric needs at least one PATH"):
-        load_eval_samples(SimpleNamespace(data=None, source="ngsim-metric", paths=[]))
+        load_eval_samples(SimpleNamespace(data=None, source="ngsim-metric", paths=[], split="test"))
     with pytest.raises(DataFormatError, match=r"give --data FILE\.npz or --source NAME PATH\.\.\."):
-        load_eval_samples(SimpleNamespace(data=None, source=None, paths=[]))
+        load_eval_samples(SimpleNamespace(data=None, source=None, paths=[], split="test"))
     np.savez(tmp_path / "a.npz", **sample_set(2).arrays())
     np.savez(tmp_path / "b.npz", **sample_set(3, offset=2).arrays())
-    s = load_eval_samples(SimpleNamespace(data=[tmp_path / "a.npz", tmp_path / "b.npz"], source=None, paths=[]))
+    s = load_eval_samples(SimpleNamespace(data=[tmp_path / "a.npz", tmp_path / "b.npz"], source=None, paths=[], split="test"))
     assert s.vehicle_id.tolist() == [0, 10, 20, 30, 40]
 
 

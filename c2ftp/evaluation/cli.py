@@ -134,7 +134,7 @@ def load_eval_samples(a) -> SampleSet:
         from c2ftp.data.prepare import SPLIT_BY, read_tracks
         from c2ftp.data.samples import build_samples, split_masks
         s = build_samples(read_tracks(a.source, a.paths))
-        split = getattr(a, "split", "test")
+        split = a.split
         if split == "all":
             return s
         return s.subset(split_masks(s, SPLIT_BY[a.source])[split])
@@ -158,25 +158,26 @@ def resolve_steps_k(a) -> tuple[int, int]:
 def evaluate(a, show=True) -> dict:
     import copy
     a = copy.copy(a)
+    if a.checkpoint:  # before its K is read from the checkpoint (torch)
+        from c2ftp.extras import need_torch
+        need_torch("evaluate --checkpoint")
     a.steps, a.k = resolve_steps_k(a)
     s = load_eval_samples(a)
     if len(s) == 0:
         raise DataFormatError("no samples to evaluate")
     vlstm, note = None, None
     if a.checkpoint:
-        from c2ftp.extras import need_torch
-        need_torch("evaluate --checkpoint")
-        out = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show, placement=getattr(a, "placement", None),
-                                 noise=getattr(a, "noise", None))
+        out = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show, placement=a.placement,
+                                 noise=a.noise)
         vpath = Path(a.checkpoint) / "vlstm.pt"
         if vpath.exists():
             vlstm = predict_vlstm(vpath, s)
         else:
             note = f"skipped: {vpath} not found"
     else:
-        out = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show, threads=getattr(a, "threads", None),
-                             plausibility=not getattr(a, "no_plausibility", False),
-                             placement=getattr(a, "placement", None), noise=getattr(a, "noise", None))
+        out = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show, threads=a.threads,
+                             plausibility=not a.no_plausibility,
+                             placement=a.placement, noise=a.noise)
         if a.vlstm:
             try:
                 vlstm = predict_vlstm(a.vlstm, s)
@@ -187,22 +188,22 @@ def evaluate(a, show=True) -> dict:
         if note:
             print(f"vlstm baseline {note}", file=sys.stderr)
     grid = None
-    if getattr(a, "grid_val", None):
+    if a.grid_val:
         from c2ftp.metrics.kinematic_grid import choose_grid
         v = SampleSet.load(a.grid_val)
         grid = choose_grid(v.hist, v.fut, DEFAULT_SPEC.dt_s)
-    wta = wta_runs(a.wta, s) if getattr(a, "wta", None) else None
+    wta = wta_runs(a.wta, s) if a.wta else None
     refined, means = out["refined"], out["means"]
     rep = build_report(s.fut, refined, out["samples"], means, s.hist, a.steps, a.k, vlstm, note, grid=grid,
                        coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon), wta=wta)
-    rep["evaluated"] = {"samples": len(s), "split": (getattr(a, "split", "test") if a.source else "as given"),
+    rep["evaluated"] = {"samples": len(s), "split": (a.split if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)], "sampling_seed": a.seed}
     if a.bundle:  # which graphs the numbers are of
         from c2ftp_runtime.manifest import load_manifest
         m = load_manifest(a.bundle)
         rep["evaluated"]["bundle"] = {"dir": str(a.bundle), "format_version": m.format_version,
                                       "graphs_sha256": {r: g["sha256"] for r, g in m.graphs.items()}}
-    if getattr(a, "plot", None):
+    if a.plot:
         idx = pick_cases(s.fut)
         case_study(a.plot, s.hist[idx], s.fut[idx], refined[idx], means[idx],
                    title=f"C2F-TP, tau = {a.steps}, K = {a.k}", nbrs=s.nbrs[idx], nbrs_mask=s.nbrs_mask[idx])
