@@ -73,11 +73,17 @@ LAT ?=
 JOINT_PLACEMENT ?= by_probability
 # the coarse samples' jerk beside min-of-K in the joint stage (docs/RESULTS.md, "Shipped edge model (bundle 1.6)")
 JOINT_JERK_W ?= 1.0
+# the next run's candidates, off by default (1.6's recipe): COARSE_MODEL="--model-set residual_ramp=true"
+# JOINT_NEAR_W=1.0 (docs/RESULTS.md, "Where the first second goes"; the joint and refine stages
+# continue the coarse module's architecture)
+COARSE_MODEL ?=
+JOINT_NEAR_W ?= 0.0
 SCHED := --train-set lr_schedule=cosine
-COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W) $(AUG) $(LAT)
+COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W) $(AUG) $(LAT) \
+	$(COARSE_MODEL)
 JOINT := --epochs 4 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=2 --train-set joint_mse_weight=$(JOINT_MSE_W) \
 	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W) --train-set joint_placement=$(JOINT_PLACEMENT) \
-	--train-set joint_jerk_weight=$(JOINT_JERK_W) $(AUG) $(LAT)
+	--train-set joint_jerk_weight=$(JOINT_JERK_W) --train-set joint_near_weight=$(JOINT_NEAR_W) $(AUG) $(LAT)
 # stage 3 (docs/DESIGN.md §9): the denoiser fine-tuned through the unrolled loop from the joint
 # coarse module's samples (frozen), its eps on the 8 lowest DCT components per axis; chosen on
 # val (docs/RESULTS.md, "Fine stage")
