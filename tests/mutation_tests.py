@@ -63,7 +63,7 @@ TESTS = {
     "export/graphs.py": ["tests/test_runtime.py", "tests/test_sparse.py"],
     "export/model_card.py": ["tests/test_model_card.py", "tests/test_runtime.py"],
     # the CLI
-    "c2ftp/cli.py": ["tests/test_cli_parser.py", "tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_benchmark_parts.py",
+    "c2ftp/cli.py": ["tests/test_cli_commands.py", "tests/test_cli_parser.py", "tests/test_cli.py", "tests/test_cli_errors.py", "tests/test_benchmark_parts.py",
                      "tests/test_readers.py"],
     "c2ftp/config.py": ["tests/test_config.py", "tests/test_training_recipe.py", "tests/test_cli_errors.py"],
     # not tests/test_replay.py (the embedded recording end to end, with its GIF): its pieces are test_replay_parts.py
