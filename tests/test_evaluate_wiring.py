@@ -129,3 +129,28 @@ def test_the_checks_line_and_the_papers_note_are_printed(tiny_bundle, npz, capsy
     assert "checks: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in ok.items()) in said
     assert any(ok.values()) and not all(ok.values())  # both words are exercised
     assert PAPER_NOTE in said
+
+
+def test_a_checkpoint_run_scores_its_own_vanilla_lstm_and_shows_progress(npz, tmp_path, capsys):
+    """--checkpoint RUN: RUN/vlstm.pt is the learned baseline when present (scored as its own
+    predictions), a note when not; the progress bar shows unless asked not to."""
+    from c2ftp.config import get_preset
+    from c2ftp.modules.vlstm import VanillaLSTM
+    from c2ftp.training import checkpoint
+    from c2ftp_runtime.featurize import DEFAULT_SPEC
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    a = args("--checkpoint", str(run), "--data", str(npz / "test.npz"), "--steps", "2", "--k", "3")
+    rep = ev.evaluate(a, show=True)
+    assert "evaluate" in capsys.readouterr().err and "vlstm" not in rep["models"]
+    assert "vlstm.pt not found" in json.dumps(rep)
+    pm = get_preset("edge").model
+    checkpoint.save(run / "vlstm.pt", {"preset": get_preset("edge").to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
+                                       "model_kind": "vlstm",
+                                       "state_dict": VanillaLSTM(pm.embed_dim, pm.enc_dim, 25, pm.pos_scale_m).state_dict()})
+    rep = ev.evaluate(a, show=False)
+    assert capsys.readouterr().err == ""
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.metrics.trajectory import rmse_by_horizon
+    s = SampleSet.load(npz / "test.npz")
+    want = rmse_by_horizon(ev.predict_vlstm(run / "vlstm.pt", s), s.fut)
+    assert rep["models"]["vlstm"]["rmse"] == pytest.approx(list(want))
