@@ -210,6 +210,37 @@ def test_joint_keeps_the_coarse_modules_architecture(data, tmp_path, capsys):
     assert not (run / "joint.pt").exists()
 
 
+def test_stage_specific_settings_reach_the_objective_and_the_loop(data, tmp_path, monkeypatch):
+    """Lateral weighting from the training split's label frequencies (coarse and joint); the
+    coarse stage's point-forecast warm-up: the mse term on for epochs below coarse_mse_epochs
+    and the best epoch chosen after them; the denoiser's position scale: the std of the
+    training futures per axis."""
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.training import cli as tcli
+    from c2ftp.training.objectives import LateralWeighting
+    run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
+    seen = []
+    monkeypatch.setattr(tcli, "fit", lambda **kw: seen.append(kw))
+    lat = ["--train-set", "lat_focal_gamma=2.0", "--train-set", "lat_balance=0.5"]
+    for stage, extra in (("coarse", ["--train-set", "coarse_mse_epochs=2"]), ("joint", []), ("denoiser", [])):
+        assert main(["train", stage, "--data", str(data), "--out", str(run), "--quiet", *lat, *extra]) == 0
+    coarse, joint, den = seen
+    tr = SampleSet.load(data / "train.npz")
+    want = LateralWeighting.from_frequencies(2.0, tr.lat, 3, 0.5)
+    for kw in (coarse, joint):
+        got = kw["objective"].lat_weighting
+        assert got.gamma == 2.0 and torch.allclose(got.class_weight, want.class_weight)
+    assert coarse["select_from_epoch"] == 2
+    obj = coarse["objective"]
+    on = []
+    for epoch in range(4):
+        coarse["on_epoch_start"](epoch)
+        on.append(bool(obj.use_mse))
+    assert on == [True, True, False, False]
+    std = tr.fut.reshape(-1, 2).std(axis=0)
+    assert den["model"].scale.tolist() == pytest.approx(std.tolist()) and den["payload"]["scale"] == pytest.approx(std.tolist())
+
+
 def test_joint_from_another_runs_init(data, tmp_path):
     init = checkpoint.save_untrained_run(tmp_path / "init", get_preset("edge"))
     out = tmp_path / "out"
