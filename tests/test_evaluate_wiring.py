@@ -135,18 +135,15 @@ def test_a_checkpoint_run_scores_its_own_vanilla_lstm_and_shows_progress(npz, tm
     """--checkpoint RUN: RUN/vlstm.pt is the learned baseline when present (scored as its own
     predictions), a note when not; the progress bar shows unless asked not to."""
     from c2ftp.config import get_preset
-    from c2ftp.modules.vlstm import VanillaLSTM
     from c2ftp.training import checkpoint
-    from c2ftp_runtime.featurize import DEFAULT_SPEC
+
+    from .test_evaluation_cli import vlstm_ckpt
     run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
     a = args("--checkpoint", str(run), "--data", str(npz / "test.npz"), "--steps", "2", "--k", "3")
     rep = ev.evaluate(a, show=True)
     assert "evaluate" in capsys.readouterr().err and "vlstm" not in rep["models"]
     assert "vlstm.pt not found" in json.dumps(rep)
-    pm = get_preset("edge").model
-    checkpoint.save(run / "vlstm.pt", {"preset": get_preset("edge").to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
-                                       "model_kind": "vlstm",
-                                       "state_dict": VanillaLSTM(pm.embed_dim, pm.enc_dim, 25, pm.pos_scale_m).state_dict()})
+    vlstm_ckpt(run / "vlstm.pt")
     rep = ev.evaluate(a, show=False)
     assert capsys.readouterr().err == ""
     from c2ftp.data.samples import SampleSet
@@ -154,3 +151,37 @@ def test_a_checkpoint_run_scores_its_own_vanilla_lstm_and_shows_progress(npz, tm
     s = SampleSet.load(npz / "test.npz")
     want = rmse_by_horizon(ev.predict_vlstm(run / "vlstm.pt", s), s.fut)
     assert rep["models"]["vlstm"]["rmse"] == pytest.approx(list(want))
+
+
+def test_bundle_mode_hands_its_options_to_the_runtime_and_scores_a_given_vlstm(tiny_bundle, npz, tmp_path, monkeypatch, capsys):
+    """--bundle: show, --threads, --no-plausibility, --placement and --noise reach
+    predict_bundle; --vlstm FILE is scored as its own predictions, its absence (or torch's) is
+    a note in the report and one stderr line."""
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.metrics.trajectory import rmse_by_horizon
+
+    from .test_evaluation_cli import vlstm_ckpt
+    _, bundle = tiny_bundle
+    real, seen = ev.predict_bundle, []
+
+    def spy(*a, **kw):
+        seen.append((a, kw))
+        return real(*a, **kw)
+    monkeypatch.setattr(ev, "predict_bundle", spy)
+    base = ["--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4"]
+    rep = ev.evaluate(args(*base, "--threads", "1", "--no-plausibility", "--placement", "top_mode",
+                           "--noise", "independent"), show=False)
+    (a, kw), = seen
+    assert a[5] is False and kw == {"threads": 1, "plausibility": False, "placement": "top_mode", "noise": "independent"}
+    assert rep["notes"]["vlstm"].startswith("skipped: no --vlstm checkpoint given")
+    assert capsys.readouterr().err.strip() == "vlstm baseline " + rep["notes"]["vlstm"]
+    ev.evaluate(args(*base), show=True)
+    assert seen[-1][0][5] is True and seen[-1][1] == {"threads": None, "plausibility": True, "placement": None, "noise": None}
+    vlstm_ckpt(tmp_path / "v.pt")
+    rep = ev.evaluate(args(*base, "--vlstm", str(tmp_path / "v.pt")), show=False)
+    s = SampleSet.load(npz / "test.npz")
+    assert rep["models"]["vlstm"]["rmse"] == pytest.approx(list(rmse_by_horizon(ev.predict_vlstm(tmp_path / "v.pt", s), s.fut)))
+    assert "notes" not in rep
+    monkeypatch.setattr(ev, "predict_vlstm", lambda *a: (_ for _ in ()).throw(ImportError("no torch")))
+    rep = ev.evaluate(args(*base, "--vlstm", str(tmp_path / "v.pt")), show=False)
+    assert rep["notes"]["vlstm"] == "skipped: the vanilla-LSTM baseline needs torch (pip install 'c2ftp[train]')"

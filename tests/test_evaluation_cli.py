@@ -49,12 +49,18 @@ def test_one_wta_checkpoint_is_its_trajectories(tmp_path):
     assert isinstance(one, np.ndarray) and one.shape == (4, 3, 25, 2)
 
 
-def test_the_vanilla_lstm_runs_over_every_sample(tmp_path):
+def vlstm_ckpt(path):
+    """An untrained vanilla-LSTM checkpoint at ``path`` -> its model."""
     from c2ftp.modules.vlstm import VanillaLSTM
     preset = get_preset("edge")
     m = VanillaLSTM(preset.model.embed_dim, preset.model.enc_dim, 25, preset.model.pos_scale_m)
-    checkpoint.save(tmp_path / "v.pt", {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
-                                        "model_kind": "vlstm", "state_dict": m.state_dict()})
+    checkpoint.save(path, {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
+                           "model_kind": "vlstm", "state_dict": m.state_dict()})
+    return m
+
+
+def test_the_vanilla_lstm_runs_over_every_sample(tmp_path):
+    m = vlstm_ckpt(tmp_path / "v.pt")
     s = sample_set(6)
     out = predict_vlstm(tmp_path / "v.pt", s)
     with torch.no_grad():
