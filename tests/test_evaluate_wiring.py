@@ -185,3 +185,24 @@ def test_bundle_mode_hands_its_options_to_the_runtime_and_scores_a_given_vlstm(t
     monkeypatch.setattr(ev, "predict_vlstm", lambda *a: (_ for _ in ()).throw(ImportError("no torch")))
     rep = ev.evaluate(args(*base, "--vlstm", str(tmp_path / "v.pt")), show=False)
     assert rep["notes"]["vlstm"] == "skipped: the vanilla-LSTM baseline needs torch (pip install 'c2ftp[train]')"
+
+
+def test_predict_bundle_builds_the_predictor_it_was_asked_for(tiny_bundle, npz, monkeypatch):
+    import c2ftp_runtime
+    from c2ftp.data.samples import SampleSet
+    _, bundle = tiny_bundle
+    real, made = c2ftp_runtime.Predictor, []
+
+    class Spy(real):
+        def __init__(self, *a, **kw):
+            made.append(kw)
+            super().__init__(*a, **kw)
+    monkeypatch.setattr(c2ftp_runtime, "Predictor", Spy)
+    s = SampleSet.load(npz / "test.npz")
+    ev.predict_bundle(bundle, s, 3, 4, 7, False, threads=1, plausibility=False, providers=["CPUExecutionProvider"],
+                      placement="top_mode", noise="independent")
+    ev.predict_bundle(bundle, s, 3, 4, 7, False)
+    assert made[0] == {"steps": 3, "k": 4, "seed": 7, "threads": 1, "plausibility": False,
+                       "providers": ["CPUExecutionProvider"], "placement": "top_mode", "noise": "independent"}
+    assert made[1] == {"steps": 3, "k": 4, "seed": 7, "threads": None, "plausibility": True, "providers": None,
+                       "placement": None, "noise": None}
