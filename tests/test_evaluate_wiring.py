@@ -4,6 +4,7 @@ report is the bundle's own samples scored at the asked tau, K and seed, the grid
 from __future__ import annotations
 
 import json
+import re
 
 import numpy as np
 import pytest
@@ -206,3 +207,24 @@ def test_predict_bundle_builds_the_predictor_it_was_asked_for(tiny_bundle, npz, 
                        "providers": ["CPUExecutionProvider"], "placement": "top_mode", "noise": "independent"}
     assert made[1] == {"steps": 3, "k": 4, "seed": 7, "threads": None, "plausibility": True, "providers": None,
                        "placement": None, "noise": None}
+
+
+def test_bundle_evaluation_progress_wta_peer_plot_and_provenance(tiny_bundle, npz, tmp_path, monkeypatch, capsys):
+    """predict_bundle's bar (12 samples in chunks of 5: 3 of 3, none with show=False); --wta
+    FILE scored as the peer; the case figure gets the neighbours; the bundle directory named."""
+    from c2ftp.data.samples import SampleSet
+
+    from .test_evaluation_cli import wta_ckpt
+    _, bundle = tiny_bundle
+    s = SampleSet.load(npz / "test.npz")
+    ev.predict_bundle(bundle, s, 3, 4, 0, True, chunk=5)
+    assert re.search(r"3/3(?![.0-9])", capsys.readouterr().err.split("\r")[-1])  # an integer total
+    ev.predict_bundle(bundle, s, 3, 4, 0, False, chunk=5)
+    assert capsys.readouterr().err == ""
+    drawn = []
+    monkeypatch.setattr(ev, "case_study", lambda path, *a, **k: drawn.append(k))
+    rep = ev.evaluate(args("--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4",
+                           "--wta", str(wta_ckpt(tmp_path / "w.pt", 1)), "--plot", str(tmp_path / "p.png")), show=False)
+    assert "wta_mlp" in rep["models"] and rep["evaluated"]["bundle"]["dir"] == str(bundle)
+    idx = ev.pick_cases(s.fut)
+    assert np.array_equal(drawn[0]["nbrs"], s.nbrs[idx]) and np.array_equal(drawn[0]["nbrs_mask"], s.nbrs_mask[idx])

@@ -3,6 +3,7 @@ seed each records (by position when seeds repeat or are missing), the baselines 
 every sample, the sample loading refusals."""
 from __future__ import annotations
 
+import re
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -110,6 +111,6 @@ def test_checkpoint_evaluation_shows_its_progress_by_chunk(tmp_path, capsys):
     s = sample_set(5)
     predict_checkpoint(run, s, steps=2, k=3, seed=0, chunk=2)
     err = capsys.readouterr().err
-    assert "evaluate" in err and "3/3" in err.split("\r")[-1]
+    assert "evaluate" in err and re.search(r"3/3(?![.0-9])", err.split("\r")[-1])  # an integer total
     predict_checkpoint(run, s, steps=2, k=3, seed=0, chunk=2, show=False)
     assert capsys.readouterr().err == ""
