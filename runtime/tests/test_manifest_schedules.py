@@ -120,3 +120,19 @@ def test_the_tolerance_is_relative_1e6():
     with pytest.raises(BundleError, match=r"field 'a' = \[[^\],]+(, [^\],]+){3}\]\.\.\. differs from the one its "
                                           r"betas give \(\[[^\],]+(, [^\],]+){3}\]\.\.\.\)"):
         load(with_schedule(5, fn=nudge))
+
+
+def test_every_descriptive_field_is_read_as_stored():
+    """The shipped manifest's descriptive fields (units, rules, grid, modes, opset, time,
+    provenance, metrics) come back as written; an error names the manifest file it is in."""
+    from c2ftp_runtime.manifest import load_manifest
+    man = load_manifest(DEFAULT_BUNDLE)
+    s = SHIPPED
+    assert man.units == s["units"] and man.grid == s.get("grid", {}) and man.modes == s.get("modes", {})
+    assert man.opset == s.get("opset") and man.created_utc == s.get("created_utc", "")
+    assert man.provenance == s.get("provenance", {}) and man.metrics == s.get("metrics", {})
+    assert man.neighbour_rule == s["neighbour_encoding"].get("rule", "") and man.placement_rule == s["sampling"].get("rule", "")
+    assert man.noise_rule == s["sampling"].get("noise_rule", "")
+    assert all(isinstance(x, str) and x for x in (man.neighbour_rule, man.placement_rule, man.noise_rule))
+    with pytest.raises(BundleError, match=r"^manifest\.json of a test: expected a JSON object"):
+        Manifest.from_json([], "manifest.json of a test")
