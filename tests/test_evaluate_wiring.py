@@ -88,11 +88,9 @@ def test_raw_files_are_split_as_their_source_is(tmp_path, monkeypatch):
     recording, as CommonRoad's scenes: five recordings -> one in val), test by default."""
     from c2ftp.data import prepare as prep
 
-    from .test_prepare import write_vehicles
-    for period in range(1, 6):
-        write_vehicles(tmp_path / "src" / f"r{period}", n=2, period=period)
+    from .test_prepare import write_recordings
+    paths = [str(p) for p in write_recordings(tmp_path / "src")]
     monkeypatch.setitem(prep.SPLIT_BY, "ngsim-metric", "recording")
-    paths = [str(p) for p in sorted((tmp_path / "src").iterdir())]
     val = ev.load_eval_samples(args("--bundle", "b", "--source", "ngsim-metric", *paths, "--split", "val"))
     test = ev.load_eval_samples(args("--bundle", "b", "--source", "ngsim-metric", *paths))
     allp = ev.load_eval_samples(args("--bundle", "b", "--source", "ngsim-metric", *paths, "--split", "all"))

@@ -28,6 +28,13 @@ def write_vehicles(d, seconds=10.0, n=12, period=7):
     return d
 
 
+def write_recordings(d, recordings=5, n=2):
+    """``recordings`` directories of write_vehicles (recording periods 1, 2, ..) -> their paths."""
+    for period in range(1, recordings + 1):
+        write_vehicles(d / f"r{period}", n=n, period=period)
+    return sorted(d.iterdir())
+
+
 def test_prepare_writes_splits_and_a_summary_by_vehicle(tmp_path):
     src = write_vehicles(tmp_path / "src")
     out = tmp_path / "out"
@@ -90,10 +97,9 @@ def test_a_source_split_by_recording_keeps_each_recording_in_one_part(tmp_path, 
     """Five recordings of two vehicles each, split the way CommonRoad's scenes are (by
     recording, 70 / 10 / 20 %): 3 / 1 / 1 recordings, every one whole in its part."""
     from c2ftp.data import prepare as prep
-    for period in range(1, 6):
-        write_vehicles(tmp_path / "src" / f"r{period}", n=2, period=period)
+    src = write_recordings(tmp_path / "src")
     monkeypatch.setitem(prep.SPLIT_BY, "ngsim-metric", "recording")
-    s = prepare("ngsim-metric", sorted((tmp_path / "src").iterdir()), tmp_path / "out", show_progress=False)
+    s = prepare("ngsim-metric", src, tmp_path / "out", show_progress=False)
     assert s["split"] == "by-recording"
     assert [s["splits"][k]["recordings"] for k in ("train", "val", "test")] == [3, 1, 1]
     assert [s["splits"][k]["vehicles"] for k in ("train", "val", "test")] == [6, 2, 2]
@@ -118,9 +124,7 @@ def test_prepare_reports_progress_and_its_time(tmp_path, monkeypatch, capsys):
     from types import SimpleNamespace
 
     from c2ftp.data import prepare as prep
-    for period in range(1, 6):
-        write_vehicles(tmp_path / "src" / f"r{period}", n=1, period=period)
-    src = sorted((tmp_path / "src").iterdir())
+    src = write_recordings(tmp_path / "src", n=1)
     clock = iter([100.0, 102.34567])
     monkeypatch.setattr(prep, "time", SimpleNamespace(perf_counter=lambda: next(clock)))
     s = prepare("ngsim-metric", src, tmp_path / "out", split="all")

@@ -215,39 +215,37 @@ def test_replay_report_units_threads_map_and_progress(tmp_path, capsys):
         replay(many, p, recording="x", show=False)
 
 
-class _Spy:
-    """A ScenePredictor that records what replay hands it: every update's arguments and every
-    prediction with the time it was asked at."""
+def spy_scene(monkeypatch):
+    """Replace the ScenePredictor replay builds by one that records what replay hands it: every
+    update's arguments and every prediction with the time it was asked at -> the list of the
+    scene predictors made."""
+    import c2ftp_runtime
+    real = c2ftp_runtime.ScenePredictor
+    made = []
 
-    @staticmethod
-    def install(monkeypatch):
-        import c2ftp_runtime
-        real = c2ftp_runtime.ScenePredictor
-        made = []
+    class Spy(real):
+        def __init__(self, *a, **kw):
+            super().__init__(*a, **kw)
+            self.updates, self.outs = [], []
+            made.append(self)
 
-        class Spy(real):
-            def __init__(self, *a, **kw):
-                super().__init__(*a, **kw)
-                self.updates, self.outs = [], []
-                made.append(self)
+        def update(self, t_s, ids, x_m, y_m, heading_rad=None, lane=None):
+            self.updates.append((t_s, np.array(ids), heading_rad, lane))
+            super().update(t_s, ids, x_m, y_m, heading_rad=heading_rad, lane=lane)
 
-            def update(self, t_s, ids, x_m, y_m, heading_rad=None, lane=None):
-                self.updates.append((t_s, np.array(ids), heading_rad, lane))
-                super().update(t_s, ids, x_m, y_m, heading_rad=heading_rad, lane=lane)
-
-            def predict(self, *a, **kw):
-                out = super().predict(*a, **kw)
-                self.outs.append((self.updates[-1][0], out))
-                return out
-        monkeypatch.setattr(c2ftp_runtime, "ScenePredictor", Spy)
-        return made
+        def predict(self, *a, **kw):
+            out = super().predict(*a, **kw)
+            self.outs.append((self.updates[-1][0], out))
+            return out
+    monkeypatch.setattr(c2ftp_runtime, "ScenePredictor", Spy)
+    return made
 
 
 def test_replay_hands_the_lanes_and_headings_to_the_scene_predictor(monkeypatch):
     """Headings go to the ScenePredictor when the list has one (NaN: none), lanes when any is
     a lane id (>= 0; lane 0 is one); the predictor given is the one used."""
     from c2ftp_runtime import Predictor, default_bundle
-    made = _Spy.install(monkeypatch)
+    made = spy_scene(monkeypatch)
     p = Predictor(default_bundle(), steps=3, threads=1)
     replay(tracks(heading=True), p, rate_hz=2, cadence_hz=2, show=False)
     sp = made[-1]
@@ -273,7 +271,7 @@ def test_replay_scores_each_prediction_against_the_recorded_track(monkeypatch):
     averaged by status over the predictions whose track lasts 5 s past the tick: vehicle 1
     ends at 9.3 s (ticks 0.5 .. 4 s scored), vehicle 2 at 12.3 s (0.5 .. 7 s); the truth here is
     known in closed form (straight at 15 m/s)."""
-    made = _Spy.install(monkeypatch)
+    made = spy_scene(monkeypatch)
     t1, t2 = np.round(np.arange(0, 9.301, 0.1), 6), np.round(np.arange(0, 12.301, 0.1), 6)
     tt = TrackTable(recording=np.array(["r"] * (t1.size + t2.size)), vehicle_id=np.r_[np.ones(t1.size, int), np.full(t2.size, 2)],
                     t_s=np.r_[t1, t2], x_m=np.r_[np.zeros(t1.size), np.full(t2.size, 3.7)], y_m=np.r_[15 * t1, 15 * t2 + 20],
@@ -331,7 +329,7 @@ def test_replay_at_a_later_clock_time_the_progress_bar_and_the_list_times(monkey
     b = list(_lists(late, 2.0, 0.0, 0.0, None, np.random.default_rng(0)))
     assert [x[0] + 25.0 for x in a] == pytest.approx([x[0] for x in b]) and len(a) == len(b) == 7
     assert [x[1].tolist() for x in a] == [x[1].tolist() for x in b]
-    made = _Spy.install(monkeypatch)
+    made = spy_scene(monkeypatch)
     replay(late, None, rate_hz=10, cadence_hz=10, show=True)
     assert "31/31" in capsys.readouterr().err
     replay(late, None, rate_hz=10, cadence_hz=10, show=False)

@@ -38,6 +38,15 @@ def data(tmp_path_factory):
     return write_splits(tmp_path_factory.mktemp("synthetic"), train=48, val=24)
 
 
+@pytest.fixture()
+def fit_calls(monkeypatch):
+    """The keyword arguments of every training-loop call the CLI makes (the loop itself not run)."""
+    from c2ftp.training import cli as tcli
+    calls = []
+    monkeypatch.setattr(tcli, "fit", lambda **kw: calls.append(kw))
+    return calls
+
+
 def weights(path):
     return {k: v.clone() for k, v in checkpoint.load(path)["state_dict"].items()}
 
@@ -149,14 +158,12 @@ def test_refine_keeps_the_stage_1_denoisers_architecture(data, tmp_path):
     assert den.cfg.ctx_dim == 64 and den.cfg.ctx_ff_dim == 64
 
 
-def test_joint_weights_reach_the_objective(data, tmp_path, monkeypatch):
-    from c2ftp.training import cli as tcli
+def test_joint_weights_reach_the_objective(data, tmp_path, fit_calls):
     run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
-    seen = []
-    monkeypatch.setattr(tcli, "fit", lambda **kw: seen.append(kw["objective"]))
     assert main(["train", "joint", "--data", str(data), "--out", str(run), "--quiet", "--train-set", "joint_near_weight=0.4",
                  "--train-set", "joint_jerk_weight=0.7"]) == 0
-    assert seen[0].near_weight == 0.4 and seen[0].jerk_weight == 0.7
+    obj = fit_calls[0]["objective"]
+    assert obj.near_weight == 0.4 and obj.jerk_weight == 0.7
 
 
 def test_validation_keeps_at_most_val_max_distinct_samples_in_order(monkeypatch):
@@ -172,20 +179,17 @@ def test_validation_keeps_at_most_val_max_distinct_samples_in_order(monkeypatch)
 
 
 @pytest.mark.parametrize("stage", ["coarse", "joint", "refine"])
-def test_the_c2ftp_stages_hand_the_training_settings_to_the_loop(data, tmp_path, monkeypatch, stage):
+def test_the_c2ftp_stages_hand_the_training_settings_to_the_loop(data, tmp_path, fit_calls, stage):
     """What the loop is given: the batch and epoch sizes, the schedule (step decay, cosine,
     patience), clipping, weight decay, the augmentations, --seed / --resume / --quiet."""
     from c2ftp.data.augment import Augment
-    from c2ftp.training import cli as tcli
     run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
-    seen = []
-    monkeypatch.setattr(tcli, "fit", lambda **kw: seen.append(kw))
     sets = {"lr_decay": 0.3, "lr_decay_every": 3, "grad_clip": 2.5, "weight_decay": 0.01, "lr_schedule": "cosine",
             "early_stop_patience": 4, "aug_mirror_p": 0.25, "aug_speed_range": 0.1, "aug_truncate_p": 0.2}
     extra = [x for k, v in sets.items() for x in ("--train-set", f"{k}={v}")]
     assert main(["train", stage, "--data", str(data), "--out", str(run), "--batch-size", "8", "--seed", "9",
                  "--resume", "--quiet", "--max-train-samples", "16", *extra]) == 0
-    kw = seen[0]
+    kw = fit_calls[0]
     assert (kw["batch_size"], kw["samples_per_epoch"], kw["seed"], kw["resume"], kw["quiet"]) == (8, 16, 9, True, True)
     assert (kw["decay"], kw["decay_every"], kw["grad_clip"], kw["weight_decay"]) == (0.3, 3, 2.5, 0.01)
     assert (kw["lr_schedule"], kw["patience"], kw["device"].type) == ("cosine", 4, "cpu")
@@ -210,21 +214,18 @@ def test_joint_keeps_the_coarse_modules_architecture(data, tmp_path, capsys):
     assert not (run / "joint.pt").exists()
 
 
-def test_stage_specific_settings_reach_the_objective_and_the_loop(data, tmp_path, monkeypatch):
+def test_stage_specific_settings_reach_the_objective_and_the_loop(data, tmp_path, fit_calls):
     """Lateral weighting from the training split's label frequencies (coarse and joint); the
     coarse stage's point-forecast warm-up: the mse term on for epochs below coarse_mse_epochs
     and the best epoch chosen after them; the denoiser's position scale: the std of the
     training futures per axis."""
     from c2ftp.data.samples import SampleSet
-    from c2ftp.training import cli as tcli
     from c2ftp.training.objectives import LateralWeighting
     run = checkpoint.save_untrained_run(tmp_path / "run", get_preset("edge"))
-    seen = []
-    monkeypatch.setattr(tcli, "fit", lambda **kw: seen.append(kw))
     lat = ["--train-set", "lat_focal_gamma=2.0", "--train-set", "lat_balance=0.5"]
     for stage, extra in (("coarse", ["--train-set", "coarse_mse_epochs=2"]), ("joint", []), ("denoiser", [])):
         assert main(["train", stage, "--data", str(data), "--out", str(run), "--quiet", *lat, *extra]) == 0
-    coarse, joint, den = seen
+    coarse, joint, den = fit_calls
     tr = SampleSet.load(data / "train.npz")
     want = LateralWeighting.from_frequencies(2.0, tr.lat, 3, 0.5)
     for kw in (coarse, joint):
