@@ -51,7 +51,7 @@ TESTS = {
     # c2ftp: training, evaluation
     "c2ftp/training/objectives.py": ["tests/test_objectives.py", "tests/test_stages.py", "tests/test_bites.py", "tests/test_training_recipe.py", "tests/test_augment.py",
                                      "tests/test_wta.py", "tests/test_model.py"],
-    "c2ftp/training/loop.py": ["tests/test_loop.py", "tests/test_training_recipe.py"],
+    "c2ftp/training/loop.py": ["tests/test_loop.py", "tests/test_loop_ranks.py", "tests/test_training_recipe.py"],
     "c2ftp/training/checkpoint.py": ["tests/test_checkpoint.py", "tests/test_stages.py", "tests/test_model.py", "tests/test_wta.py"],
     "c2ftp/training/cli.py": ["tests/test_stage_validation.py", "tests/test_stages.py", "tests/test_cli_errors.py"],
     "c2ftp/evaluation/report.py": ["tests/test_report.py", "tests/test_training_recipe.py", "tests/test_wta.py", "tests/test_cli.py"],

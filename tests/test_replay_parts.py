@@ -403,3 +403,45 @@ def test_video_keeps_at_most_150_frames_by_default(tmp_path, monkeypatch):
     with pytest.raises(Stop):
         rp.write_video(tmp_path / "v.gif", tracks(), [f] * 300)
     assert got == [150] and not (tmp_path / "v.gif").exists()
+
+
+def test_video_lines_are_the_samples_in_their_targets_colours_over_the_map(tmp_path, monkeypatch):
+    """One frame of two targets x two samples with distinct x and y: each sample is drawn as
+    its x against its y, in its target's colour (C0, C1), above the grey map polylines and
+    under the vehicles' dots; without a map the recording's points stand for the road."""
+    import matplotlib.colors as mcolors
+    import matplotlib.pyplot as plt
+
+    from c2ftp import replay as rp
+    t = tracks()
+    traj = np.zeros((2, 2, 25, 2), np.float32)
+    for j in range(2):
+        for k in range(2):
+            traj[j, k, :, 0] = 3.5 * j + 0.1 * k
+            traj[j, k, :, 1] = 10.0 + np.arange(25) * (1.0 + k)
+    frame = (1.0, np.array([1, 2]), np.array([0.0, 3.5]), np.array([10.0, 10.0]), np.array([1, 2]), traj)
+    seen = []
+    real_close = plt.close
+
+    def spy(fig):
+        ax = fig.axes[0]
+        seen.append(([(ln.get_xdata().tolist(), ln.get_ydata().tolist(), mcolors.to_hex(ln.get_color()),
+                       ln.get_zorder()) for ln in ax.get_lines()],
+                     [(c.get_offsets().tolist(), c.get_zorder()) for c in ax.collections]))
+        real_close(fig)
+    monkeypatch.setattr(plt, "close", spy)
+    road = [np.array([[-2.0, 0.0], [-2.0, 40.0]]), np.array([[6.0, 0.0], [6.5, 40.0]])]
+    rp.write_video(tmp_path / "v.gif", t, [frame], road=road)
+    (lines, colls), = seen
+    assert [ln[:2] for ln in lines[:2]] == [([-2.0, -2.0], [0.0, 40.0]), ([6.0, 6.5], [0.0, 40.0])]
+    assert {ln[2] for ln in lines[:2]} == {mcolors.to_hex("0.6")}
+    cycle = [mcolors.to_hex(f"C{j}") for j in range(2)]
+    assert [ln[2] for ln in lines[2:]] == [cycle[0], cycle[0], cycle[1], cycle[1]]
+    for (x, y, _, _), (j, k) in zip(lines[2:], [(0, 0), (0, 1), (1, 0), (1, 1)]):
+        assert x == pytest.approx(traj[j, k, :, 0].tolist()) and y == pytest.approx(traj[j, k, :, 1].tolist())
+    road_z, sample_z = {ln[3] for ln in lines[:2]}, {ln[3] for ln in lines[2:]}
+    assert colls == [([[0.0, 10.0], [3.5, 10.0]], 3)] and max(road_z) < min(sample_z) and max(sample_z) < 3
+    seen.clear()
+    rp.write_video(tmp_path / "w.gif", t, [frame])
+    _, colls = seen[0]
+    assert colls[0][0] == np.c_[t.x_m, t.y_m].tolist() and colls[0][1] < colls[1][1]
