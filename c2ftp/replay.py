@@ -11,6 +11,7 @@ recording as the road (grey), the vehicles now, their last 3 s and their predict
 """
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -24,7 +25,7 @@ HORIZON_S = 5.0
 def _rss_mb() -> float:
     try:
         with open("/proc/self/statm") as f:
-            return int(f.read().split()[1]) * 4096 / 1e6
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6  # 4 KiB here, 16-64 KiB on some ARM
     except OSError:  # not Linux
         import resource
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3

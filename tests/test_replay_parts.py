@@ -64,6 +64,8 @@ def test_latency_bins_are_cumulative_by_scene_size():
     assert b["<=16"]["p50"] == 1.5 and b["<=48"]["p50"] == 2.0 and b[">64"]["p99"] == 4.0
     assert b["<=48"]["p99"] == pytest.approx(np.percentile([1.0, 2.0, 3.0], 99))
     assert "<=8" not in _by_objects([{"objects": 9, "ms": 1.0}])  # empty bins are left out
+    edge = _by_objects([{"objects": 64, "ms": 1.0}, {"objects": 50, "ms": 2.0}, {"objects": 65, "ms": 3.0}])
+    assert edge["<=64"]["ticks"] == 2 and edge[">64"] == {"ticks": 1, "p50": 3.0, "p99": 3.0}
 
 
 def test_memory_is_the_median_of_each_minute_of_recording_time():
@@ -166,6 +168,17 @@ def test_resident_memory_is_the_kernels_count_in_megabytes():
         pytest.skip("no /proc (not Linux): the resource fallback is used")
     kb = next(int(line.split()[1]) for line in status.read_text().splitlines() if line.startswith("VmRSS:"))
     assert _rss_mb() == pytest.approx(kb * 1024 / 1e6, rel=0.05)
+
+
+def test_resident_memory_counts_pages_of_the_machines_size(monkeypatch):
+    """statm's second field is resident pages: 250 pages of 16 KiB (an ARM kernel) are 4.096 MB."""
+    import io
+    import os
+
+    from c2ftp import replay as rp
+    monkeypatch.setattr(rp, "open", lambda path: io.StringIO("1000 250 10 1 0 300 0\n"), raising=False)
+    monkeypatch.setattr(os, "sysconf", lambda name: {"SC_PAGE_SIZE": 16384}[name])
+    assert rp._rss_mb() == pytest.approx(4.096, abs=1e-12)
 
 
 def test_replay_scores_the_predictions_whose_track_reaches_5_s_further(tmp_path):
