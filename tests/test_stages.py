@@ -195,6 +195,8 @@ def test_the_c2ftp_stages_hand_the_training_settings_to_the_loop(data, tmp_path,
     assert (kw["lr_schedule"], kw["patience"], kw["device"].type) == ("cosine", 4, "cpu")
     assert kw["augment"] == Augment(0.25, 0.1, 0.2)
     assert kw["run_dir"] == run and len(kw["train"]) == 48
+    if stage == "refine":  # its objective draws the coarse samples and the taus from the seed
+        assert kw["objective"].seed == 9
 
 
 def test_joint_keeps_the_coarse_modules_architecture(data, tmp_path, capsys):
