@@ -110,3 +110,33 @@ def test_refine_validation_is_its_objective_on_the_first_targets_averaged_over_t
         chi = den.context(v.hist, v.nbrs, v.nbrs_mask)
         want = sum(float(obj.total(obj.losses(den.refine(s, chi, tau), v.fut))) for tau in (2, 3)) / 2
     assert got == pytest.approx(want, rel=1e-4)
+
+
+@pytest.mark.parametrize("placement", ["by_probability", "true_mode"])
+def test_joint_validation_is_min_of_k_ade_of_the_refined_samples_in_chunks_of_250(data, tmp_path, placement):
+    """The joint stage's score on the first 1,000 validation targets (600 here: three chunks,
+    the last one short): min-of-K ADE of the refined samples, weighted by chunk size. By
+    probability (the runtime's placement) each chunk draws under seed 4321 + its offset; on the
+    true mode the draws are one fixed set from a generator seeded 4321 (independent noise, the
+    preset's)."""
+    from c2ftp.config import get_preset
+    from c2ftp.losses.gaussian import min_of_k_ade
+    from c2ftp.training.objectives import JointObjective
+    run = checkpoint.save_untrained_run(tmp_path / "j", get_preset("edge"))
+    got, coarse = run_stage(data, run, "joint", "--train-set", "joint_k=4", "--train-set", "joint_steps=2",
+                            "--train-set", f"joint_placement={placement}")
+    den, _ = checkpoint.build_model(checkpoint.load(run / "denoiser.pt"))
+    obj = JointObjective(coarse, den.eval(), 4, 2, 0.0, 0.0, "independent", placement)
+    v = val(data)
+    z = torch.randn(len(v), 4, 1, 2, generator=torch.Generator().manual_seed(4321)).expand(-1, -1, 25, -1)
+    tot = 0.0
+    with torch.no_grad():
+        for i in (0, 250, 500):
+            b = v.index(slice(i, i + 250))
+            if placement == "by_probability":
+                torch.manual_seed(4321 + i)
+                pred, _, _ = obj.placed_refined(b.hist, b.nbrs, b.nbrs_mask)
+            else:
+                pred, _, _ = obj.refined(b.hist, b.nbrs, b.nbrs_mask, z=z[i:i + 250])
+            tot += float(min_of_k_ade(pred, b.fut)) * len(b)
+    assert len(v) == 600 and got == pytest.approx(tot / 600, rel=1e-5)
