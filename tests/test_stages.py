@@ -216,6 +216,20 @@ def test_joint_keeps_the_coarse_modules_architecture(data, tmp_path, capsys):
     assert not (run / "joint.pt").exists()
 
 
+def test_joint_accepts_an_agreeing_or_a_denoiser_model_set_and_its_own_epoch_size(data, tmp_path, fit_calls):
+    """Only a coarse field that disagrees with coarse.pt is refused: the same value, or a field
+    of the denoiser's (the joint stage leaves the denoiser as stage 1 built it), trains. Without
+    --max-train-samples an epoch draws joint_samples_per_epoch, else samples_per_epoch."""
+    from dataclasses import replace
+    p = get_preset("edge")
+    run = checkpoint.save_untrained_run(tmp_path / "run", replace(p, model=replace(p.model, residual_ramp=True)))
+    base = ["train", "joint", "--data", str(data), "--out", str(run), "--quiet"]
+    assert main([*base, "--model-set", "residual_ramp=true", "--model-set", "eps_basis=4",
+                 "--train-set", "joint_samples_per_epoch=12", "--train-set", "samples_per_epoch=20"]) == 0
+    assert main([*base, "--train-set", "joint_samples_per_epoch=0", "--train-set", "samples_per_epoch=20"]) == 0
+    assert [kw["samples_per_epoch"] for kw in fit_calls] == [12, 20]
+
+
 def test_stage_specific_settings_reach_the_objective_and_the_loop(data, tmp_path, fit_calls):
     """Lateral weighting from the training split's label frequencies (coarse and joint); the
     coarse stage's point-forecast warm-up: the mse term on for epochs below coarse_mse_epochs
