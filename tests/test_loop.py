@@ -244,7 +244,7 @@ def test_validate_gets_the_model_and_a_fresh_run_ignores_an_old_last_checkpoint(
     fit(**base)
     assert seen == [model]
     rows = fit(**kw(tmp_path, Quadratic(), Recording(8, []), [2.0, 1.0]))  # same directory, resume=False
-    assert [r["epoch"] for r in rows] == [1, 2]
+    assert [r["epoch"] for r in rows] == [1, 2] and [r["val_metric"] for r in rows] == [2.0, 1.0]  # both epochs run
 
 
 def test_cosine_schedule_in_the_loop_ends_at_the_floor(tmp_path):
