@@ -95,6 +95,7 @@ def test_a_run_with_no_selectable_epoch_still_leaves_a_best_checkpoint(tmp_path)
     fit(**kw(tmp_path, Quadratic(), Recording(8, []), [1.0, 2.0], select_from_epoch=5))
     ck = checkpoint.load(tmp_path / "vlstm.pt")
     assert ck["epoch"] == 1 and ck["best_metric"] == float("inf") and len(ck["history"]) == 2
+    assert (ck["model_kind"], ck["stage"], ck["tag"]) == ("vlstm", "vlstm", 7) and set(ck["state_dict"]) == {"w"}
 
 
 def test_log_rows_hold_the_rate_each_epoch_trained_with(tmp_path):
