@@ -29,6 +29,18 @@ class Scripted(torch.nn.Module):
         return self.w.sum() * 0.0 + v
 
 
+class Draws(Quadratic):
+    """Quadratic that records one torch.rand draw per step: what the global seed gave."""
+
+    def __init__(self):
+        super().__init__()
+        self.drawn = []
+
+    def forward(self, idx):
+        self.drawn.append(float(torch.rand(1)))
+        return super().forward(idx)
+
+
 class Bar:
     """progress()'s stand-in: records what the loop asked for."""
 
@@ -84,14 +96,9 @@ def test_an_epochs_seconds_are_read_off_the_clock(tmp_path, monkeypatch, capsys)
 
 
 def test_torch_is_seeded_with_the_seed(tmp_path):
-    drawn = []
-
-    class Draws(Quadratic):
-        def forward(self, idx):
-            drawn.append(float(torch.rand(1)))
-            return super().forward(idx)
-    fit(**kw(tmp_path, Draws(), Recording(4, []), [1.0], seed=11))
-    assert drawn == [float(torch.rand(1, generator=torch.Generator().manual_seed(11)))]
+    model = Draws()
+    fit(**kw(tmp_path, model, Recording(4, []), [1.0], seed=11))
+    assert model.drawn == [float(torch.rand(1, generator=torch.Generator().manual_seed(11)))]
 
 
 def test_a_cosine_schedule_of_two_epochs_trains_the_second_at_the_floor(tmp_path):
@@ -120,7 +127,7 @@ def test_adam_leaves_a_parameter_no_step_touches(tmp_path):
 
 def test_rank_one_of_two_trains_its_share_seeded_by_rank_and_leaves_the_rest_to_rank_zero(
         tmp_path, monkeypatch, capsys):
-    wrapped, bars, drawn = [], [], []
+    wrapped, bars = [], []
     monkeypatch.setattr(loop, "dist_info", lambda: (1, 2))
     monkeypatch.setattr(loop, "progress", lambda **k: Bar(bars, **k))
 
@@ -128,17 +135,12 @@ def test_rank_one_of_two_trains_its_share_seeded_by_rank_and_leaves_the_rest_to_
         wrapped.append((module, kwargs))
         return module
     monkeypatch.setattr(torch.nn.parallel, "DistributedDataParallel", ddp)
-
-    class Draws(Quadratic):
-        def forward(self, idx):
-            drawn.append(float(torch.rand(1)))
-            return super().forward(idx)
     model, log = Draws(), []
     fit(**kw(tmp_path, model, Recording(16, log), [1.0, 2.0, 3.0], seed=5, batch_size=2, patience=1))
     assert wrapped == [(model, {"find_unused_parameters": True})]
     perm = np.random.default_rng(5).permutation(16)
     assert log[:4] == [perm[1::2][i * 2:(i + 1) * 2].tolist() for i in range(4)]  # 8 of 16, 4 steps
-    assert drawn[0] == float(torch.rand(1, generator=torch.Generator().manual_seed(6)))
+    assert model.drawn[0] == float(torch.rand(1, generator=torch.Generator().manual_seed(6)))
     assert len(log) == 8 and [b.kwargs["disable"] for b in bars] == [1, 1]  # stopped after 2; no bar
     assert capsys.readouterr().out == ""  # nor the epoch lines, nor the early stop
     assert list(tmp_path.iterdir()) == []  # checkpoints and logs are rank 0's
