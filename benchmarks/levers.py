@@ -21,6 +21,7 @@ import numpy as np
 import onnxruntime as ort
 
 from c2ftp.benchmark import TorchPredictor, make_inputs
+from c2ftp.io import atomic_write_json
 from c2ftp_runtime import Predictor
 from c2ftp_runtime.manifest import sha256_file
 
@@ -109,7 +110,7 @@ def main():
         out[k]["max_abs_diff_vs_baseline_m"] = d
         print(f"  {k}: max |trajectory - baseline| = {d:.2e} m")
     if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=2))
+        atomic_write_json(Path(a.json), out)
     shutil.rmtree(tmp, ignore_errors=True)
 
 

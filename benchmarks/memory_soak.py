@@ -12,8 +12,6 @@
 from __future__ import annotations
 
 import argparse
-import json
-import resource
 import statistics
 import subprocess
 import sys
@@ -38,21 +36,18 @@ print(before, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, out.trajectori
 """
 
 
-def rss_mb() -> float:
-    with open("/proc/self/statm") as f:
-        return int(f.read().split()[1]) * resource.getpagesize() / 2 ** 20
-
-
 def peak(n: int, chunk: int, bundle: str, npz: str | None) -> dict:
     r = subprocess.run([sys.executable, "-c", PEAK_CODE, str(n), str(chunk), bundle, npz or ""],
                        capture_output=True, text=True, check=True, cwd=ROOT)
     before, after, got = (int(v) for v in r.stdout.split())
-    return {"targets": n, "max_batch": chunk, "peak_rss_mb": after / 1024, "rss_before_predict_mb": before / 1024}
+    return {"targets": n, "max_batch": chunk, "peak_rss_mb": after * 1024 / 1e6,  # ru_maxrss: KiB
+            "rss_before_predict_mb": before * 1024 / 1e6}
 
 
 def main() -> None:
     from c2ftp import assets
-    from c2ftp.benchmark import machine_info, make_inputs
+    from c2ftp.benchmark import machine_info, make_inputs, resident_mb
+    from c2ftp.io import atomic_write_json
     from c2ftp_runtime import Predictor
     from c2ftp_runtime.predictor import DEFAULT_MAX_BATCH
     ap = argparse.ArgumentParser()
@@ -61,7 +56,7 @@ def main() -> None:
     ap.add_argument("--calls", type=int, default=2000)
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
-    rep = {"machine": machine_info(), "bundle": a.bundle, "peaks": []}
+    rep = {"machine": machine_info(), "bundle": a.bundle, "units": "MB = 1e6 bytes", "peaks": []}
     for n in (1000, 5000):
         for chunk in sorted({32, DEFAULT_MAX_BATCH, 512}):
             r = peak(n, chunk, a.bundle, a.inputs)
@@ -75,8 +70,8 @@ def main() -> None:
         p.predict(h, nb, m, seed=i)
         ts.append((time.perf_counter() - t0) * 1e3)
         if i == 99:
-            rss_at_100 = rss_mb()
-    end = rss_mb()
+            rss_at_100 = resident_mb()
+    end = resident_mb()
     rep["soak"] = {"calls": a.calls, "targets_per_call": 8, "tau": 10, "k": 20, "p50_ms": statistics.median(ts),
                    "p99_ms": float(np.percentile(ts, 99)), "rss_after_100_calls_mb": rss_at_100,
                    "rss_at_end_mb": end, "rss_growth_mb": end - rss_at_100}
@@ -84,7 +79,7 @@ def main() -> None:
     print(f"soak: {a.calls} calls of 8 targets: p50 {s['p50_ms']:.2f} ms, p99 {s['p99_ms']:.2f} ms, "
           f"RSS {s['rss_after_100_calls_mb']:.1f} -> {s['rss_at_end_mb']:.1f} MB (growth {s['rss_growth_mb']:+.2f} MB)")
     if a.json:
-        Path(a.json).write_text(json.dumps(rep, indent=1))
+        atomic_write_json(Path(a.json), rep)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ eps (r = 0: none). Prints a markdown table; --json writes it."""
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
@@ -17,6 +16,7 @@ import numpy as np
 import torch
 
 from c2ftp.data.batches import Batch, load_split
+from c2ftp.io import atomic_write_json
 from c2ftp.modules.denoiser import basis_projection, flat_projection
 from c2ftp.training import checkpoint
 from c2ftp.training.objectives import RefineObjective, jerk
@@ -70,7 +70,7 @@ def main(argv=None):
               f"{r['mean_ade']:.3f} | {r['jerk']:.4f}" + (f" (truth {r['jerk_truth']:.4f})" if "jerk_truth" in r else "")
               + " |")
     if a.json:
-        Path(a.json).write_text(json.dumps(rows, indent=1))
+        atomic_write_json(Path(a.json), rows)
 
 
 if __name__ == "__main__":

@@ -10,12 +10,12 @@ variant and scene size, and the ratio of each p50 to the first variant's.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
 
 from c2ftp.benchmark import machine_info, make_inputs
+from c2ftp.io import atomic_write_json
 from c2ftp_runtime import Predictor
 
 VARIANTS = (("top_mode", "independent"), ("by_probability", "independent"),
@@ -53,7 +53,7 @@ def main(argv=None) -> int:
             print(f"{n:>3} targets  {name:<32} p50 {row['p50_ms']:8.2f} ms  p90 {row['p90_ms']:8.2f} ms  "
                   f"x{row['ratio_to_first']:.3f}", flush=True)
     if a.json:
-        a.json.write_text(json.dumps(out, indent=1))
+        atomic_write_json(a.json, out)
     return 0
 
 

@@ -13,7 +13,6 @@ For each scene size, interleaved in one loop (p50 over --calls):
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import time
 from pathlib import Path
@@ -22,6 +21,7 @@ import numpy as np
 import onnxruntime as ort
 
 from c2ftp.benchmark import machine_info, make_inputs
+from c2ftp.io import atomic_write_json
 from c2ftp_runtime import Predictor
 from c2ftp_runtime.session import session_options
 
@@ -93,7 +93,7 @@ def main() -> None:
         out["scenes"][str(n)] = med
         print(f"{n:>3} targets: " + ", ".join(f"{k} {v:.2f} ms" for k, v in med.items()), flush=True)
     if a.json:
-        Path(a.json).write_text(json.dumps(out, indent=1))
+        atomic_write_json(Path(a.json), out)
 
 
 if __name__ == "__main__":

@@ -11,7 +11,6 @@ recording as the road (grey), the vehicles now, their last 3 s and their predict
 """
 from __future__ import annotations
 
-import os
 import time
 from pathlib import Path
 
@@ -20,15 +19,6 @@ import numpy as np
 from c2ftp.data.tracks import DataFormatError, TrackTable
 
 HORIZON_S = 5.0
-
-
-def _rss_mb() -> float:
-    try:
-        with open("/proc/self/statm") as f:
-            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6  # 4 KiB here, 16-64 KiB on some ARM
-    except OSError:  # not Linux
-        import resource
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
 
 
 OBJECT_BINS = (8, 16, 32, 48, 64)
@@ -88,6 +78,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
            jitter_ms: float = 0.0, dropout: float = 0.0, cadence_hz: float = 10.0,
            duration_s: float | None = 60.0, seed: int = 0, video: Path | None = None,
            show: bool = True, road=None) -> dict:
+    from c2ftp.benchmark import resident_mb
     from c2ftp.progress import progress
     from c2ftp_runtime import ScenePredictor
     if rate_hz <= 0 or cadence_hz <= 0 or cadence_hz > rate_hz:
@@ -106,7 +97,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
     sp = ScenePredictor(predictor=predictor)
     every = max(1, int(round(rate_hz / cadence_hz)))
     ticks, errs, frames = [], {"full": [], "short": []}, []
-    rss0 = _rss_mb()
+    rss0 = resident_mb()
     gen = _lists(t, rate_hz, jitter_ms / 1e3, dropout, duration_s, rng)
     span = (min(duration_s or np.inf, float(t.t_s.max() - t.t_s.min()))) * rate_hz
     statuses = {"full": 0, "short": 0, "too_short": 0}
@@ -126,7 +117,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
                 continue
             out = sp.predict()
             ticks.append({"t_s": ts, "ms": (time.perf_counter() - t_a) * 1e3, "objects": int(out.ids.size),
-                          "rss_mb": _rss_mb()})
+                          "rss_mb": resident_mb()})
             for s_ in out.status:
                 statuses[str(s_)] += 1
             if out.tracks is None:

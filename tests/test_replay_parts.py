@@ -162,12 +162,12 @@ def test_resident_memory_is_the_kernels_count_in_megabytes():
     """/proc/self/statm's resident pages x 4 KiB, against /proc/self/status's VmRSS (kB)."""
     from pathlib import Path
 
-    from c2ftp.replay import _rss_mb
+    from c2ftp.benchmark import resident_mb
     status = Path("/proc/self/status")
     if not status.exists():
         pytest.skip("no /proc (not Linux): the resource fallback is used")
     kb = next(int(line.split()[1]) for line in status.read_text().splitlines() if line.startswith("VmRSS:"))
-    assert _rss_mb() == pytest.approx(kb * 1024 / 1e6, rel=0.05)
+    assert resident_mb() == pytest.approx(kb * 1024 / 1e6, rel=0.05)
 
 
 def test_resident_memory_counts_pages_of_the_machines_size(monkeypatch):
@@ -175,10 +175,10 @@ def test_resident_memory_counts_pages_of_the_machines_size(monkeypatch):
     import io
     import os
 
-    from c2ftp import replay as rp
-    monkeypatch.setattr(rp, "open", lambda path: io.StringIO("1000 250 10 1 0 300 0\n"), raising=False)
+    from c2ftp import benchmark
+    monkeypatch.setattr(benchmark, "open", lambda path: io.StringIO("1000 250 10 1 0 300 0\n"), raising=False)
     monkeypatch.setattr(os, "sysconf", lambda name: {"SC_PAGE_SIZE": 16384}[name])
-    assert rp._rss_mb() == pytest.approx(4.096, abs=1e-12)
+    assert benchmark.resident_mb() == pytest.approx(4.096, abs=1e-12)
 
 
 def test_replay_scores_the_predictions_whose_track_reaches_5_s_further(tmp_path):
@@ -323,7 +323,7 @@ def test_replay_times_and_memory_per_tick(monkeypatch):
         return n * 10.0 if n % 2 else (n - 1) * 10.0 + (n // 2) * 1e-3
     monkeypatch.setattr(rp, "time", SimpleNamespace(perf_counter=clock))
     mem = iter([100.0] + [200.0 + (7 * k) % 11 for k in range(31)])
-    monkeypatch.setattr(rp, "_rss_mb", lambda: next(mem))
+    monkeypatch.setattr("c2ftp.benchmark.resident_mb", lambda: next(mem))
     rep = replay(tracks(), None, rate_hz=10, cadence_hz=10, show=False)
     assert rep["ticks"] == 31
     assert rep["tick_ms"] == pytest.approx({"p50": 16.0, "p99": 30.7, "max": 31.0})
