@@ -8,9 +8,28 @@
 # Usage: tests/run_mutation.sh [FILE...]   (default: every file of [tool.mutmut] source_paths)
 # MUTATION_JOBS: mutants in parallel (default 2); MUTATION_WORK: the copy's directory. Runs in
 # two directories at once share the results: their writes take a lock on tests/ (flock).
+# MUTATION_RESUME=1 (with MUTATION_WORK and one FILE): go on with the run of that file that
+# stopped in MUTATION_WORK (the 90-minute cap, or killed): the same copy and commit, mutants with a
+# result kept, the rest run.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 WORK="${MUTATION_WORK:-$(mktemp -d /tmp/c2ftp-mutation.XXXXXX)}"
+if [ -n "${MUTATION_RESUME:-}" ]; then
+  [ "$#" -eq 1 ] && [ -n "${MUTATION_WORK:-}" ] || {
+    echo "MUTATION_RESUME needs MUTATION_WORK (the stopped run's copy) and one FILE, got: $*" >&2; exit 2; }
+  [ "$(cat "$WORK/.mutation_file" 2>/dev/null)" = "$1" ] && [ -d "$WORK/mutants" ] || {
+    echo "no stopped run of $1 in $WORK (it holds: $(cat "$WORK/.mutation_file" 2>/dev/null || echo nothing))" >&2; exit 2; }
+  commit="$(cat "$WORK/.mutation_commit")"
+  cd "$WORK"
+  echo "== $1: resuming the run at $commit in $WORK ($(date +%T))" >&2
+  cp pyproject.repo.toml pyproject.toml && python -m tests.mutation_report --configure pyproject.toml "$1"
+  timeout 5400 mutmut run --max-children "${MUTATION_JOBS:-2}" >>mutmut.log 2>&1 \
+    || echo "mutmut exited $? on $1 (see $WORK/mutmut.log)" >&2
+  flock "$ROOT/tests" python -m tests.mutation_report --record --commit "$commit" --root "$ROOT" "$1" || true
+  cp pyproject.repo.toml pyproject.toml
+  flock "$ROOT/tests" python -m tests.mutation_report --root "$ROOT"
+  exit 0
+fi
 rm -rf "$WORK" && mkdir -p "$WORK"  # a fresh copy every run
 # the sources and tests (+ the built native core and the shipped bundle), not data or runs
 tar -C "$ROOT" --exclude=./.venv --exclude=./.git --exclude=./data --exclude=./runs --exclude=./models \
@@ -36,6 +55,7 @@ start=$(date +%s)
 for f in $files; do
   echo "== $f ($(date +%T))" >&2
   rm -rf mutants && cp pyproject.repo.toml pyproject.toml
+  echo "$f" >.mutation_file && echo "$commit" >.mutation_commit  # what MUTATION_RESUME goes on with
   python -m tests.mutation_report --configure pyproject.toml "$f"
   # a crash of mutmut costs that file only: what its .meta holds is recorded (mutants not run
   # are counted as such; none run at all keeps the file's last result)
