@@ -112,6 +112,36 @@ def test_refine_validation_is_its_objective_on_the_first_targets_averaged_over_t
     assert got == pytest.approx(want, rel=1e-4)
 
 
+def joint_score(run, coarse, v, placement, n):
+    """min-of-K ADE (K 4, 2 steps) of the refined samples on v's first n targets, in chunks of
+    250 weighted by size: by probability each chunk drawn under seed 4321 + its offset, on the
+    true mode one fixed draw from a generator seeded 4321."""
+    from c2ftp.losses.gaussian import min_of_k_ade
+    from c2ftp.training.objectives import JointObjective
+    den, _ = checkpoint.build_model(checkpoint.load(run / "denoiser.pt"))
+    obj = JointObjective(coarse, den.eval(), 4, 2, 0.0, 0.0, "independent", placement)
+    z = torch.randn(n, 4, 1, 2, generator=torch.Generator().manual_seed(4321)).expand(-1, -1, 25, -1)
+    tot = 0.0
+    with torch.no_grad():
+        for i in range(0, n, 250):
+            b = v.index(slice(i, min(i + 250, n)))
+            if placement == "by_probability":
+                torch.manual_seed(4321 + i)
+                pred, _, _ = obj.placed_refined(b.hist, b.nbrs, b.nbrs_mask)
+            else:
+                pred, _, _ = obj.refined(b.hist, b.nbrs, b.nbrs_mask, z=z[i:i + 250])
+            tot += float(min_of_k_ade(pred, b.fut)) * len(b)
+    return tot / n
+
+
+def run_joint(data, tmp_path, placement):
+    from c2ftp.config import get_preset
+    run = checkpoint.save_untrained_run(tmp_path / "j", get_preset("edge"))
+    got, coarse = run_stage(data, run, "joint", "--train-set", "joint_k=4", "--train-set", "joint_steps=2",
+                            "--train-set", f"joint_placement={placement}")
+    return got, run, coarse
+
+
 @pytest.mark.parametrize("placement", ["by_probability", "true_mode"])
 def test_joint_validation_is_min_of_k_ade_of_the_refined_samples_in_chunks_of_250(data, tmp_path, placement):
     """The joint stage's score on the first 1,000 validation targets (600 here: three chunks,
@@ -119,24 +149,18 @@ def test_joint_validation_is_min_of_k_ade_of_the_refined_samples_in_chunks_of_25
     probability (the runtime's placement) each chunk draws under seed 4321 + its offset; on the
     true mode the draws are one fixed set from a generator seeded 4321 (independent noise, the
     preset's)."""
-    from c2ftp.config import get_preset
-    from c2ftp.losses.gaussian import min_of_k_ade
-    from c2ftp.training.objectives import JointObjective
-    run = checkpoint.save_untrained_run(tmp_path / "j", get_preset("edge"))
-    got, coarse = run_stage(data, run, "joint", "--train-set", "joint_k=4", "--train-set", "joint_steps=2",
-                            "--train-set", f"joint_placement={placement}")
-    den, _ = checkpoint.build_model(checkpoint.load(run / "denoiser.pt"))
-    obj = JointObjective(coarse, den.eval(), 4, 2, 0.0, 0.0, "independent", placement)
+    got, run, coarse = run_joint(data, tmp_path, placement)
     v = val(data)
-    z = torch.randn(len(v), 4, 1, 2, generator=torch.Generator().manual_seed(4321)).expand(-1, -1, 25, -1)
-    tot = 0.0
-    with torch.no_grad():
-        for i in (0, 250, 500):
-            b = v.index(slice(i, i + 250))
-            if placement == "by_probability":
-                torch.manual_seed(4321 + i)
-                pred, _, _ = obj.placed_refined(b.hist, b.nbrs, b.nbrs_mask)
-            else:
-                pred, _, _ = obj.refined(b.hist, b.nbrs, b.nbrs_mask, z=z[i:i + 250])
-            tot += float(min_of_k_ade(pred, b.fut)) * len(b)
-    assert len(v) == 600 and got == pytest.approx(tot / 600, rel=1e-5)
+    assert len(v) == 600 and got == pytest.approx(joint_score(run, coarse, v, placement, 600), rel=1e-5)
+
+
+def test_joint_validation_scores_the_first_1000_targets(tmp_path):
+    """1,100 validation targets: the joint stage scores the first 1,000 (four chunks of 250),
+    not all of them -- the last 100 would move the score by more than the tolerance."""
+    (tmp_path / "d").mkdir()
+    data = write_splits(tmp_path / "d", train=32, val=1100)
+    got, run, coarse = run_joint(data, tmp_path, "true_mode")
+    v = val(data)
+    first = joint_score(run, coarse, v, "true_mode", 1000)
+    assert len(v) == 1100 and got == pytest.approx(first, rel=1e-5)
+    assert got != pytest.approx(joint_score(run, coarse, v, "true_mode", 1100), rel=1e-3)
