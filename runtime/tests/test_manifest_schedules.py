@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import copy
 import json
+import re
 
 import numpy as np
 import pytest
@@ -136,3 +137,46 @@ def test_every_descriptive_field_is_read_as_stored():
     assert all(isinstance(x, str) and x for x in (man.neighbour_rule, man.placement_rule, man.noise_rule))
     with pytest.raises(BundleError, match=r"^manifest\.json of a test: expected a JSON object"):
         Manifest.from_json([], "manifest.json of a test")
+
+
+def test_a_bad_feature_spec_is_refused_as_the_feature_spec():
+    m = copy.deepcopy(SHIPPED)
+    m["feature_spec"]["bogus_key"] = 1
+    with pytest.raises(BundleError, match=r"^test-manifest: feature_spec: unknown feature-spec keys \['bogus_key'\]"):
+        load(m)
+
+
+def test_a_coefficient_that_is_zero_must_be_zero_to_1e_12():
+    """eta 0: every step's noise coefficient c is 0, and 1e-10 is refused (the absolute
+    tolerance is 1e-12, numpy's default 1e-8 would let it through); 1e-13 loads."""
+    assert SHIPPED["diffusion"]["eta"] == 0
+
+    def nudge(v):
+        return lambda tab: tab["c"].__setitem__(1, v)
+    with pytest.raises(BundleError, match="schedule tau=5 field 'c'"):
+        load(with_schedule(5, fn=nudge(1e-10)))
+    load(with_schedule(5, fn=nudge(1e-13)))
+
+
+def write_manifest(tmp_path, m):
+    (tmp_path / "manifest.json").write_text(json.dumps(m))
+    return tmp_path / "manifest.json"
+
+
+def test_load_manifest_names_the_manifest_file_in_its_errors(tmp_path):
+    from c2ftp_runtime.manifest import load_manifest
+    m = copy.deepcopy(SHIPPED)
+    del m["units"]
+    path = write_manifest(tmp_path, m)
+    with pytest.raises(BundleError, match=rf"^{re.escape(str(path))}: missing keys \['units'\]"):
+        load_manifest(tmp_path)
+
+
+def test_load_manifest_names_the_role_of_a_graph_file_outside_the_bundle(tmp_path):
+    from c2ftp_runtime.manifest import load_manifest
+    m = copy.deepcopy(SHIPPED)
+    m["graphs"]["context"]["file"] = "../context.onnx"
+    write_manifest(tmp_path, m)
+    (tmp_path / "coarse.onnx").write_bytes((DEFAULT_BUNDLE / m["graphs"]["coarse"]["file"]).read_bytes())
+    with pytest.raises(BundleError, match=r"^graph 'context': file '\.\./context\.onnx' leaves the bundle"):
+        load_manifest(tmp_path, verify_hashes=False)
