@@ -101,11 +101,27 @@ def test_fields_an_old_format_predates_take_their_documented_defaults():
 
 def test_stored_fields_are_read_as_given():
     m = copy.deepcopy(SHIPPED)
-    m["diffusion"].update(k=7, schedule="linear", beta_start=0.0001, beta_end=0.05, update="custom text")
+    m["diffusion"].update(k=7, schedule="a name of its own", beta_start=0.0001, beta_end=0.05, update="custom text",
+                          default_steps=15)
     d = load(m).diffusion
     assert (d.k, d.beta_start, d.beta_end, d.update) == (7, 0.0001, 0.05, "custom text")
-    assert d.default_steps == SHIPPED["diffusion"]["default_steps"] and d.eps_basis == SHIPPED["diffusion"]["eps_basis"]
-    assert d.refined is True and d.schedule == "linear"
+    assert d.default_steps == 15 != SHIPPED["diffusion"]["default_steps"] and d.eps_basis == SHIPPED["diffusion"]["eps_basis"]
+    assert d.refined is True and d.schedule == "a name of its own"
+
+
+def test_a_diffusion_entry_without_eta_is_refused_naming_what_it_needs():
+    m = copy.deepcopy(SHIPPED)
+    del m["diffusion"]["eta"]
+    with pytest.raises(BundleError, match=r"^test-manifest: diffusion: KeyError 'eta'; expected betas, eta and "
+                                          r"schedules of \['t', 'beta', 'a', 'b', 'c'\]$"):
+        load(m)
+
+
+def test_a_neighbour_encoding_without_kind_or_rule_reads_dense_and_no_rule():
+    m = copy.deepcopy(SHIPPED)
+    m["neighbour_encoding"] = {}
+    man = load(m)
+    assert (man.neighbour_encoding, man.neighbour_rule) == ("dense", "")
 
 
 def test_not_an_object_is_refused_naming_its_type():
