@@ -88,9 +88,12 @@ def test_fields_an_old_format_predates_take_their_documented_defaults():
     m = copy.deepcopy(SHIPPED)
     for k in ("k", "default_steps", "schedule", "beta_start", "beta_end", "eps_basis", "refined", "update"):
         m["diffusion"].pop(k, None)
-    for k in ("sampling", "neighbour_encoding", "domain", "estimator_kind", "social_pooling", "metrics", "opset"):
+    for k in ("sampling", "neighbour_encoding", "domain", "estimator_kind", "social_pooling", "metrics", "opset",
+              "grid", "modes", "created_utc", "provenance"):
         m.pop(k, None)
     man = load(m)
+    assert (man.placement_rule, man.noise_rule, man.neighbour_rule, man.created_utc) == ("", "", "", "")
+    assert (man.grid, man.modes, man.provenance) == ({}, {}, {})
     d = man.diffusion
     assert (d.k, d.default_steps, d.schedule, d.beta_start, d.beta_end, d.eps_basis, d.refined) == \
         (20, 10, "linear", None, None, 0, False)
@@ -196,3 +199,10 @@ def test_load_manifest_names_the_role_of_a_graph_file_outside_the_bundle(tmp_pat
     (tmp_path / "coarse.onnx").write_bytes((DEFAULT_BUNDLE / m["graphs"]["coarse"]["file"]).read_bytes())
     with pytest.raises(BundleError, match=r"^graph 'context': file '\.\./context\.onnx' leaves the bundle"):
         load_manifest(tmp_path, verify_hashes=False)
+
+
+def test_a_bad_sampling_placement_is_refused_naming_the_manifest():
+    m = copy.deepcopy(SHIPPED)
+    m["sampling"]["placement"] = "everywhere"
+    with pytest.raises(BundleError, match=r"^test-manifest: sampling\.placement 'everywhere'; expected one of"):
+        load(m)
