@@ -201,8 +201,41 @@ def test_load_manifest_names_the_role_of_a_graph_file_outside_the_bundle(tmp_pat
         load_manifest(tmp_path, verify_hashes=False)
 
 
-def test_a_bad_sampling_placement_is_refused_naming_the_manifest():
+def _set(path, value):
+    def edit(m):
+        *keys, last = path
+        for k in keys:
+            m = m[k]
+        if value is None:
+            del m[last]
+        else:
+            m[last] = value
+    return edit
+
+
+@pytest.mark.parametrize("edit, message", [
+    (_set(["sampling", "placement"], "everywhere"),
+     "sampling.placement 'everywhere'; expected one of ['top_mode', 'by_probability']"),
+    (_set(["sampling", "noise"], "pink"), "sampling.noise 'pink'; expected one of ['independent', 'latin_hypercube']"),
+    (_set(["neighbour_encoding", "kind"], "sparse"),
+     "neighbour_encoding 'sparse'; this runtime reads 'dense' (format 1.0) or 'slots' (1.1)"),
+    (_set(["scale"], [1.0]), "scale [1.0]; expected two positive metres per unit"),
+    (_set(["scale"], [1.0, 0.0]), "scale [1.0, 0.0]; expected two positive metres per unit"),
+    (_set(["scale"], [float("nan"), 1.0]), "scale [nan, 1.0]; expected two positive metres per unit"),
+    (_set(["diffusion", "default_steps"], 101), "diffusion default_steps 101 / k 20; expected 1..100 and >= 1"),
+    (_set(["diffusion", "k"], 0), "diffusion default_steps 10 / k 0; expected 1..100 and >= 1"),
+    (_set(["graphs", "estimator"], None), "no graph entry 'estimator'; expected ['coarse', 'context', 'estimator']"),
+])
+def test_a_bad_descriptive_entry_is_refused_naming_the_manifest_the_value_and_the_allowed(edit, message):
+    assert (SHIPPED["diffusion"]["num_steps"], SHIPPED["diffusion"]["k"], SHIPPED["diffusion"]["default_steps"]) == (100, 20, 10)
     m = copy.deepcopy(SHIPPED)
-    m["sampling"]["placement"] = "everywhere"
-    with pytest.raises(BundleError, match=r"^test-manifest: sampling\.placement 'everywhere'; expected one of"):
+    edit(m)
+    with pytest.raises(BundleError, match="^" + re.escape(f"test-manifest: {message}") + "$"):
         load(m)
+
+
+@pytest.mark.parametrize("steps", [1, 100])
+def test_a_default_tau_at_either_end_of_one_to_num_steps_loads(steps):
+    m = with_schedule(steps)
+    m["diffusion"]["default_steps"] = steps
+    assert load(m).diffusion.default_steps == steps == (steps if steps == 1 else SHIPPED["diffusion"]["num_steps"])
