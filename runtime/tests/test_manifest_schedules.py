@@ -238,4 +238,4 @@ def test_a_bad_descriptive_entry_is_refused_naming_the_manifest_the_value_and_th
 def test_a_default_tau_at_either_end_of_one_to_num_steps_loads(steps):
     m = with_schedule(steps)
     m["diffusion"]["default_steps"] = steps
-    assert load(m).diffusion.default_steps == steps == (steps if steps == 1 else SHIPPED["diffusion"]["num_steps"])
+    assert SHIPPED["diffusion"]["num_steps"] == 100 and load(m).diffusion.default_steps == steps
