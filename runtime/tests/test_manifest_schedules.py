@@ -239,3 +239,9 @@ def test_a_default_tau_at_either_end_of_one_to_num_steps_loads(steps):
     m = with_schedule(steps)
     m["diffusion"]["default_steps"] = steps
     assert SHIPPED["diffusion"]["num_steps"] == 100 and load(m).diffusion.default_steps == steps
+
+
+def test_a_default_of_one_sample_loads():
+    m = copy.deepcopy(SHIPPED)
+    m["diffusion"]["k"] = 1
+    assert load(m).diffusion.k == 1
