@@ -26,20 +26,22 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _int_at_least(low: int):
-    def parse(text: str) -> int:
-        try:
-            v = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{text!r} is not an integer; expected >= {low}") from None
-        if v < low:
-            raise argparse.ArgumentTypeError(f"{v}; expected an integer >= {low}")
-        return v
-    return parse
+def _int_at_least(text: str, low: int) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; expected >= {low}") from None
+    if v < low:
+        raise argparse.ArgumentTypeError(f"{v}; expected an integer >= {low}")
+    return v
 
 
-positive_int = _int_at_least(1)  # argparse types naming the bad value
-nonneg_int = _int_at_least(0)
+def positive_int(text: str) -> int:  # argparse types naming the bad value
+    return _int_at_least(text, 1)
+
+
+def nonneg_int(text: str) -> int:
+    return _int_at_least(text, 0)
 
 
 def positive_float(text: str) -> float:

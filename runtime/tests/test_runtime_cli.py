@@ -123,3 +123,54 @@ def test_no_command_prints_help_and_an_os_error_is_one_line(tmp_path, capsys):
     assert err.startswith("c2ftp-runtime bench: error: ") and "samples.npz: not a readable .npz (" in err
     assert cli.main(["bench", "--targets", "1", "--calls", "1", "--inputs", str(tmp_path / "none.npz")]) == 2
     assert "none.npz: not a readable .npz" in capsys.readouterr().err
+
+
+class StandIn:
+    """A Predictor that records what it is built with and the targets of each call."""
+    made, calls = [], []
+
+    def __init__(self, bundle, **kw):
+        StandIn.made.append(kw)
+
+    def predict(self, h, nb, m):
+        StandIn.calls.append((h.copy(), nb.shape[0], m.shape[0]))
+
+
+@pytest.fixture()
+def stand_in(monkeypatch):
+    """The Predictor replaced by StandIn, and a clock whose k-th timed call lasts k ms."""
+    from c2ftp_runtime import predictor as pred_mod
+    StandIn.made, StandIn.calls = [], []
+    monkeypatch.setattr(pred_mod, "Predictor", StandIn)
+    ticks = iter(np.cumsum([v for k in range(1, 100) for v in (0.5, k * 1e-3)]))
+    monkeypatch.setattr(cli.time, "perf_counter", lambda: float(next(ticks)))
+    return StandIn
+
+
+def test_bench_times_each_call_in_ms_after_three_untimed_ones(stand_in):
+    """Timed calls of 1, 2, 3, 4, 5 ms (the clock above): p50 3 ms, p90 4.6 ms (linear
+    interpolation at 0.9 x 4 = 3.6 between 4 and 5), per target p50 / 2; before them three
+    warm-up calls; the default is one thread."""
+    rows = cli.bench(DEFAULT_BUNDLE, [2], [3], calls=5, inputs=scene_inputs(2))
+    assert rows == [{"tau": 3, "targets": 2, "threads": 1, "calls": 5, "p50_ms": pytest.approx(3.0),
+                     "p90_ms": pytest.approx(4.6), "per_target_ms": pytest.approx(1.5)}]
+    assert stand_in.made == [dict(steps=3, threads=1, providers=None)]
+    assert len(stand_in.calls) == 3 + 5 and all(c[1:] == (2, 2) for c in stand_in.calls)
+
+
+def test_bench_command_hands_its_threads_and_inputs_to_bench(stand_in, tmp_path, capsys):
+    h, nb, m = scene_inputs(3, seed=5)
+    np.savez(tmp_path / "in.npz", hist=h, nbrs=nb, nbrs_mask=m)
+    assert cli.main(["bench", "--targets", "3", "--taus", "2", "--calls", "1", "--threads", "2",
+                     "--inputs", str(tmp_path / "in.npz")]) == 0
+    assert stand_in.made == [dict(steps=2, threads=2, providers=None)]
+    assert all(np.array_equal(c[0], h) for c in stand_in.calls)
+    assert cli.main(["bench", "--targets", "1", "--taus", "2", "--calls", "1"]) == 0
+    assert capsys.readouterr().out.splitlines()[-4].endswith("; synthetic scenes; median of 1 calls")
+
+
+def test_a_bad_argument_exits_2_with_one_line(capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.main(["bench", "--calls", "0"])
+    assert e.value.code == 2
+    assert capsys.readouterr().err == "c2ftp-runtime bench: error: argument --calls: 0; expected an integer >= 1\n"
