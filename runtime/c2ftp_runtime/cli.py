@@ -183,8 +183,8 @@ def add_predict_args(s) -> None:
     s.add_argument("--out", required=True, help="output file (.npz, .json or .csv)")
     s.add_argument("--steps", type=positive_int, default=None, help="tau, reverse steps (default: the bundle's)")
     s.add_argument("--k", type=positive_int, default=None, help="samples per target (default: the bundle's)")
-    s.add_argument("--seed", type=nonneg_int, default=0)
-    s.add_argument("--threads", type=positive_int, default=None)
+    s.add_argument("--seed", type=nonneg_int, default=0, help="noise seed (the same seed, the same samples)")
+    s.add_argument("--threads", type=positive_int, default=None, help="onnxruntime threads (default: onnxruntime's)")
     s.add_argument("--format", default=None, choices=["npz", "json", "csv"],
                    help="output format (default: from the --out suffix, else npz)")
     s.add_argument("--providers", default=None,
@@ -201,17 +201,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=predict_file)
     s = sub.add_parser("inspect", help="what a bundle holds and whether it loads; exit 3 when broken")
     s.add_argument("bundle", nargs="?", default=None, help="bundle directory (default: the shipped one)")
-    s.add_argument("--json", action="store_true")
+    s.add_argument("--json", action="store_true", help="the report as JSON instead of text")
     s.set_defaults(func=inspect_cmd)
     s = sub.add_parser("bench", help="latency of whole predictions at 1-64 targets and each tau")
-    s.add_argument("--bundle", default=None)
+    s.add_argument("--bundle", default=None, help="bundle directory (default: the shipped one)")
     s.add_argument("--targets", type=positive_int_list, default=[1, 32, 64], help="targets per call (comma-separated)")
     s.add_argument("--taus", type=positive_int_list, default=None,
                    help="reverse steps, comma-separated (default: the bundle's tabulated ones)")
     s.add_argument("--calls", type=positive_int, default=50, help="timed calls per configuration")
-    s.add_argument("--threads", type=positive_int, default=1)
+    s.add_argument("--threads", type=positive_int, default=1, help="onnxruntime threads")
     s.add_argument("--inputs", default=None, help="prepared .npz to draw the targets from (default: synthetic)")
-    s.add_argument("--providers", default=None)
+    s.add_argument("--providers", default=None, help="comma-separated onnxruntime execution providers")
     s.add_argument("--json", default=None, help="write the rows here")
     s.set_defaults(func=bench_cmd)
     return p

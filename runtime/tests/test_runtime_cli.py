@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -127,10 +129,11 @@ def test_no_command_prints_help_and_an_os_error_is_one_line(tmp_path, capsys):
 
 class StandIn:
     """A Predictor that records what it is built with and the targets of each call."""
-    made, calls = [], []
+    made, calls, bundles = [], [], []
 
     def __init__(self, bundle, **kw):
         StandIn.made.append(kw)
+        StandIn.bundles.append(Path(bundle))
 
     def predict(self, h, nb, m):
         StandIn.calls.append((h.copy(), nb.shape[0], m.shape[0]))
@@ -140,7 +143,7 @@ class StandIn:
 def stand_in(monkeypatch):
     """The Predictor replaced by StandIn, and a clock whose k-th timed call lasts k ms."""
     from c2ftp_runtime import predictor as pred_mod
-    StandIn.made, StandIn.calls = [], []
+    StandIn.made, StandIn.calls, StandIn.bundles = [], [], []
     monkeypatch.setattr(pred_mod, "Predictor", StandIn)
     ticks = iter(np.cumsum([v for k in range(1, 100) for v in (0.5, k * 1e-3)]))
     monkeypatch.setattr(cli.time, "perf_counter", lambda: float(next(ticks)))
@@ -174,3 +177,81 @@ def test_a_bad_argument_exits_2_with_one_line(capsys):
         cli.main(["bench", "--calls", "0"])
     assert e.value.code == 2
     assert capsys.readouterr().err == "c2ftp-runtime bench: error: argument --calls: 0; expected an integer >= 1\n"
+
+
+def parsed(*argv) -> dict:
+    a = vars(cli.build_parser().parse_args(list(argv)))
+    a.pop("func")
+    return a
+
+
+def test_every_command_documented_defaults():
+    assert parsed("predict", "--input", "i.npz", "--out", "o.json") == {
+        "command": "predict", "bundle": None, "input": "i.npz", "out": "o.json", "steps": None, "k": None, "seed": 0,
+        "threads": None, "format": None, "providers": None, "no_plausibility": False}
+    assert parsed("inspect") == {"command": "inspect", "bundle": None, "json": False}
+    assert parsed("inspect", "b", "--json") == {"command": "inspect", "bundle": "b", "json": True}
+    assert parsed("bench") == {"command": "bench", "bundle": None, "targets": [1, 32, 64], "taus": None, "calls": 50,
+                               "threads": 1, "inputs": None, "providers": None, "json": None}
+    assert parsed("bench", "--taus", "3,10", "--threads", "2")["taus"] == [3, 10]
+
+
+@pytest.mark.parametrize("argv", [["bench", "--taus", "0"], ["bench", "--threads", "0"], ["bench", "--targets", "0"],
+                                  ["predict", "--input", "i", "--out", "o", "--seed", "-1"],
+                                  ["predict", "--input", "i", "--out", "o", "--threads", "0"],
+                                  ["predict", "--input", "i", "--out", "o", "--format", "xml"]])
+def test_values_out_of_range_exit_2(argv, capsys):
+    with pytest.raises(SystemExit) as e:
+        cli.build_parser().parse_args(argv)
+    assert e.value.code == 2 and capsys.readouterr().err.startswith(f"c2ftp-runtime {argv[0]}: error: argument ")
+
+
+def test_the_program_every_command_and_every_option_say_what_they_are():
+    """--help is the integrator's manual: a description, and a help line for every command and
+    option."""
+    p = cli.build_parser()
+    assert p.description
+    (sub,) = [a for a in p._actions if isinstance(a, argparse._SubParsersAction)]
+    assert sorted(sub.choices) == ["bench", "inspect", "predict"]
+    assert sorted(c.dest for c in sub._choices_actions if c.help) == ["bench", "inspect", "predict"]
+    for name, sp in sub.choices.items():
+        undocumented = [a.dest for a in sp._actions if not a.help and a.dest != "help"]
+        assert undocumented == [], name
+
+
+def test_inspect_prints_its_report_and_exits_3_when_the_bundle_is_broken(tmp_path, capsys):
+    from c2ftp_runtime.inspect_bundle import inspect_bundle
+    assert cli.main(["inspect", "--json"]) == 0
+    assert capsys.readouterr().out == json.dumps(inspect_bundle(DEFAULT_BUNDLE), indent=1) + "\n"
+    broken = tmp_path / "b"
+    shutil.copytree(DEFAULT_BUNDLE, broken)
+    (broken / "estimator.onnx").unlink()
+    assert cli.main(["inspect", str(broken)]) == 3
+    assert "estimator" in capsys.readouterr().out
+
+
+def test_predict_hands_its_options_to_the_predictor(monkeypatch, tmp_path):
+    from c2ftp_runtime import predictor as pred_mod
+    made = []
+
+    class Spy(pred_mod.Predictor):
+        def __init__(self, bundle, **kw):
+            made.append((Path(bundle), kw))
+            super().__init__(bundle, **kw)
+    monkeypatch.setattr(pred_mod, "Predictor", Spy)
+    copy = tmp_path / "bundle"
+    shutil.copytree(DEFAULT_BUNDLE, copy)
+    h, nb, m = scene_inputs(2, seed=1)
+    np.savez(tmp_path / "in.npz", hist=h, nbrs=nb, nbrs_mask=m)
+    assert cli.main(["predict", "--bundle", str(copy), "--input", str(tmp_path / "in.npz"), "--out", str(tmp_path / "o.npz"),
+                     "--steps", "3", "--k", "4", "--seed", "7", "--threads", "2", "--providers", "CPUExecutionProvider",
+                     "--no-plausibility"]) == 0
+    assert made == [(copy, dict(steps=3, k=4, seed=7, threads=2, plausibility=False, providers=["CPUExecutionProvider"]))]
+
+
+def test_bench_command_runs_the_bundle_and_providers_it_is_given(stand_in, tmp_path):
+    elsewhere = tmp_path / "elsewhere"  # taus given: bench reads no manifest, the stand-in loads nothing
+    assert cli.main(["bench", "--bundle", str(elsewhere), "--targets", "1", "--taus", "3", "--calls", "1",
+                     "--providers", "CPUExecutionProvider"]) == 0
+    assert stand_in.bundles == [elsewhere]
+    assert stand_in.made == [dict(steps=3, threads=1, providers=["CPUExecutionProvider"])]
