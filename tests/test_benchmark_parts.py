@@ -167,3 +167,36 @@ def test_bench_cli_passes_its_options_and_writes_every_output(monkeypatch, tmp_p
     assert got["bundles"] == {"edge": (tmp_path, base, True)} and got["baseline"] == (base, base / "run")
     assert (got["calls"], got["warmup"], got["quick"], got["block"], got["batches"]) == (9, 5, False, 10, bm.BATCHES)
     assert got["providers"] is None and got["inputs_npz"] == inputs
+
+
+def test_resident_memory_is_the_kernels_count_in_megabytes():
+    """/proc/self/statm's resident pages x 4 KiB, against /proc/self/status's VmRSS (kB)."""
+    from pathlib import Path
+
+    status = Path("/proc/self/status")
+    if not status.exists():
+        pytest.skip("no /proc (not Linux): the resource fallback is used")
+    kb = next(int(line.split()[1]) for line in status.read_text().splitlines() if line.startswith("VmRSS:"))
+    assert bm.resident_mb() == pytest.approx(kb * 1024 / 1e6, rel=0.05)
+
+
+def test_resident_memory_counts_pages_of_the_machines_size(monkeypatch):
+    """statm's second field is resident pages: 250 pages of 16 KiB (an ARM kernel) are 4.096 MB."""
+    import io
+    import os
+
+    monkeypatch.setattr(bm, "open", lambda path: io.StringIO("1000 250 10 1 0 300 0\n"), raising=False)
+    monkeypatch.setattr(os, "sysconf", lambda name: {"SC_PAGE_SIZE": 16384}[name])
+    assert bm.resident_mb() == pytest.approx(4.096, abs=1e-12)
+
+
+def test_resident_memory_without_proc_is_the_peak_in_kib(monkeypatch):
+    """No /proc/self/statm (not Linux): getrusage's peak, KiB on Linux and BSD: 2,000 KiB are 2.048 MB."""
+    import resource
+    from types import SimpleNamespace
+
+    def no_proc(path):
+        raise FileNotFoundError(path)
+    monkeypatch.setattr(bm, "open", no_proc, raising=False)
+    monkeypatch.setattr(resource, "getrusage", lambda who: SimpleNamespace(ru_maxrss=2000) if who == resource.RUSAGE_SELF else None)
+    assert bm.resident_mb() == pytest.approx(2.048, abs=1e-12)

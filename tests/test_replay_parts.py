@@ -158,29 +158,6 @@ def test_video_draws_the_vehicles_and_their_samples_per_frame(tmp_path, monkeypa
     assert n_lines == 3 and title.startswith("r  t = 1.5 s")  # every third frame (0 and 3) of 6
 
 
-def test_resident_memory_is_the_kernels_count_in_megabytes():
-    """/proc/self/statm's resident pages x 4 KiB, against /proc/self/status's VmRSS (kB)."""
-    from pathlib import Path
-
-    from c2ftp.benchmark import resident_mb
-    status = Path("/proc/self/status")
-    if not status.exists():
-        pytest.skip("no /proc (not Linux): the resource fallback is used")
-    kb = next(int(line.split()[1]) for line in status.read_text().splitlines() if line.startswith("VmRSS:"))
-    assert resident_mb() == pytest.approx(kb * 1024 / 1e6, rel=0.05)
-
-
-def test_resident_memory_counts_pages_of_the_machines_size(monkeypatch):
-    """statm's second field is resident pages: 250 pages of 16 KiB (an ARM kernel) are 4.096 MB."""
-    import io
-    import os
-
-    from c2ftp import benchmark
-    monkeypatch.setattr(benchmark, "open", lambda path: io.StringIO("1000 250 10 1 0 300 0\n"), raising=False)
-    monkeypatch.setattr(os, "sysconf", lambda name: {"SC_PAGE_SIZE": 16384}[name])
-    assert benchmark.resident_mb() == pytest.approx(4.096, abs=1e-12)
-
-
 def test_replay_scores_the_predictions_whose_track_reaches_5_s_further(tmp_path):
     """Two vehicles straight at 15 m/s for 12 s, lists at 10 Hz, predictions at 2 Hz (25 ticks
     at 0, 0.5 .. 12 s): at 0 s each has one row (too short), before 3 s a short history, from
