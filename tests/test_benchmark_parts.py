@@ -200,3 +200,70 @@ def test_resident_memory_without_proc_is_the_peak_in_kib(monkeypatch):
     monkeypatch.setattr(bm, "open", no_proc, raising=False)
     monkeypatch.setattr(resource, "getrusage", lambda who: SimpleNamespace(ru_maxrss=2000) if who == resource.RUSAGE_SELF else None)
     assert bm.resident_mb() == pytest.approx(2.048, abs=1e-12)
+
+
+def stand_in_predictor(all_cells=False):
+    """A TorchPredictor without a checkpoint: a coarse module with one LSTM (3 -> 5) and a
+    Linear (3 -> 4), a denoiser with one LSTM (4 -> 6); its predict runs them on known shapes
+    and notes what encode_all_slots was meanwhile."""
+    import torch
+    p = object.__new__(bm.TorchPredictor)
+    p.torch, p.all_cells = torch, all_cells
+    p.coarse = torch.nn.Module()
+    p.coarse.lstm, p.coarse.lin, p.coarse.encode_all_slots = torch.nn.LSTM(3, 5, batch_first=True), torch.nn.Linear(3, 4), False
+    p.denoiser = torch.nn.Module()
+    p.denoiser.lstm = torch.nn.LSTM(4, 6)
+    p.seen = []
+
+    def predict(hist, nbrs, mask):
+        p.seen.append(p.coarse.encode_all_slots)
+        p.coarse.lstm(torch.zeros(2, 7, 3))  # batch first: n 2, t 7
+        p.coarse.lin(torch.zeros(2, 3))  # addmm 2 x 3 x 4: 2 * 24 FLOPs
+        p.denoiser.lstm(torch.zeros(2, 3, 4))  # time first: t 2, n 3
+    p.predict = predict
+    return p
+
+
+def test_flops_are_the_counted_ops_plus_each_lstm_call_analytically():
+    """2 x 4 gates x hidden x (input + hidden) per step and sequence: 2*4*5*8*14 = 4480 and
+    2*4*6*10*6 = 2880, plus the Linear's 48 FlopCounterMode counts; counted with every slot
+    encoded (as exported), the flag restored, the hooks removed (a second count is the same)."""
+    p = stand_in_predictor()
+    assert p.flops(None, None, None) == 4480 + 2880 + 48
+    assert p.seen == [True] and p.coarse.encode_all_slots is False
+    assert not p.coarse.lstm._forward_hooks and not p.denoiser.lstm._forward_hooks
+    assert p.flops(None, None, None) == 4480 + 2880 + 48
+
+
+def test_all_cells_feeds_every_cell_as_a_slot_zeroed_where_empty():
+    import torch
+    p = stand_in_predictor(all_cells=True)
+    nb, m = torch.full((2, 39, 16, 2), 3.0), torch.zeros(2, 39, dtype=torch.bool)
+    m[0, 5] = m[1, 38] = True
+    s_nb, cells, s_mask = p._slots(nb, m)
+    assert torch.equal(cells, torch.arange(39).expand(2, -1)) and s_mask is m
+    want = torch.zeros_like(nb)
+    want[0, 5] = want[1, 38] = 3.0
+    assert torch.equal(s_nb, want)
+
+
+@pytest.mark.parametrize("cpuinfo, want", [
+    ("processor\t: 0\nmodel name\t: ACME Z: 9 @ 2.0GHz \nmodel name\t: the second core\n", "ACME Z: 9 @ 2.0GHz"),
+    ("processor\t: 0\nflags\t: fpu\n", "fallback-cpu"),  # no model name (some ARM kernels)
+    (None, "fallback-cpu"),  # no /proc/cpuinfo
+])
+def test_machine_info_names_the_first_cpu_model_else_the_platforms(monkeypatch, cpuinfo, want):
+    import io
+    import os
+    import platform
+
+    def fake_open(path):
+        assert path == "/proc/cpuinfo"
+        if cpuinfo is None:
+            raise FileNotFoundError(path)
+        return io.StringIO(cpuinfo)
+    monkeypatch.setattr(bm, "open", fake_open, raising=False)
+    monkeypatch.setattr(platform, "processor", lambda: "fallback-cpu")
+    info = bm.machine_info()
+    assert info["cpu"] == want and info["logical_cores"] == os.cpu_count()
+    assert info["python"] == platform.python_version() and info["numpy"] == np.__version__
