@@ -267,3 +267,48 @@ def test_machine_info_names_the_first_cpu_model_else_the_platforms(monkeypatch, 
     info = bm.machine_info()
     assert info["cpu"] == want and info["logical_cores"] == os.cpu_count()
     assert info["python"] == platform.python_version() and info["numpy"] == np.__version__
+
+
+def test_matmul_rate_defaults_two_square_operands_two_warmups_and_ten_timed(monkeypatch):
+    """threads handed to torch; two n x n operands (n 1024); 2 untimed products, then 10 timed
+    ones lasting 0.5, 0.25, 0.125, 0.5, ... s: the best is 0.125 s."""
+    import torch
+    made, products, threads = [], [], []
+
+    class Operand:
+        def __init__(self, *shape):
+            made.append(shape)
+
+        def __matmul__(self, other):
+            products.append(None)
+    monkeypatch.setattr(torch, "randn", Operand)
+    monkeypatch.setattr(torch, "set_num_threads", threads.append)
+    gaps = [0.5, 0.25, 0.125] + [0.5] * 7  # start 10 k, end 10 k + gap: exact in binary
+    ticks = iter([v for k, g in enumerate(gaps, 1) for v in (10.0 * k, 10.0 * k + g)])
+    monkeypatch.setattr(bm.time, "perf_counter", lambda: next(ticks))
+    got = bm.matmul_gflops(3)
+    assert threads == [3] and made == [(1024, 1024), (1024, 1024)] and len(products) == 2 + 10
+    assert got == 2 * 1024 ** 3 / 0.125 / 1e9
+
+
+def test_timed_session_checks_the_feeds_unless_told_not_to():
+    class Echo:
+        def run(self, feeds, check):
+            return check
+    assert bm.TimedSession(Echo(), [0.0]).run({}) is True
+
+
+def test_timed_predictor_is_the_bundle_at_the_tau_k_and_threads_asked(tmp_path):
+    """K samples (20) even where the bundle's own default differs (7 here)."""
+    import json
+    import shutil
+
+    from c2ftp_runtime import DEFAULT_BUNDLE
+    b = tmp_path / "b"
+    shutil.copytree(DEFAULT_BUNDLE, b)
+    m = json.loads((b / "manifest.json").read_text())
+    m["diffusion"]["k"] = 7
+    (b / "manifest.json").write_text(json.dumps(m))
+    p, clock = bm._timed_predictor(b, 3, 2)
+    assert (p.steps, p.k, p.threads, clock) == (3, bm.K, 2, [0.0])
+    assert all(isinstance(s, bm.TimedSession) for s in (p.coarse, p.context, p.estimator))
