@@ -255,3 +255,34 @@ def test_bench_command_runs_the_bundle_and_providers_it_is_given(stand_in, tmp_p
                      "--providers", "CPUExecutionProvider"]) == 0
     assert stand_in.bundles == [elsewhere]
     assert stand_in.made == [dict(steps=3, threads=1, providers=["CPUExecutionProvider"])]
+
+
+def test_providers_are_comma_separated():
+    assert cli._providers("CPUExecutionProvider,XnnpackExecutionProvider") == ["CPUExecutionProvider",
+                                                                             "XnnpackExecutionProvider"]
+    assert cli._providers(None) is None and cli._providers("") is None
+
+
+def test_predict_from_a_track_csv_hands_every_column_to_predict_tracks(monkeypatch, tmp_path):
+    """Two vehicles 3 s at 10 Hz with lane and heading columns: predict_tracks gets the file's
+    ids, times, x, y, lanes and headings, each in its place."""
+    from c2ftp_runtime import predictor as pred_mod
+    from c2ftp_runtime.io import read_tracks_csv
+    got = []
+    real = pred_mod.Predictor.predict_tracks
+
+    def spy(self, vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None, **kw):
+        got.append((vehicle_id, t_s, x_m, y_m, lane, heading_rad))
+        return real(self, vehicle_id, t_s, x_m, y_m, lane, heading_rad=heading_rad, **kw)
+    monkeypatch.setattr(pred_mod.Predictor, "predict_tracks", spy)
+    rows = ["vehicle_id,t_s,x_m,y_m,lane,heading_rad"]
+    for v, x0, lane in ((1, 0.0, 2), (2, 3.5, 3)):
+        for i in range(31):
+            rows.append(f"{v},{i / 10:.1f},{x0 + 0.01 * i:.3f},{1.5 * i:.3f},{lane},{1.55 + 0.001 * v:.4f}")
+    (tmp_path / "t.csv").write_text("\n".join(rows) + "\n")
+    assert cli.main(["predict", "--input", str(tmp_path / "t.csv"), "--out", str(tmp_path / "o.json")]) == 0
+    want = read_tracks_csv(tmp_path / "t.csv")
+    (call,) = got
+    for a, b in zip(call, (want.vehicle_id, want.t_s, want.x_m, want.y_m, want.lane, want.heading_rad)):
+        np.testing.assert_array_equal(a, b)
+    assert len(json.loads((tmp_path / "o.json").read_text())["targets"]) == 2
