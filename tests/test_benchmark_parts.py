@@ -312,3 +312,27 @@ def test_timed_predictor_is_the_bundle_at_the_tau_k_and_threads_asked(tmp_path):
     p, clock = bm._timed_predictor(b, 3, 2)
     assert (p.steps, p.k, p.threads, clock) == (3, bm.K, 2, [0.0])
     assert all(isinstance(s, bm.TimedSession) for s in (p.coarse, p.context, p.estimator))
+
+
+def test_one_configuration_builds_its_predictors_at_its_tau_threads_providers_and_sampling(tiny_bundle, monkeypatch):
+    """The runtime and the baseline at the configuration's tau, threads and providers; the
+    torch model with the bundle's placement and noise (the tiny bundle's top_mode /
+    independent, not TorchPredictor's defaults), the baseline's FLOPs with every cell."""
+    run, bundle = tiny_bundle
+    timed, torch_made = [], []
+    real_timed, real_torch = bm._timed_predictor, bm.TorchPredictor
+
+    def spy_timed(b, tau, threads, providers=None):
+        timed.append((b, tau, threads, providers))
+        return real_timed(b, tau, threads, providers)
+
+    class SpyTorch(real_torch):
+        def __init__(self, run_dir, steps, k, all_cells=False, **kw):
+            torch_made.append((run_dir, steps, k, all_cells, kw))
+            super().__init__(run_dir, steps, k, all_cells=all_cells, **kw)
+    monkeypatch.setattr(bm, "_timed_predictor", spy_timed)
+    monkeypatch.setattr(bm, "TorchPredictor", SpyTorch)
+    cpu = ["CPUExecutionProvider"]
+    bm.bench_config(bundle, run, 3, 2, 2, bm.make_inputs(n=2), calls=1, warmup=0, baseline=(bundle, run), providers=cpu)
+    assert timed == [(bundle, 3, 2, cpu), (bundle, 3, 2, cpu)]
+    assert torch_made == [(run, 3, bm.K, False, {"placement": "top_mode", "noise": "independent"}), (run, 3, bm.K, True, {})]
