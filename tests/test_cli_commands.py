@@ -4,6 +4,7 @@ torch."""
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -52,3 +53,18 @@ def test_the_torch_commands_name_themselves_without_torch(hide_import, capsys, a
     hide_import("torch")
     with pytest.raises(SystemExit, match=rf"^c2ftp {what} needs PyTorch"):
         main(argv)
+
+
+@pytest.mark.parametrize("quiet", [True, False])
+def test_prepare_hands_its_settings_to_prepare_and_prints_the_split_sizes(monkeypatch, capsys, quiet):
+    import c2ftp.data.prepare as prep
+    seen = []
+
+    def fake(source, paths, out, split, show_progress):
+        seen.append((source, list(paths), out, split, show_progress))
+        return {"splits": {"train": {"samples": 7, "x": 1}, "test": {"samples": 2}}, "seconds": 1.26}
+    monkeypatch.setattr(prep, "prepare", fake)
+    argv = ["prepare", "--source", "highd", "a.csv", "b.csv", "--out", "o", "--split", "all"] + (["--quiet"] if quiet else [])
+    assert main(argv) == 0
+    assert seen == [("highd", ["a.csv", "b.csv"], Path("o"), "all", not quiet)]
+    assert capsys.readouterr().out == '{"train": 7, "test": 2}\nwrote o in 1.3 s\n'
