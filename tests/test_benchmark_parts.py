@@ -336,3 +336,31 @@ def test_one_configuration_builds_its_predictors_at_its_tau_threads_providers_an
     bm.bench_config(bundle, run, 3, 2, 2, bm.make_inputs(n=2), calls=1, warmup=0, baseline=(bundle, run), providers=cpu)
     assert timed == [(bundle, 3, 2, cpu), (bundle, 3, 2, cpu)]
     assert torch_made == [(run, 3, bm.K, False, {"placement": "top_mode", "noise": "independent"}), (run, 3, bm.K, True, {})]
+
+
+def test_one_configuration_on_a_stand_in_clock(monkeypatch):
+    """Each runtime call lasts 5 ms of which 2 ms inside onnxruntime (the sessions' clock); 1
+    MFLOP a call: p50 5 ms, per target 2.5 ms, 0.2 GFLOP/s, 60 % outside onnxruntime."""
+    now, clock = [0.0], [0.0]
+
+    class Runtime:
+        placement, noise = "top_mode", "independent"
+
+        def predict(self, h, nb, m):
+            now[0] += 0.005
+            clock[0] += 0.002
+
+    class Flops:
+        def __init__(self, *a, **kw):
+            pass
+
+        def flops(self, h, nb, m):
+            return 1e6
+    monkeypatch.setattr(bm, "_timed_predictor", lambda *a: (Runtime(), clock))
+    monkeypatch.setattr(bm, "TorchPredictor", Flops)
+    monkeypatch.setattr(bm.time, "perf_counter", lambda: now[0])
+    inputs = tuple(np.zeros((2, 1)) for _ in range(3))
+    r = bm.bench_config("b", "r", 3, 2, 1, inputs, calls=3, warmup=2, with_torch=False, block=2)
+    assert r["runtime_ms"]["p50"] == pytest.approx(5.0) and r["runtime_ms"]["n"] == 3
+    assert r["per_target_ms"] == pytest.approx(2.5) and r["runtime_gflops_per_s"] == pytest.approx(0.2)
+    assert r["outside_onnxruntime_share"] == pytest.approx(0.6)
