@@ -140,7 +140,7 @@ ship-edge: $(STAMP)
 # that execute the mutated function; `make mutation FILES="c2ftp/metrics/trajectory.py ..."`
 # runs some files and keeps the rest's last results. Not part of `make test`: hours for every
 # file on this VM (MUTATION_JOBS=2; 2-8 s a mutant, c2ftp/training/cli.py alone ~800 mutants).
-# Each file is capped at 90 minutes; one stopped there goes on with
+# Each file is capped at 90 minutes; one run on its own and stopped there goes on with
 # `MUTATION_RESUME=1 MUTATION_WORK=<its copy> make mutation FILES=<the file>`.
 .PHONY: mutation
 mutation: $(STAMP)

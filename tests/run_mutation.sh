@@ -10,13 +10,15 @@
 # two directories at once share the results: their writes take a lock on tests/ (flock).
 # MUTATION_RESUME=1 (with MUTATION_WORK and one FILE): go on with the run of that file that
 # stopped in MUTATION_WORK (the 90-minute cap, or killed): the same copy and commit, mutants with a
-# result kept, the rest run.
+# result kept, the rest run. Only the last file of a run can be resumed (each file starts afresh):
+# run a long file on its own.
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
-WORK="${MUTATION_WORK:-$(mktemp -d /tmp/c2ftp-mutation.XXXXXX)}"
+export C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"  # the real data the tests read, in the copy too
 if [ -n "${MUTATION_RESUME:-}" ]; then
   [ "$#" -eq 1 ] && [ -n "${MUTATION_WORK:-}" ] || {
     echo "MUTATION_RESUME needs MUTATION_WORK (the stopped run's copy) and one FILE, got: $*" >&2; exit 2; }
+  WORK="$MUTATION_WORK"
   [ "$(cat "$WORK/.mutation_file" 2>/dev/null)" = "$1" ] && [ -d "$WORK/mutants" ] || {
     echo "no stopped run of $1 in $WORK (it holds: $(cat "$WORK/.mutation_file" 2>/dev/null || echo nothing))" >&2; exit 2; }
   commit="$(cat "$WORK/.mutation_commit")"
@@ -30,11 +32,11 @@ if [ -n "${MUTATION_RESUME:-}" ]; then
   flock "$ROOT/tests" python -m tests.mutation_report --root "$ROOT"
   exit 0
 fi
+WORK="${MUTATION_WORK:-$(mktemp -d /tmp/c2ftp-mutation.XXXXXX)}"
 rm -rf "$WORK" && mkdir -p "$WORK"  # a fresh copy every run
 # the sources and tests (+ the built native core and the shipped bundle), not data or runs
 tar -C "$ROOT" --exclude=./.venv --exclude=./.git --exclude=./data --exclude=./runs --exclude=./models \
     --exclude=./demo_out --exclude=./mutants --exclude=./build --exclude=./dist -cf - . | tar -C "$WORK" -xf -
-export C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"
 commit="$(git -C "$ROOT" rev-parse HEAD)"
 # the mutated sources and their tests as committed? (the results and report this writes excluded)
 [ -z "$(git -C "$ROOT" status --porcelain -- c2ftp export runtime tests pyproject.toml \
