@@ -37,11 +37,11 @@ print(before, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, out.trajectori
 
 
 def peak(n: int, chunk: int, bundle: str, npz: str | None) -> dict:
+    from c2ftp.benchmark import maxrss_mb
     r = subprocess.run([sys.executable, "-c", PEAK_CODE, str(n), str(chunk), bundle, npz or ""],
                        capture_output=True, text=True, check=True, cwd=ROOT)
     before, after, got = (int(v) for v in r.stdout.split())
-    return {"targets": n, "max_batch": chunk, "peak_rss_mb": after * 1024 / 1e6,  # ru_maxrss: KiB
-            "rss_before_predict_mb": before * 1024 / 1e6}
+    return {"targets": n, "max_batch": chunk, "peak_rss_mb": maxrss_mb(after), "rss_before_predict_mb": maxrss_mb(before)}
 
 
 def main() -> None:

@@ -259,17 +259,23 @@ def run_benchmark(bundles: dict, calls: int = 100, warmup: int = 5, quick: bool 
             "providers": providers or ["CPUExecutionProvider"], "interleave_block": block, "k": K, "quick": quick, "results": results}
 
 
+def maxrss_mb(ru_maxrss: int) -> float:
+    """getrusage's peak resident memory in MB (1e6 bytes): KiB on Linux and BSD, bytes on macOS."""
+    import sys
+    return ru_maxrss * (1 if sys.platform == "darwin" else 1024) / 1e6
+
+
 def resident_mb() -> float:
     """This process's resident memory now, in MB (1e6 bytes): /proc/self/statm's resident pages
     times the machine's page size (4 KiB here, 16-64 KiB on some ARM kernels). Without /proc (not
-    Linux) the peak so far (getrusage, KiB on Linux and BSD)."""
+    Linux) the peak so far (getrusage)."""
     import os
     try:
         with open("/proc/self/statm") as f:
             return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
     except OSError:
         import resource
-        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6
+        return maxrss_mb(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
 
 
 def machine_info() -> dict:

@@ -12,6 +12,15 @@ pytest.importorskip("torch")
 from c2ftp import benchmark as bm  # noqa: E402
 
 
+@pytest.fixture(autouse=True)
+def torch_threads():
+    """bench_config sets torch's thread count for the process: put it back after each test."""
+    import torch
+    n = torch.get_num_threads()
+    yield
+    torch.set_num_threads(n)
+
+
 def test_percentiles_of_known_timings():
     r = bm.percentiles([1.0, 2.0, 3.0, 4.0, 100.0])
     assert r == {"p50": 3.0, "p90": pytest.approx(61.6), "p99": pytest.approx(96.16), "n": 5}
@@ -191,7 +200,8 @@ def test_resident_memory_counts_pages_of_the_machines_size(monkeypatch):
 
 
 def test_resident_memory_without_proc_is_the_peak_in_kib(monkeypatch):
-    """No /proc/self/statm (not Linux): getrusage's peak, KiB on Linux and BSD: 2,000 KiB are 2.048 MB."""
+    """No /proc/self/statm (not Linux): getrusage's peak, KiB on Linux and BSD (2,000 KiB are
+    2.048 MB), bytes on macOS."""
     import resource
     from types import SimpleNamespace
 
@@ -200,6 +210,8 @@ def test_resident_memory_without_proc_is_the_peak_in_kib(monkeypatch):
     monkeypatch.setattr(bm, "open", no_proc, raising=False)
     monkeypatch.setattr(resource, "getrusage", lambda who: SimpleNamespace(ru_maxrss=2000) if who == resource.RUSAGE_SELF else None)
     assert bm.resident_mb() == pytest.approx(2.048, abs=1e-12)
+    monkeypatch.setattr("sys.platform", "darwin")
+    assert bm.resident_mb() == pytest.approx(0.002, abs=1e-12)
 
 
 def stand_in_predictor(all_cells=False):
@@ -291,7 +303,7 @@ def test_matmul_rate_defaults_two_square_operands_two_warmups_and_ten_timed(monk
     assert got == 2 * 1024 ** 3 / 0.125 / 1e9
 
 
-def test_timed_session_checks_the_feeds_unless_told_not_to():
+def test_timed_session_checks_the_feeds_by_default():
     class Echo:
         def run(self, feeds, check):
             return check
