@@ -383,7 +383,7 @@ def fake_configs(monkeypatch, ms):
     calls = []
 
     def fake(bundle, run_dir, tau, batch, threads, inputs, n, warmup, base, block=None, providers=None):
-        calls.append(dict(bundle=bundle, tau=tau, batch=batch, threads=threads, inputs=inputs, n=n, warmup=warmup,
+        calls.append(dict(bundle=bundle, run_dir=run_dir, tau=tau, batch=batch, threads=threads, inputs=inputs, n=n, warmup=warmup,
                           base=base, block=block, providers=providers))
         rt, tt, bt = ms[bundle]
         out = {"runtime_ms": {"p50": rt, "n": n}, "torch_ms": {"p50": tt}, "runtime_gflops_per_s": 1.0}
@@ -402,14 +402,16 @@ def test_the_call_budget_counts_the_baseline_and_the_probe_is_the_configuration(
     for 12: within budget, all 12 with their 2 warm-ups. Each probe (1 call, no warm-up) is the
     configuration it measures."""
     calls = fake_configs(monkeypatch, {"edge": (100.01, 150.0, 250.0), "ref": (125.0, 125.0, None)})
-    bm.run_benchmark({"edge": ("edge", "run", True), "ref": ("ref", "refrun", False)}, calls=12, warmup=2,
-                     max_seconds_per_config=3.0, baseline=("base", None), batches=(1,), block=4,
-                     providers=["CPUExecutionProvider"], progress_cb=lambda line: None)
+    rep = bm.run_benchmark({"edge": ("edge", "run", True), "ref": ("ref", "refrun", False)}, calls=12, warmup=2,
+                           max_seconds_per_config=3.0, baseline=("base", None), batches=(1,), block=4,
+                           providers=["XnnpackExecutionProvider"], inputs_npz="test.npz", progress_cb=lambda line: None)
+    assert (rep["inputs"], rep["providers"], rep["interleave_block"]) == ("test.npz", ["XnnpackExecutionProvider"], 4)
+    assert [t["run_dir"] for t in calls[1::2]] == ["run"] * 6 + ["refrun"] * 6
     probes, timed = calls[0::2], calls[1::2]
     assert all(p["n"] == 1 and p["warmup"] == 0 for p in probes)
     for p, t in zip(probes, timed):
         assert {k: v for k, v in p.items() if k not in ("n", "warmup")} == {k: v for k, v in t.items() if k not in ("n", "warmup")}
-        assert (t["inputs"], t["block"], t["providers"]) == (("inputs", 1), 4, ["CPUExecutionProvider"])
+        assert (t["inputs"], t["block"], t["providers"]) == (("inputs", 1), 4, ["XnnpackExecutionProvider"])
     assert {(t["n"], t["warmup"]) for t in timed if t["bundle"] == "edge"} == {(5, 0)}
     assert {(t["n"], t["warmup"]) for t in timed if t["bundle"] == "ref"} == {(12, 2)}
 
@@ -417,7 +419,9 @@ def test_the_call_budget_counts_the_baseline_and_the_probe_is_the_configuration(
 def test_run_benchmark_defaults_100_calls_5_warmups_120_s(monkeypatch):
     """1.2001 s a call x 100 calls is just over 120 s: int(120 / 1.2001) = 99 calls."""
     calls = fake_configs(monkeypatch, {"fast": (1.0, 1.0, None), "slow": (600.05, 600.05, None)})
-    bm.run_benchmark({"fast": ("fast", "r", False), "slow": ("slow", "r", False)}, batches=(1,), progress_cb=lambda line: None)
+    rep = bm.run_benchmark({"fast": ("fast", "r", False), "slow": ("slow", "r", False)}, batches=(1,),
+                           progress_cb=lambda line: None)
+    assert rep["providers"] == ["CPUExecutionProvider"] and rep["interleave_block"] == bm.DEFAULT_BLOCK == 10
     timed = [c for c in calls if not (c["n"] == 1 and c["warmup"] == 0)]
     assert {(c["n"], c["warmup"]) for c in timed if c["bundle"] == "fast"} == {(100, 5)}
     assert {(c["n"], c["warmup"]) for c in timed if c["bundle"] == "slow"} == {(99, 0)}
