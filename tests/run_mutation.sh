@@ -15,6 +15,22 @@
 set -euo pipefail
 ROOT="$(cd "$(dirname "$0")/.." && pwd)"
 export C2FTP_SHARED="${C2FTP_SHARED:-$ROOT/../shared}"  # the real data the tests read, in the copy too
+
+mutate() {  # one file, in the copy: configure, run mutmut (the results already in mutants/ kept), record
+  cp pyproject.repo.toml pyproject.toml
+  python -m tests.mutation_report --configure pyproject.toml "$1"
+  # a crash of mutmut costs that file only: what its .meta holds is recorded (mutants not run
+  # are counted as such; none run at all keeps the file's last result)
+  timeout 5400 mutmut run --max-children "${MUTATION_JOBS:-2}" >>mutmut.log 2>&1 \
+    || echo "mutmut exited $? on $1 (see $WORK/mutmut.log)" >&2
+  flock "$ROOT/tests" python -m tests.mutation_report --record --commit "$commit" --root "$ROOT" "$1" || true
+}
+
+report() {  # the copy's own pyproject back, then tests/MUTATION.md from every file's last result
+  cp pyproject.repo.toml pyproject.toml
+  flock "$ROOT/tests" python -m tests.mutation_report --root "$ROOT"
+}
+
 if [ -n "${MUTATION_RESUME:-}" ]; then
   [ "$#" -eq 1 ] && [ -n "${MUTATION_WORK:-}" ] || {
     echo "MUTATION_RESUME needs MUTATION_WORK (the stopped run's copy) and one FILE, got: $*" >&2; exit 2; }
@@ -24,12 +40,8 @@ if [ -n "${MUTATION_RESUME:-}" ]; then
   commit="$(cat "$WORK/.mutation_commit")"
   cd "$WORK"
   echo "== $1: resuming the run at $commit in $WORK ($(date +%T))" >&2
-  cp pyproject.repo.toml pyproject.toml && python -m tests.mutation_report --configure pyproject.toml "$1"
-  timeout 5400 mutmut run --max-children "${MUTATION_JOBS:-2}" >>mutmut.log 2>&1 \
-    || echo "mutmut exited $? on $1 (see $WORK/mutmut.log)" >&2
-  flock "$ROOT/tests" python -m tests.mutation_report --record --commit "$commit" --root "$ROOT" "$1" || true
-  cp pyproject.repo.toml pyproject.toml
-  flock "$ROOT/tests" python -m tests.mutation_report --root "$ROOT"
+  mutate "$1"
+  report
   exit 0
 fi
 WORK="${MUTATION_WORK:-$(mktemp -d /tmp/c2ftp-mutation.XXXXXX)}"
@@ -56,16 +68,9 @@ cp pyproject.toml pyproject.repo.toml
 start=$(date +%s)
 for f in $files; do
   echo "== $f ($(date +%T))" >&2
-  rm -rf mutants && cp pyproject.repo.toml pyproject.toml
+  rm -rf mutants mutmut.log
   echo "$f" >.mutation_file && echo "$commit" >.mutation_commit  # what MUTATION_RESUME goes on with
-  python -m tests.mutation_report --configure pyproject.toml "$f"
-  # a crash of mutmut costs that file only: what its .meta holds is recorded (mutants not run
-  # are counted as such; none run at all keeps the file's last result)
-  timeout 5400 mutmut run --max-children "${MUTATION_JOBS:-2}" >mutmut.log 2>&1 \
-    || echo "mutmut exited $? on $f (see $WORK/mutmut.log)" >&2
-  flock "$ROOT/tests" \
-    python -m tests.mutation_report --record --commit "$commit" --root "$ROOT" "$f" || true
+  mutate "$f"
 done
 echo "mutmut took $(( ($(date +%s) - start) / 60 )) min in $WORK" >&2
-cp pyproject.repo.toml pyproject.toml
-flock "$ROOT/tests" python -m tests.mutation_report --root "$ROOT"
+report
