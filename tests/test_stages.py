@@ -279,6 +279,26 @@ def test_provenance_reads_each_data_directorys_summary(tmp_path):
     assert provenance([b]) == [{"dir": str(b), "source": "mona", "files": 0, "samples": {}}]
 
 
+def test_repeat_raises_one_directorys_share_of_the_training_set_only(tmp_path, fit_calls, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir(), b.mkdir()
+    write_splits(a, train=12, val=6)
+    np.savez(b / "train.npz", **split(5, 7)), np.savez(b / "val.npz", **split(4, 8))
+    base = ["train", "vlstm", "--data", str(a), str(b), "--out", str(tmp_path / "r"), "--quiet"]
+    assert main([*base, "--repeat", f"{b}=3"]) == 0
+    (kw,) = fit_calls
+    b_hist = torch.from_numpy(split(5, 7)["hist"])
+    assert len(kw["train"]) == 12 + 3 * 5  # a once, then b three times over
+    assert torch.equal(kw["train"].hist[12:], torch.cat([b_hist] * 3))
+    assert kw["payload"]["data"] == [{"dir": str(a)}, {"dir": str(b), "repeat": 3}]
+    for bad, says in ((f"{b}=0", f"--repeat '{b}=0'; expected DIR=N with N a whole number >= 1"),
+                      (str(b), f"--repeat '{b}'; expected DIR=N"),
+                      (f"{tmp_path}/c=2", f"'{tmp_path}/c' is not a --data directory; expected one of ['{a}', '{b}']")):
+        assert main([*base, "--repeat", bad]) == 2
+        assert says in capsys.readouterr().err
+    assert len(fit_calls) == 1
+
+
 def test_a_stage_records_its_preset_overrides_and_data(data, tmp_path):
     run = tmp_path / "run"
     train(data, run, "vlstm", "--train-set", "lr_schedule=cosine", "--model-set", "enc_dim=16", "--max-train-samples", "16")

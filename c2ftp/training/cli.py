@@ -30,11 +30,26 @@ def _chunks(batch: Batch, size: int, device):
         yield batch.index(slice(i, i + size)).to(device)
 
 
-def provenance(dirs) -> list[dict]:
+def parse_repeats(pairs, dirs) -> dict[str, int]:
+    """``--repeat DIR=N`` pairs -> {DIR: N}; DIR must be one of ``dirs`` (the --data list), N >= 1."""
+    out = {}
+    for pair in pairs or []:
+        d, sep, n = pair.rpartition("=")
+        if not sep or not n.isdigit() or int(n) < 1:
+            raise ConfigError(f"--repeat {pair!r}; expected DIR=N with N a whole number >= 1")
+        if d not in dirs:
+            raise ConfigError(f"--repeat {pair!r}: {d!r} is not a --data directory; expected one of {list(dirs)}")
+        out[d] = int(n)
+    return out
+
+
+def provenance(dirs, repeats=None) -> list[dict]:
     out = []
     for d in dirs:
         s = Path(d) / "summary.json"
         entry = {"dir": str(d)}
+        if (repeats or {}).get(d, 1) != 1:
+            entry["repeat"] = repeats[d]
         if s.exists():
             summ = json.loads(s.read_text())
             entry.update(source=summ.get("source"), files=len(summ.get("files", [])),
@@ -67,13 +82,14 @@ def run_train(a) -> None:
     except RuntimeError:
         raise ConfigError(f"--device {a.device!r}; expected cpu, cuda or cuda:N") from None
     torch.manual_seed(a.seed)
-    train_set = load_split(a.data, "train")
+    repeats = parse_repeats(a.repeat, a.data)
+    train_set = load_split([d for d in a.data for _ in range(repeats.get(d, 1))], "train")
     val_set = val_subset(load_split(a.data, "val"), a.seed)
     train, val = Batch.from_samples(train_set), Batch.from_samples(val_set)
     tc, mc = preset.train, preset.model
     run_dir = Path(a.out)
     payload = {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(),
-               "data": provenance(a.data), "seed": a.seed}
+               "data": provenance(a.data, repeats), "seed": a.seed}
     common = dict(train=train, batch_size=tc.batch_size, samples_per_epoch=tc.samples_per_epoch,
                   decay_every=tc.lr_decay_every, decay=tc.lr_decay, grad_clip=tc.grad_clip,
                   weight_decay=tc.weight_decay, run_dir=run_dir, seed=a.seed, device=device,
