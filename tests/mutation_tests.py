@@ -8,6 +8,8 @@ from __future__ import annotations
 DEFAULT = ["runtime/tests/test_runtime_core.py", "runtime/tests/test_scheduler.py", "runtime/tests/test_versions.py",
            "runtime/tests/test_scene.py", "tests/test_native.py", "tests/test_frames.py", "tests/test_placement_metrics.py",
            "tests/test_noise.py", "tests/test_boundaries.py", "tests/test_runtime.py"]
+MODEL = ["tests/test_model.py", "tests/test_sparse.py", "tests/test_wta.py", "tests/test_objectives.py", "tests/test_checkpoint.py",
+         "-k", "not real_data and not torchrun and not same_seed"]
 TESTS = {
     "runtime/c2ftp_runtime/predictor.py": DEFAULT,
     "runtime/c2ftp_runtime/backends.py": DEFAULT + ["runtime/tests/test_native_guard.py"],
@@ -23,6 +25,10 @@ TESTS = {
     "runtime/c2ftp_runtime/plausibility.py": DEFAULT + ["tests/test_readers.py", "runtime/tests/test_plausibility.py"],
     "c2ftp/modules/slots.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
     "c2ftp/layers/attention.py": ["tests/test_sparse.py", "tests/test_boundaries.py"],
+    # the torch model: its fast tests (not the three that train on real data or run torchrun:
+    # 40 s a mutant of every forward pass)
+    **{f: MODEL for f in ("c2ftp/layers/conditioning.py", "c2ftp/layers/wave_mlp.py", "c2ftp/modules/coarse.py",
+                          "c2ftp/modules/denoiser.py", "c2ftp/modules/vlstm.py", "c2ftp/modules/wta.py")},
     "runtime/c2ftp_runtime/resample.py": ["runtime/tests/test_resample.py", "runtime/tests/test_scene.py", "tests/test_runtime.py"],
     "runtime/c2ftp_runtime/scene.py": ["runtime/tests/test_scene_rules.py", "runtime/tests/test_scene.py"],
     "runtime/c2ftp_runtime/io.py": ["runtime/tests/test_io.py", "runtime/tests/test_scene.py", "tests/test_cli.py"],
