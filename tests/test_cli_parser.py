@@ -21,7 +21,7 @@ def test_prepare_and_train_defaults():
     assert parsed("train", "coarse", "--data", "d1", "d2", "--out", "r") == {
         "command": "train", "stage": "coarse", "data": ["d1", "d2"], "preset": "edge", "out": "r", "init": None,
         "epochs": None, "batch_size": None, "max_train_samples": None, "seed": 0, "resume": False, "device": None,
-        "quiet": False, "model_set": None, "train_set": None}
+        "quiet": False, "model_set": None, "train_set": None, "repeat": None}
     a = parsed("train", "wta", "--data", "d", "--out", "r", "--epochs", "3", "--batch-size", "8", "--max-train-samples", "0",
                "--seed", "4", "--train-set", "a=1", "--train-set", "b=2", "--model-set", "k=5")
     assert (a["epochs"], a["batch_size"], a["max_train_samples"], a["seed"]) == (3, 8, 0, 4)
