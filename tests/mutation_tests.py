@@ -8,7 +8,7 @@ from __future__ import annotations
 DEFAULT = ["runtime/tests/test_runtime_core.py", "runtime/tests/test_scheduler.py", "runtime/tests/test_versions.py",
            "runtime/tests/test_scene.py", "tests/test_native.py", "tests/test_frames.py", "tests/test_placement_metrics.py",
            "tests/test_noise.py", "tests/test_boundaries.py", "tests/test_runtime.py"]
-MODEL = ["tests/test_model.py", "tests/test_sparse.py", "tests/test_wta.py", "tests/test_objectives.py", "tests/test_checkpoint.py",
+MODEL = ["tests/test_model_parts.py", "tests/test_model.py", "tests/test_sparse.py", "tests/test_wta.py", "tests/test_objectives.py", "tests/test_checkpoint.py",
          "-k", "not real_data and not torchrun and not same_seed"]
 TESTS = {
     "runtime/c2ftp_runtime/predictor.py": DEFAULT,

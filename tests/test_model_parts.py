@@ -1,0 +1,290 @@
+"""The torch model's small pieces against hand computations: the noise estimator's
+conditioning layers, the vanilla LSTM's scaling, the Wave-MLP block's branches and the
+coarse module's output parameterisation and mode order. Each answer is built by hand from
+the layer's own weights, so a wrong axis, sign, gate or order fails here even where the
+exported graph (which runs the same code) would agree with torch."""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from c2ftp.config import EDGE  # noqa: E402
+from c2ftp.layers.conditioning import ConcatSquashLinear, sinusoidal_positions, time_embedding  # noqa: E402
+from c2ftp.modules.vlstm import VanillaLSTM  # noqa: E402
+
+
+def test_concat_squash_linear_gates_and_shifts_every_sample_by_its_condition():
+    torch.manual_seed(0)
+    lin = ConcatSquashLinear(2, 3, 4)
+    x = torch.randn(2, 5, 7, 2)  # [B, K, T, in]: the condition broadcasts over K and T
+    c = torch.randn(2, 4)
+    out = lin(x, c)
+    assert out.shape == (2, 5, 7, 3)
+    for b in range(2):
+        gate = 1 / (1 + torch.exp(-(lin.gate.weight @ c[b] + lin.gate.bias)))
+        shift = lin.bias.weight @ c[b]  # no bias of its own
+        want = (x[b] @ lin.layer.weight.T + lin.layer.bias) * gate + shift
+        assert torch.allclose(out[b], want, atol=1e-6)
+    assert lin.bias.bias is None
+    # [B, K, in] (the MLP estimator's flattened futures): one unsqueeze fewer, same rule
+    x3 = torch.randn(2, 5, 2)
+    gate = torch.sigmoid(c @ lin.gate.weight.T + lin.gate.bias)
+    assert torch.allclose(lin(x3, c), (x3 @ lin.layer.weight.T + lin.layer.bias) * gate[:, None] + (c @ lin.bias.weight.T)[:, None],
+                          atol=1e-6)
+
+
+def test_sinusoidal_positions_by_hand():
+    pe = sinusoidal_positions(4, 6)
+    assert pe.shape == (4, 6)
+    for p in range(4):
+        for i in range(3):
+            w = p / 10000 ** (2 * i / 6)
+            assert float(pe[p, 2 * i]) == pytest.approx(math.sin(w), abs=1e-6)
+            assert float(pe[p, 2 * i + 1]) == pytest.approx(math.cos(w), abs=1e-6)
+
+
+def test_time_embedding_is_beta_and_its_sine_and_cosine():
+    beta = torch.tensor([0.0, 0.5, 2.0])
+    want = torch.tensor([[0.0, 0.0, 1.0], [0.5, math.sin(0.5), math.cos(0.5)], [2.0, math.sin(2.0), math.cos(2.0)]])
+    assert torch.allclose(time_embedding(beta), want)
+
+
+def test_vanilla_lstm_works_in_scaled_units_and_returns_metres():
+    """The same weights with pos_scale s: forward(hist) = s * forward_unit(hist / s), and the
+    horizon is num_fut_steps."""
+    torch.manual_seed(1)
+    m = VanillaLSTM(8, 12, 7, (2.0, 30.0)).eval()
+    unit = VanillaLSTM(8, 12, 7, (1.0, 1.0)).eval()
+    unit.load_state_dict(m.state_dict())
+    hist = torch.randn(3, 16, 2) * torch.tensor([2.0, 30.0])
+    with torch.no_grad():
+        out, ref = m(hist), unit(hist / torch.tensor([2.0, 30.0])) * torch.tensor([2.0, 30.0])
+    assert out.shape == (3, 7, 2)
+    assert torch.allclose(out, ref, atol=1e-5)
+
+
+# --- the Wave-MLP block (c2ftp.layers.wave_mlp) ---
+
+def test_axis_mixing_is_a_grouped_convolution_with_zero_padding():
+    from c2ftp.layers.wave_mlp import AxisMixing
+    torch.manual_seed(2)
+    n, rows, cols, ch = 2, 5, 3, 4
+    zc, zs = torch.randn(n, rows, cols, ch), torch.randn(n, rows, cols, ch)
+    for axis, kernel in ((1, 3), (2, 3), (1, 5)):
+        mix = AxisMixing(ch, kernel, axis)
+        with torch.no_grad():
+            mix.bias.copy_(torch.randn(ch))
+            out = mix(zc, zs)
+        p = kernel // 2
+        want = mix.bias.detach().expand(n, rows, cols, ch).clone()
+        for i in range(rows):
+            for k in range(cols):
+                for j in range(kernel):
+                    src = (i + j - p, k) if axis == 1 else (i, k + j - p)
+                    if 0 <= src[0] < rows and 0 <= src[1] < cols:  # outside the grid: zero padding
+                        want[:, i, k] += mix.w_cos[j].detach() * zc[:, src[0], src[1]] + \
+                            mix.w_sin[j].detach() * zs[:, src[0], src[1]]
+        assert torch.allclose(out, want, atol=1e-6), (axis, kernel)
+
+
+def test_token_mixing_branches_by_hand():
+    """waves: amplitude x (cos, sin) of the phase per axis, and the channel FC; combine: the
+    softmax over the three branches per channel from the mean, then the projection."""
+    from c2ftp.layers.wave_mlp import PhaseAwareTokenMixing
+    torch.manual_seed(3)
+    mix = PhaseAwareTokenMixing(8, rows=5, cols=3, norm="layer").eval()
+    x = torch.randn(2, 5, 3, 8)
+    with torch.no_grad():
+        got = mix.waves(x)
+        th_r, th_c = mix.phase_r(x), mix.phase_c(x)
+        want = (mix.amp_r(x) * torch.cos(th_r), mix.amp_r(x) * torch.sin(th_r),
+                mix.amp_c(x) * torch.cos(th_c), mix.amp_c(x) * torch.sin(th_c), mix.fc_c(x))
+        for g, w in zip(got, want):
+            assert torch.allclose(g, w, atol=1e-5)
+        r, k, f = torch.randn(3, 2, 5, 3, 8).unbind(0)
+        mean = torch.randn(2, 8)
+        a = mix.reweight(mean).view(2, 8, 3).softmax(-1)  # [N, C, branch]
+        hand = mix.proj(r * a[:, None, None, :, 0] + k * a[:, None, None, :, 1] + f * a[:, None, None, :, 2])
+        assert torch.allclose(mix.combine(r, k, f, mean), hand, atol=1e-5)
+        # forward: the rows branch mixes along rows, the cols branch along cols; mean over all cells
+        rc, rs, kc, ks, f = mix.waves(x)
+        r, k = mix.mix_r(rc, rs), mix.mix_c(kc, ks)
+        assert torch.allclose(mix(x), mix.combine(r, k, f, (r + k + f).mean(dim=(1, 2))), atol=1e-5)
+        assert not torch.allclose(mix(x), mix.combine(r, k, f, (r + k).mean(dim=(1, 2))), atol=1e-3)
+
+
+def test_wave_block_is_two_residual_branches_each_after_its_own_norm():
+    from c2ftp.layers.wave_mlp import WaveBlock
+    torch.manual_seed(4)
+    blk = WaveBlock(8, 5, 3, mlp_ratio=2, norm="layer").eval()
+    x = torch.randn(2, 5, 3, 8)
+    with torch.no_grad():
+        for norm in (blk.norm1, blk.norm2):  # two different norms (fresh ones are alike)
+            norm.weight.copy_(torch.rand(8) + 0.5), norm.bias.copy_(torch.randn(8))
+        y = x + blk.mix(blk.norm1(x))
+        assert torch.allclose(blk(x), y + blk.mlp(blk.norm2(y)), atol=1e-5)
+        assert blk.mlp[0].out_features == 16  # mlp_ratio x dim
+        blk.mix.proj.weight.zero_(), blk.mix.proj.bias.zero_()
+        blk.mlp[2].weight.zero_(), blk.mlp[2].bias.zero_()
+        assert torch.equal(blk(x), x)  # both branches zero: the identity
+
+
+def test_channel_norms():
+    from c2ftp.layers.wave_mlp import ChannelBatchNorm, channel_norm
+    torch.manual_seed(5)
+    x = torch.randn(4, 5, 3, 6) * 3 + 1
+    bn = channel_norm("batch", 6).train()
+    assert isinstance(bn, ChannelBatchNorm)
+    flat = x.reshape(-1, 6)
+    want = (flat - flat.mean(0)) / torch.sqrt(flat.var(0, unbiased=False) + bn.eps)
+    assert torch.allclose(bn(x), want.view(x.shape), atol=1e-5)  # statistics over every cell of the batch
+    ln = channel_norm("layer", 6)
+    assert isinstance(ln, torch.nn.LayerNorm) and ln.normalized_shape == (6,)
+    with pytest.raises(ValueError, match=r"norm 'group'; expected 'batch' or 'layer'"):
+        channel_norm("group", 6)
+
+
+# --- the coarse module's output parameterisation ---
+
+def _constant_decoder(c, bias):
+    with torch.no_grad():
+        c.dec_out.weight.zero_()
+        c.dec_out.bias.copy_(torch.tensor(bias))
+
+
+def test_coarse_sigmas_are_exp_times_the_position_scale_and_rho_is_tanh():
+    from c2ftp.modules.coarse import CoarseModule
+    from .test_model import tensors
+    c = CoarseModule(replace(EDGE.model, cv_residual=False)).eval()
+    _constant_decoder(c, [0.5, -1.0, math.log(2.0), math.log(3.0), math.atanh(0.25)])
+    h, nb, m = tensors(2)
+    with torch.no_grad():
+        g, _, _ = c(h, nb, m)
+    sx, sy = EDGE.model.pos_scale_m
+    assert torch.allclose(g[..., 0], torch.full((2, 6, 25), 0.5 * sx), atol=1e-5)
+    assert torch.allclose(g[..., 1], torch.full((2, 6, 25), -1.0 * sy), atol=1e-5)
+    assert torch.allclose(g[..., 2], torch.full((2, 6, 25), 2.0 * sx), atol=1e-5)
+    assert torch.allclose(g[..., 3], torch.full((2, 6, 25), 3.0 * sy), atol=1e-5)
+    assert torch.allclose(g[..., 4], torch.full((2, 6, 25), 0.25), atol=1e-6)
+
+
+def test_coarse_maneuver_heads_modes_and_their_order():
+    from c2ftp.modules.coarse import CoarseModule
+    from .test_model import tensors
+    c = CoarseModule(EDGE.model).eval()
+    with torch.no_grad():
+        c.lat_head.weight.zero_(), c.lon_head.weight.zero_()
+        c.lat_head.bias.copy_(torch.log(torch.tensor([1.0, 2.0, 3.0])))
+        c.lon_head.bias.copy_(torch.log(torch.tensor([1.0, 3.0])))
+        _, p_lat, p_lon = c(*tensors(2))
+    assert torch.allclose(p_lat, torch.tensor([[1, 2, 3]] * 2) / 6.0, atol=1e-6)
+    assert torch.allclose(p_lon, torch.tensor([[1, 3]] * 2) / 4.0, atol=1e-6)
+    # mode m = lat * num_lon + lon: its one-hot and its probability
+    for m in range(6):
+        want = torch.zeros(5)
+        want[m // 2], want[3 + m % 2] = 1, 1
+        assert torch.equal(c.mode_onehots[m], want)
+    probs = CoarseModule.mode_probs(p_lat, p_lon)
+    assert torch.allclose(probs[0], torch.tensor([p_lat[0, m // 2] * p_lon[0, m % 2] for m in range(6)]))
+    # the decoder's inputs differ by mode (its one-hot): a mode-dependent decoder separates them
+    with torch.no_grad():
+        g, _, _ = c(*tensors(2))
+    assert not torch.allclose(g[:, 0], g[:, 1])
+
+
+def test_coarse_constant_velocity_by_hand():
+    from c2ftp.modules.coarse import CoarseModule
+    c = CoarseModule(EDGE.model)
+    hist = torch.zeros(1, 16, 2)
+    hist[0, -2], hist[0, -1] = torch.tensor([0.1, 3.0]), torch.tensor([0.3, 7.0])
+    cv = c.constant_velocity(hist)
+    steps = torch.arange(1, 26, dtype=torch.float32)
+    assert torch.allclose(cv[0, :, 0], 0.3 + 0.2 * steps) and torch.allclose(cv[0, :, 1], 7.0 + 4.0 * steps)
+
+
+# --- the denoiser (c2ftp.modules.denoiser) ---
+
+def test_agent_features_by_hand():
+    from c2ftp.modules.denoiser import agent_features
+    hist = torch.tensor([[[0.0, 0.0], [1.0, 2.0], [3.0, 5.0]]])  # [1, 3, 2]
+    nbrs = torch.tensor([[[[10.0, 0.0], [10.0, 1.0], [11.0, 3.0]]]])  # [1, 1, 3, 2]
+    tok = agent_features(hist, nbrs)
+    assert tok.shape == (1, 2, 18)
+    # per step: position, position - the agent's current one, displacement (0 at the first step)
+    target = [0, 0, -3, -5, 0, 0, 1, 2, -2, -3, 1, 2, 3, 5, 0, 0, 2, 3]
+    nbr = [10, 0, -1, -3, 0, 0, 10, 1, -1, -2, 0, 1, 11, 3, 0, 0, 1, 2]
+    assert tok[0, 0].tolist() == target and tok[0, 1].tolist() == nbr
+
+
+@pytest.mark.parametrize("kind", ["dct", "poly"])
+def test_basis_projection_is_an_orthogonal_projection_onto_its_functions(kind):
+    from c2ftp.modules.denoiser import basis_projection
+    p = basis_projection(25, 4, kind).double()
+    assert torch.allclose(p, p.T, atol=1e-6) and torch.allclose(p @ p, p, atol=1e-5)
+    assert float(torch.trace(p)) == pytest.approx(4.0, abs=1e-4)
+    t = torch.arange(1, 26, dtype=torch.float64)
+    ones, lin, cube, quintic = torch.ones(25, dtype=torch.float64), t / 25, (t / 25) ** 3, (t / 25) ** 5
+    if kind == "dct":  # the constant and the lowest cosines: cos(pi (t - 0.5) j / 25), j < 4
+        for j in range(4):
+            f = torch.cos(torch.pi * (t - 0.5) * j / 25)
+            assert torch.allclose(p @ f, f, atol=1e-5)
+        assert not torch.allclose(p @ torch.cos(torch.pi * (t - 0.5) * 4 / 25), torch.cos(torch.pi * (t - 0.5) * 4 / 25), atol=1e-2)
+    else:  # (t / n)^j, j = 1..4: no constant
+        assert torch.allclose(p @ lin, lin, atol=1e-5) and torch.allclose(p @ cube, cube, atol=1e-5)
+        assert not torch.allclose(p @ ones, ones, atol=1e-2) and not torch.allclose(p @ quintic, quintic, atol=1e-3)
+    with pytest.raises(ValueError, match=r"basis kind 'fourier'; expected one of \('dct', 'poly'\)"):
+        basis_projection(25, 4, "fourier")
+
+
+def test_flat_projection_projects_each_axis_of_a_flattened_future():
+    from c2ftp.modules.denoiser import basis_projection, flat_projection
+    torch.manual_seed(6)
+    p = basis_projection(25, 3, "dct")
+    y = torch.randn(2, 4, 25, 2)
+    got = (y.flatten(-2) @ flat_projection(p)).view(y.shape)
+    want = torch.einsum("st,bktd->bksd", p, y)
+    assert torch.allclose(got, want, atol=1e-5)
+
+
+def test_denoiser_eps_is_projected_when_a_basis_is_set():
+    from c2ftp.modules.denoiser import Denoiser, basis_projection
+    torch.manual_seed(7)
+    cfg = replace(EDGE.model, eps_basis=5, eps_basis_kind="dct")
+    d = Denoiser(cfg).eval()
+    y, chi, beta = torch.randn(2, 3, 25, 2), torch.randn(2, cfg.ctx_dim), torch.full((2,), 0.02)
+    with torch.no_grad():
+        raw = d.estimator(y, chi, beta)
+        assert torch.allclose(d.eps(y, chi, beta), torch.einsum("st,bktd->bksd", basis_projection(25, 5, "dct"), raw),
+                              atol=1e-5)
+        plain = Denoiser(replace(cfg, eps_basis=0)).eval()
+        plain.load_state_dict(d.state_dict())
+        assert plain.eps_proj is None and torch.equal(plain.eps(y, chi, beta), raw)
+
+
+def test_noise_loss_noises_the_scaled_future_at_a_drawn_step(monkeypatch):
+    """y_t = sqrt(ab_t) fut / scale + sqrt(1 - ab_t) eps with t and eps drawn from the given
+    generator (in that order), the estimator asked at beta_t, loss = mean (eps_hat - eps)^2."""
+    from c2ftp.modules.denoiser import Denoiser
+    cfg = EDGE.model
+    d = Denoiser(cfg, scale=(2.0, 10.0)).eval()
+    fut = torch.randn(3, 25, 2) * torch.tensor([2.0, 10.0])
+    chi = torch.randn(3, cfg.ctx_dim)
+    seen = {}
+
+    def eps_hat(y_t, c, beta):
+        seen.update(y_t=y_t, beta=beta)
+        return torch.full_like(y_t, 0.5)
+    monkeypatch.setattr(d, "eps", eps_hat)
+    loss = d.noise_loss(fut, chi, draws=4, generator=torch.Generator().manual_seed(9))
+    g = torch.Generator().manual_seed(9)
+    t = torch.randint(0, cfg.num_diffusion_steps, (3,), generator=g)
+    eps = torch.randn((3, 4, 25, 2), generator=g)
+    ab = d.alpha_bars[t][:, None, None, None]
+    y0 = (fut / torch.tensor([2.0, 10.0]))[:, None]
+    assert torch.allclose(seen["y_t"], ab.sqrt() * y0 + (1 - ab).sqrt() * eps, atol=1e-6)
+    assert torch.equal(seen["beta"], d.betas[t])
+    assert float(loss) == pytest.approx(float(((0.5 - eps) ** 2).mean()), rel=1e-6)
