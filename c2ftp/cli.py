@@ -102,7 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--max-train-samples", type=nonneg_int, help="training samples per epoch (a new random subset each epoch; 0: the whole split; default: the preset's)")
     s.add_argument("--repeat", action="append", metavar="DIR=N",
                    help="repeat the train samples of one --data directory N times (raises its share of every "
-                        "epoch; validation unchanged; recorded in the checkpoint; repeatable)")
+                        "epoch, and of the lateral class frequencies and the denoiser's scale; validation "
+                        "unchanged; recorded in the checkpoint; repeatable, once per directory)")
     s.add_argument("--seed", type=nonneg_int, default=0)
     s.add_argument("--resume", action="store_true", help="continue from RUN_DIR/<stage>.last.pt")
     s.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")

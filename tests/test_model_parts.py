@@ -1,8 +1,11 @@
-"""The torch model's small pieces against hand computations: the noise estimator's
-conditioning layers, the vanilla LSTM's scaling, the Wave-MLP block's branches and the
-coarse module's output parameterisation and mode order. Each answer is built by hand from
-the layer's own weights, so a wrong axis, sign, gate or order fails here even where the
-exported graph (which runs the same code) would agree with torch."""
+"""The torch model's small pieces: the noise estimator's conditioning layers, the vanilla
+LSTM's scaling, the Wave-MLP block's branches and the coarse module's output
+parameterisation and mode order, the denoiser's features and projections. Most answers are
+written out by hand (closed forms, loops over indices, weights set to known values); the
+Wave-MLP forward passes and the block are checked as compositions of their pieces (each
+piece checked by hand), the vanilla LSTM by its scale equivariance. A wrong axis, sign,
+gate or order fails here even where the exported graph (which runs the same code) would
+agree with torch."""
 from __future__ import annotations
 
 import math
@@ -159,12 +162,12 @@ def _constant_decoder(c, bias):
 def test_coarse_sigmas_are_exp_times_the_position_scale_and_rho_is_tanh():
     from c2ftp.modules.coarse import CoarseModule
     from .test_model import tensors
-    c = CoarseModule(replace(EDGE.model, cv_residual=False)).eval()
+    sx, sy = 2.0, 20.0
+    c = CoarseModule(replace(EDGE.model, cv_residual=False, residual_ramp=False, pos_scale_m=(sx, sy))).eval()
     _constant_decoder(c, [0.5, -1.0, math.log(2.0), math.log(3.0), math.atanh(0.25)])
     h, nb, m = tensors(2)
     with torch.no_grad():
         g, _, _ = c(h, nb, m)
-    sx, sy = EDGE.model.pos_scale_m
     assert torch.allclose(g[..., 0], torch.full((2, 6, 25), 0.5 * sx), atol=1e-5)
     assert torch.allclose(g[..., 1], torch.full((2, 6, 25), -1.0 * sy), atol=1e-5)
     assert torch.allclose(g[..., 2], torch.full((2, 6, 25), 2.0 * sx), atol=1e-5)
@@ -227,14 +230,16 @@ def test_basis_projection_is_an_orthogonal_projection_onto_its_functions(kind):
     assert torch.allclose(p, p.T, atol=1e-6) and torch.allclose(p @ p, p, atol=1e-5)
     assert float(torch.trace(p)) == pytest.approx(4.0, abs=1e-4)
     t = torch.arange(1, 26, dtype=torch.float64)
-    ones, lin, cube, quintic = torch.ones(25, dtype=torch.float64), t / 25, (t / 25) ** 3, (t / 25) ** 5
+    ones, quintic = torch.ones(25, dtype=torch.float64), (t / 25) ** 5
     if kind == "dct":  # the constant and the lowest cosines: cos(pi (t - 0.5) j / 25), j < 4
         for j in range(4):
             f = torch.cos(torch.pi * (t - 0.5) * j / 25)
             assert torch.allclose(p @ f, f, atol=1e-5)
         assert not torch.allclose(p @ torch.cos(torch.pi * (t - 0.5) * 4 / 25), torch.cos(torch.pi * (t - 0.5) * 4 / 25), atol=1e-2)
     else:  # (t / n)^j, j = 1..4: no constant
-        assert torch.allclose(p @ lin, lin, atol=1e-5) and torch.allclose(p @ cube, cube, atol=1e-5)
+        for j in range(1, 5):
+            f = (t / 25) ** j
+            assert torch.allclose(p @ f, f, atol=1e-5), j
         assert not torch.allclose(p @ ones, ones, atol=1e-2) and not torch.allclose(p @ quintic, quintic, atol=1e-3)
     with pytest.raises(ValueError, match=r"basis kind 'fourier'; expected one of \('dct', 'poly'\)"):
         basis_projection(25, 4, "fourier")

@@ -279,13 +279,18 @@ def test_provenance_reads_each_data_directorys_summary(tmp_path):
     assert provenance([b]) == [{"dir": str(b), "source": "mona", "files": 0, "samples": {}}]
 
 
-def test_repeat_raises_one_directorys_share_of_the_training_set_only(tmp_path, fit_calls, capsys):
+def test_repeat_raises_one_directorys_share_of_the_training_set_only(tmp_path, fit_calls, capsys, monkeypatch):
     a, b = tmp_path / "a", tmp_path / "b"
     a.mkdir(), b.mkdir()
     write_splits(a, train=12, val=6)
     np.savez(b / "train.npz", **split(5, 7)), np.savez(b / "val.npz", **split(4, 8))
     base = ["train", "vlstm", "--data", str(a), str(b), "--out", str(tmp_path / "r"), "--quiet"]
+    from c2ftp.training import cli as tcli
+    loads = []
+    real_load = tcli.load_split
+    monkeypatch.setattr(tcli, "load_split", lambda dirs, split: loads.append((list(map(str, dirs)), split)) or real_load(dirs, split))
     assert main([*base, "--repeat", f"{b}=3"]) == 0
+    assert loads == [([str(a)], "train"), ([str(b)], "train"), ([str(a), str(b)], "val")]  # each read once; val as given
     (kw,) = fit_calls
     b_hist = torch.from_numpy(split(5, 7)["hist"])
     assert len(kw["train"]) == 12 + 3 * 5  # a once, then b three times over
@@ -293,9 +298,14 @@ def test_repeat_raises_one_directorys_share_of_the_training_set_only(tmp_path, f
     assert kw["payload"]["data"] == [{"dir": str(a)}, {"dir": str(b), "repeat": 3}]
     for bad, says in ((f"{b}=0", f"--repeat '{b}=0'; expected DIR=N with N a whole number >= 1"),
                       (str(b), f"--repeat '{b}'; expected DIR=N"),
+                      (f"{b}=\u00b2", f"--repeat '{b}=\u00b2'; expected DIR=N"),
                       (f"{tmp_path}/c=2", f"'{tmp_path}/c' is not a --data directory; expected one of ['{a}', '{b}']")):
         assert main([*base, "--repeat", bad]) == 2
         assert says in capsys.readouterr().err
+    assert main([*base, "--repeat", f"{b}=2", "--repeat", f"{b}=3"]) == 2
+    assert f"'{b}' has a repeat already (2); expected one per directory" in capsys.readouterr().err
+    assert main(["train", "vlstm", "--data", str(a), str(b), str(a), "--out", str(tmp_path / "r"), "--quiet"]) == 2
+    assert "a directory given twice; expected each once" in capsys.readouterr().err
     assert len(fit_calls) == 1
 
 

@@ -12,6 +12,7 @@ from c2ftp.config import (ConfigError, check_model_config, check_train_config, g
                           with_overrides)
 from c2ftp.data.augment import Augment
 from c2ftp.data.batches import Batch, load_split
+from c2ftp.data.samples import SampleSet
 from c2ftp.modules.coarse import CoarseModule
 from c2ftp.modules.denoiser import Denoiser
 from c2ftp.modules.vlstm import VanillaLSTM
@@ -32,13 +33,17 @@ def _chunks(batch: Batch, size: int, device):
 
 def parse_repeats(pairs, dirs) -> dict[str, int]:
     """``--repeat DIR=N`` pairs -> {DIR: N}; DIR must be one of ``dirs`` (the --data list), N >= 1."""
+    if len(set(dirs)) != len(dirs):
+        raise ConfigError(f"--data {list(dirs)}: a directory given twice; expected each once (--repeat DIR=N repeats one)")
     out = {}
     for pair in pairs or []:
         d, sep, n = pair.rpartition("=")
-        if not sep or not n.isdigit() or int(n) < 1:
+        if not sep or not n.isascii() or not n.isdigit() or int(n) < 1:
             raise ConfigError(f"--repeat {pair!r}; expected DIR=N with N a whole number >= 1")
         if d not in dirs:
             raise ConfigError(f"--repeat {pair!r}: {d!r} is not a --data directory; expected one of {list(dirs)}")
+        if d in out:
+            raise ConfigError(f"--repeat {pair!r}: {d!r} has a repeat already ({out[d]}); expected one per directory")
         out[d] = int(n)
     return out
 
@@ -83,7 +88,9 @@ def run_train(a) -> None:
         raise ConfigError(f"--device {a.device!r}; expected cpu, cuda or cuda:N") from None
     torch.manual_seed(a.seed)
     repeats = parse_repeats(a.repeat, a.data)
-    train_set = load_split([d for d in a.data for _ in range(repeats.get(d, 1))], "train")
+    # each directory read once; a repeated one's samples N times over (so also in the lateral
+    # class frequencies and the denoiser's scale, which are the training set's)
+    train_set = SampleSet.concat([s for d in a.data for s in [load_split([d], "train")] * repeats.get(d, 1)])
     val_set = val_subset(load_split(a.data, "val"), a.seed)
     train, val = Batch.from_samples(train_set), Batch.from_samples(val_set)
     tc, mc = preset.train, preset.model
