@@ -160,7 +160,7 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
             graphs=graphs,
             opset=OPSET,
             provenance={"run_dir": str(run_dir), "coarse_checkpoint": cfile, "denoiser_checkpoint": dfile.name,
-                        "data": cck.get("data"), "training_history": {
+                        "data": cck.get("data"), "denoiser_data": dck.get("data"), "training_history": {
                             "coarse": len(cck.get("history", [])), "denoiser": len(dck.get("history", []))},
                         "training_recipe": recipe_of(cck, dck)},
             metrics=metrics or {},

@@ -44,6 +44,8 @@ def model_card(m: dict) -> str:
              "`predict_tracks` also maps them back to the caller's frame.", "",
              "## Training data", "",
              "```", str(m["provenance"].get("data")), "```", "",
+             *(["Denoiser:", "", "```", str(m["provenance"]["denoiser_data"]), "```", ""]
+               if m["provenance"].get("denoiser_data") not in (None, m["provenance"].get("data")) else []),
              "## Metrics measured at export (metres, test split)", ""]
     if met:
         for src, rep in met.items():

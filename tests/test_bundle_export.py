@@ -35,7 +35,10 @@ def exported(tmp_path):
     mutmut 3 credits to the first test that sets it up only) -> (run, bundle, manifest JSON)."""
     from c2ftp.config import EDGE
     from c2ftp.training.checkpoint import save_untrained_run
+    from c2ftp.training import checkpoint
     run = save_untrained_run(tmp_path / "run", EDGE, scale=(1.0, 15.0))
+    dck = checkpoint.load(run / "denoiser.pt")  # a denoiser trained on other data than the coarse module
+    checkpoint.save(run / "denoiser.pt", dict(dck, data=[{"dir": "elsewhere", "repeat": 2}]))
     export_bundle(run, tmp_path / "bundle")
     return run, tmp_path / "bundle", json.loads((tmp_path / "bundle" / "manifest.json").read_text())
 
@@ -134,7 +137,7 @@ def test_manifest_describes_the_models_conventions(tmp_path):
     assert (d["schedule"], d["beta_start"], d["beta_end"]) == ("linear", mc.beta_start, mc.beta_end)
     assert m["metrics"] == {}
     cck, dck = checkpoint.load(run / "coarse.pt"), checkpoint.load(run / "denoiser.pt")
-    assert m["provenance"]["data"] == cck.get("data")
+    assert m["provenance"]["data"] == cck.get("data") and m["provenance"]["denoiser_data"] == [{"dir": "elsewhere", "repeat": 2}]
     assert m["provenance"]["training_history"] == {"coarse": len(cck.get("history", [])),
                                                    "denoiser": len(dck.get("history", []))}
 

@@ -22,7 +22,12 @@ def test_card_header_parameters_and_defaults():
     assert "No metrics were recorded for this bundle." in card
     assert "MONA" not in card and "stage 3" not in card and "Latin hypercube" not in card
     assert "steps (3, 10 or 15 tabulated). Outputs are metres" in card  # no refinement clause
-    assert "[{'dir': 'data/metric'}]" in card
+    assert "[{'dir': 'data/metric'}]" in card and "Denoiser:" not in card
+    # a denoiser trained on other data (e.g. another --repeat) is listed on its own
+    same = model_card(manifest(provenance={"data": [{"dir": "d"}], "denoiser_data": [{"dir": "d"}]}))
+    assert "Denoiser:" not in same
+    other = model_card(manifest(provenance={"data": [{"dir": "d"}], "denoiser_data": [{"dir": "d", "repeat": 4}]}))
+    assert "Denoiser:\n\n```\n[{'dir': 'd', 'repeat': 4}]\n```" in other
 
 
 def test_card_sampling_refinement_and_roads():
