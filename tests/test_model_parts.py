@@ -68,6 +68,13 @@ def test_vanilla_lstm_works_in_scaled_units_and_returns_metres():
         out, ref = m(hist), unit(hist / torch.tensor([2.0, 30.0])) * torch.tensor([2.0, 30.0])
     assert out.shape == (3, 7, 2)
     assert torch.allclose(out, ref, atol=1e-5)
+    with torch.no_grad():
+        # every sample is its own sequence (batch-first LSTMs): a sample's forecast is the same alone
+        assert torch.allclose(m(hist[1:2]), out[1:2], atol=1e-6)
+        # the step embedding is Linear + ELU: bounded below by -1 however negative the input
+        m.embed[0].weight.copy_(torch.eye(8, 2)), m.embed[0].bias.zero_()
+        e = m.embed(torch.tensor([[-50.0, 3.0]]))[0]
+        assert float(e[0]) == pytest.approx(math.expm1(-50.0)) and float(e[1]) == pytest.approx(3.0)
 
 
 # --- the Wave-MLP block (c2ftp.layers.wave_mlp) ---

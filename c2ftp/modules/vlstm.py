@@ -6,8 +6,9 @@ from torch import nn
 
 
 class VanillaLSTM(nn.Module):
-    def __init__(self, embed_dim: int = 32, enc_dim: int = 64, num_fut_steps: int = 25,
-                 pos_scale_m=(1.0, 20.0)):
+    def __init__(self, embed_dim: int, enc_dim: int, num_fut_steps: int, pos_scale_m):
+        """Sizes from the preset (``ModelConfig.embed_dim``, ``enc_dim``, ``pos_scale_m``) and
+        the feature spec's horizon."""
         super().__init__()
         self.num_fut_steps = num_fut_steps
         self.register_buffer("pos_scale", torch.tensor(pos_scale_m, dtype=torch.float32), persistent=False)
