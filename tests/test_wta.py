@@ -73,6 +73,10 @@ def test_shapes_and_inputs():
     f = m.features(hist, nbrs, mask)
     vel = (hist[:, -1] - hist[:, -2]) / 0.2 / torch.tensor([1.0, 20.0])
     assert torch.allclose(f[:, 32:34], vel) and torch.equal(f[:, -39:], mask.float())
+    assert torch.allclose(f[:, :32], (hist / torch.tensor([1.0, 20.0])).reshape(5, 32))
+    # 3 x 512 ReLU layers; the position scale is the preset's, not a weight of the checkpoint
+    assert [x.out_features for x in m.body if isinstance(x, torch.nn.Linear)] == [512] * 3
+    assert sum(isinstance(x, torch.nn.ReLU) for x in m.body) == 3 and "pos_scale" not in m.state_dict()
 
 
 def test_zero_residuals_are_exactly_constant_velocity():

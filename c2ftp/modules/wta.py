@@ -24,7 +24,7 @@ def constant_velocity(hist, num_fut_steps: int):
 
 
 class WtaMlp(nn.Module):
-    def __init__(self, k: int = 20, hidden: int = 512, layers: int = 3, spec: FeatureSpec = DEFAULT_SPEC,
+    def __init__(self, k: int, hidden: int, layers: int, spec: FeatureSpec = DEFAULT_SPEC,
                  pos_scale_m=(1.0, 20.0), num_nbrs: int | None = None):
         super().__init__()
         self.k, self.spec = k, spec
