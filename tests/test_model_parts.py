@@ -300,3 +300,96 @@ def test_noise_loss_noises_the_scaled_future_at_a_drawn_step(monkeypatch):
     assert torch.allclose(seen["y_t"], ab.sqrt() * y0 + (1 - ab).sqrt() * eps, atol=1e-6)
     assert torch.equal(seen["beta"], d.betas[t])
     assert float(loss) == pytest.approx(float(((0.5 - eps) ** 2).mean()), rel=1e-6)
+
+
+def test_context_is_the_targets_token_plus_its_embedding_and_ignores_absent_agents():
+    """chi = token_0 after the layers + embed(features_0); with no layers 2 x embed(features_0).
+    The target's token attends to present neighbours only."""
+    from c2ftp.modules.denoiser import ContextEncoder, agent_features
+    from .test_model import tensors
+    torch.manual_seed(8)
+    enc = ContextEncoder(EDGE.model).eval()
+    h, nb, m = tensors(3)
+    with torch.no_grad():
+        e0 = enc.embed(agent_features(h, nb))[:, 0]
+        chi = enc(h, nb, m)
+        layers = enc.layers
+        enc.layers = torch.nn.ModuleList()
+        assert torch.allclose(enc(h, nb, m), 2 * e0, atol=1e-6)
+        enc.layers = layers
+        # the layers see the target first and the neighbours masked: junk in absent cells, no change
+        junk = torch.where(m[:, :, None, None], nb, torch.full_like(nb, 77.0))
+        assert torch.allclose(enc(h, junk, m), chi, atol=1e-5)
+        # ... and a present neighbour matters (the target attends to it)
+        m2 = m.clone()
+        m2[:, 0] = True
+        moved = nb.clone()
+        moved[:, 0] += 5.0
+        assert not torch.allclose(enc(h, moved, m2), enc(h, nb, m2), atol=1e-4)
+
+
+@pytest.mark.parametrize("kind", ["mlp", "transformer"])
+def test_noise_estimators_condition_every_sample_on_its_target(kind):
+    """The K samples of one target share its condition [chi, beta embedding]: a sample's eps
+    is the same alone, and another target's condition changes it. The MLP estimator is its
+    ConcatSquashLinear layers with SiLU between (none after the last)."""
+    from c2ftp.modules.denoiser import build_estimator
+    torch.manual_seed(9)
+    cfg = replace(EDGE.model, eps_kind=kind)
+    est = build_estimator(cfg).eval()
+    y, chi, beta = torch.randn(2, 4, 25, 2), torch.randn(2, cfg.ctx_dim), torch.tensor([0.01, 0.3])
+    with torch.no_grad():
+        out = est(y, chi, beta)
+        assert out.shape == (2, 4, 25, 2)
+        assert torch.allclose(est(y[:, 2:3], chi, beta), out[:, 2:3], atol=1e-5)  # samples are independent
+        assert torch.allclose(est(y[1:], chi[1:], beta[1:]), out[1:], atol=1e-5)  # so are targets
+        assert not torch.allclose(est(y, chi.flip(0), beta), out, atol=1e-4)
+        assert not torch.allclose(est(y, chi, beta.flip(0)), out, atol=1e-4)  # the step matters too
+        # the future steps are told apart (positions in the transformer, flattening in the MLP):
+        # a future at one point for all 25 steps gets a different eps at different steps
+        flat = est(torch.ones(1, 1, 25, 2), chi[:1], beta[:1])
+        assert not torch.allclose(flat[0, 0, 0], flat[0, 0, 12], atol=1e-4)
+        if kind == "mlp":
+            c = torch.cat([chi, time_embedding(beta)], dim=-1)
+            x = y.flatten(2)
+            for i, lin in enumerate(est.layers):
+                x = lin(x, c)
+                x = torch.nn.functional.silu(x) if i < len(est.layers) - 1 else x
+            assert torch.allclose(out, x.view(y.shape), atol=1e-5)
+            assert [lin.layer.out_features for lin in est.layers] == [*cfg.eps_mlp_dims, 50]
+
+
+def test_coarse_decoder_reads_the_context_weighted_over_history_per_mode():
+    """softmax over the history steps of U . one-hot(mode) weights the context C; the decoder
+    input of mode m at every future step is [that weighted context, one-hot(m)]; the maneuver
+    heads read C at the last history step; the encoder reads positions / pos_scale."""
+    from c2ftp.modules.coarse import CoarseModule
+    from .test_model import tensors
+    torch.manual_seed(10)
+    c = CoarseModule(replace(EDGE.model, pos_scale_m=(2.0, 20.0))).eval()
+    seen = {}
+    c.norm.register_forward_hook(lambda mod, inp, out: seen.update(ctx=out))
+    c.dec_in.register_forward_pre_hook(lambda mod, inp: seen.update(dec_in=inp[0]))
+    enc_in = []
+    c.encoder.register_forward_pre_hook(lambda mod, inp: enc_in.append(inp[0]))
+    h, nb, m = tensors(2)
+    d = EDGE.model.enc_dim
+    with torch.no_grad():
+        _, p_lat, p_lon = c(h, nb, m)  # U is zero at initialisation: uniform weights over the 16 steps
+        ctx, x = seen["ctx"], seen["dec_in"]
+        assert torch.allclose(enc_in[0], h / torch.tensor([2.0, 20.0]))
+        assert torch.allclose(p_lat, c.lat_head(ctx[:, -1]).softmax(-1), atol=1e-6)
+        assert torch.allclose(p_lon, c.lon_head(ctx[:, -1]).softmax(-1), atol=1e-6)
+        assert x.shape == (2, 6, 25, d + 5)
+        assert torch.allclose(x[..., :d], ctx.mean(1)[:, None, None, :].expand(-1, 6, 25, -1), atol=1e-5)
+        assert torch.equal(x[..., d:], c.mode_onehots[None, :, None, :].expand(2, -1, 25, -1))
+        # the left-lane-change entry of U at history step 3 for future step 7: the modes with
+        # lat = left (m = 2, 3) read C at step 3 there, the others still the mean
+        c.U.zero_()
+        c.U[3, 7, 1] = 100.0
+        c(h, nb, m)
+        x = seen["dec_in"]
+        for mode in range(6):
+            want = ctx[:, 3] if mode in (2, 3) else ctx.mean(1)
+            assert torch.allclose(x[:, mode, 7, :d], want, atol=1e-4), mode
+            assert torch.allclose(x[:, mode, 8, :d], ctx.mean(1), atol=1e-5)
