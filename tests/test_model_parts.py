@@ -378,6 +378,9 @@ def test_coarse_decoder_reads_the_context_weighted_over_history_per_mode():
         _, p_lat, p_lon = c(h, nb, m)  # U is zero at initialisation: uniform weights over the 16 steps
         ctx, x = seen["ctx"], seen["dec_in"]
         assert torch.allclose(enc_in[0], h / torch.tensor([2.0, 20.0]))
+        from c2ftp.modules.slots import dense_to_slots
+        s_nbrs, _, s_mask = dense_to_slots(nb, m)  # the occupied slots' histories, scaled alike
+        assert torch.allclose(enc_in[1], s_nbrs[s_mask] / torch.tensor([2.0, 20.0]))
         assert torch.allclose(p_lat, c.lat_head(ctx[:, -1]).softmax(-1), atol=1e-6)
         assert torch.allclose(p_lon, c.lon_head(ctx[:, -1]).softmax(-1), atol=1e-6)
         assert x.shape == (2, 6, 25, d + 5)
