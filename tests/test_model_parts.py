@@ -396,3 +396,23 @@ def test_coarse_decoder_reads_the_context_weighted_over_history_per_mode():
             want = ctx[:, 3] if mode in (2, 3) else ctx.mean(1)
             assert torch.allclose(x[:, mode, 7, :d], want, atol=1e-4), mode
             assert torch.allclose(x[:, mode, 8, :d], ctx.mean(1), atol=1e-5)
+
+
+def test_coarse_sizes_come_from_the_config_and_buffers_stay_out_of_the_checkpoint():
+    from c2ftp.modules.coarse import CoarseModule
+    from .test_model import tensors
+    torch.manual_seed(11)
+    cfg = replace(EDGE.model, wave_mlp_ratio=3, attn_heads=2, attn_head_dim=5)
+    c = CoarseModule(cfg).eval()
+    d = cfg.enc_dim
+    assert c.wave.mlp[0].out_features == 3 * d and c.wave.norm_kind == "layer"  # sparse: per-cell LayerNorm
+    assert (c.temporal.num_heads, c.temporal.head_dim, c.temporal.out.out_features) == (2, 5, d)
+    assert CoarseModule(replace(cfg, social="dense")).wave.norm_kind == "batch"  # the paper's BatchNorm
+    # constants rebuilt from the config, not weights: a checkpoint holds none of them
+    assert not {"mode_onehots", "pos_scale", "ramp"} & set(c.state_dict())
+    # every target is its own sequence (batch-first LSTMs): alone it gets the same Gaussians
+    h, nb, m = tensors(3)
+    with torch.no_grad():
+        g, _, _ = c(h, nb, m)
+        g1, _, _ = c(h[1:2], nb[1:2], m[1:2])
+    assert torch.allclose(g1, g[1:2], atol=1e-5)
