@@ -70,21 +70,29 @@ def test_denoiser_validation_is_the_noise_loss_with_its_fixed_draws(data, tmp_pa
     assert got == pytest.approx(tot / len(v), rel=1e-4)
 
 
-def test_vlstm_validation_is_the_squared_error_summed_over_axes(data, tmp_path):
+@pytest.fixture()
+def small_chunks(monkeypatch):
+    """Validation in chunks of 7 targets (600 = 85 x 7 + 5): a chunk's sum must add to the others'."""
+    from c2ftp.training import cli as tcli
+    chunks = tcli._chunks
+    monkeypatch.setattr(tcli, "_chunks", lambda batch, size, device: chunks(batch, 7, device))
+
+
+def test_vlstm_validation_is_the_squared_error_summed_over_axes(data, tmp_path, small_chunks):
     got, m = run_stage(data, tmp_path / "v", "vlstm")
     v = val(data)
     with torch.no_grad():
-        want = float(((m(v.hist) - v.fut) ** 2).sum(-1).mean())
-    assert got == pytest.approx(want, rel=1e-4)
+        want = float(((m(v.hist) - v.fut) ** 2).sum(-1).double().mean())
+    assert got == pytest.approx(want, rel=1e-6)  # 1 / 600 of a metre^2 too much would show
 
 
-def test_wta_validation_is_min_ade_plus_min_fde(data, tmp_path):
+def test_wta_validation_is_min_ade_plus_min_fde(data, tmp_path, small_chunks):
     got, m = run_stage(data, tmp_path / "w", "wta", "--train-set", "wta_hidden=32")
     v = val(data)
     with torch.no_grad():
-        d = (m(v.hist, v.nbrs, v.nbrs_mask)[0] - v.fut[:, None]).norm(dim=-1)
+        d = (m(v.hist, v.nbrs, v.nbrs_mask)[0] - v.fut[:, None]).norm(dim=-1).double()
     want = float(d.mean(-1).min(-1).values.mean() + d[..., -1].min(-1).values.mean())
-    assert got == pytest.approx(want, rel=1e-4)
+    assert got == pytest.approx(want, rel=1e-6)
 
 
 def test_refine_validation_is_its_objective_on_the_first_targets_averaged_over_taus(data, tmp_path, monkeypatch):

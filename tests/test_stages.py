@@ -279,6 +279,13 @@ def test_provenance_reads_each_data_directorys_summary(tmp_path):
     assert provenance([b]) == [{"dir": str(b), "source": "mona", "files": 0, "samples": {}}]
 
 
+def test_wta_stage_trains_with_the_presets_cross_entropy_weight(data, tmp_path, fit_calls):
+    assert main(["train", "wta", "--data", str(data), "--out", str(tmp_path / "w"), "--quiet",
+                 "--train-set", "wta_ce_weight=0.37", "--train-set", "wta_hidden=8"]) == 0
+    (kw,) = fit_calls
+    assert kw["objective"].ce_weight == 0.37 and kw["model_kind"] == "wta"
+
+
 def test_repeat_raises_one_directorys_share_of_the_training_set_only(tmp_path, fit_calls, capsys, monkeypatch):
     a, b = tmp_path / "a", tmp_path / "b"
     a.mkdir(), b.mkdir()
