@@ -416,3 +416,55 @@ def test_coarse_sizes_come_from_the_config_and_buffers_stay_out_of_the_checkpoin
         g, _, _ = c(h, nb, m)
         g1, _, _ = c(h[1:2], nb[1:2], m[1:2])
     assert torch.allclose(g1, g[1:2], atol=1e-5)
+
+
+@pytest.mark.parametrize("rows,cols,kr,kc", [(13, 3, 7, 3), (5, 5, 5, 3), (4, 2, 5, 3), (9, 1, 7, 1)])
+def test_token_mixing_kernels_axes_and_reweighting(rows, cols, kr, kc):
+    """Kernels: the odd size at or above the axis length, at most 7 along rows and 3 along
+    cols; rows mix along axis 1, cols along axis 2; the re-weighting MLP is Linear-GELU-Linear."""
+    from c2ftp.layers.wave_mlp import PhaseAwareTokenMixing
+    mix = PhaseAwareTokenMixing(8, rows, cols, "layer")
+    assert (mix.mix_r.kernel, mix.mix_c.kernel) == (kr, kc)
+    assert (mix.mix_r.axis, mix.mix_c.axis) == (1, 2)
+    assert [type(x).__name__ for x in mix.reweight] == ["Linear", "GELU", "Linear"]
+    assert isinstance(mix.phase_r[1], torch.nn.LayerNorm) and isinstance(mix.phase_c[1], torch.nn.LayerNorm)
+
+
+def test_axis_mixing_starts_at_unit_variance_per_output():
+    """w_cos, w_sin ~ N(0, 1 / kernel): a sum over the kernel's taps keeps unit variance."""
+    from c2ftp.layers.wave_mlp import AxisMixing
+    torch.manual_seed(12)
+    mix = AxisMixing(20000, 7, 1)
+    for w in (mix.w_cos, mix.w_sin):
+        assert float(w.detach().std()) == pytest.approx(7 ** -0.5, rel=0.02)
+
+
+def _grid(x, cell, mask, rows, cols):
+    grid = torch.zeros(x.shape[0], rows, cols, x.shape[-1])
+    for i in range(x.shape[0]):
+        for j in range(x.shape[1]):
+            if mask[i, j]:
+                col, row = divmod(int(cell[i, j]), rows)
+                grid[i, row, col] = x[i, j]
+    return grid
+
+
+def test_wave_centre_on_another_grid_and_with_out_of_range_unused_cells():
+    """On a 5 x 5 grid the centre is cell (2, 2) = 2 * 5 + 2; unused slots may hold any cell
+    index, inside the grid or not."""
+    from c2ftp.layers.wave_mlp import WaveBlock
+    torch.manual_seed(13)
+    blk = WaveBlock(8, 5, 5, 2, "layer").eval()
+    with torch.no_grad():
+        for p in blk.parameters():
+            p.add_(torch.randn_like(p) * 0.3)
+    x = torch.randn(3, 4, 8)
+    cell = torch.tensor([[12, 0, 24, 7], [12, 3, 18, 21], [1, 2, 3, 4]])
+    mask = torch.tensor([[True, True, True, False], [True, False, True, True], [False, True, True, False]])
+    with torch.no_grad():
+        dense = blk(_grid(x, cell, mask, 5, 5))[:, 2, 2]
+        got = blk.centre(x, cell, mask)
+        assert torch.allclose(got, dense, atol=1e-4)
+        wild = cell.clone()
+        wild[0, 3], wild[1, 1], wild[2, 0] = -5, 100, 25
+        assert torch.equal(blk.centre(x, wild, mask), got)

@@ -91,7 +91,7 @@ class PhaseAwareTokenMixing(nn.Module):
     expansion [z cos theta, z sin theta], token mixing along each grid axis, a channel FC
     branch, and a learned soft re-weighting of the three branches, then a projection."""
 
-    def __init__(self, dim: int, rows: int = 13, cols: int = 3, norm: str = "batch"):
+    def __init__(self, dim: int, rows: int, cols: int, norm: str):
         super().__init__()
         self.rows, self.cols = rows, cols
         kr, kc = min(7, rows | 1), min(3, cols | 1)
@@ -133,7 +133,7 @@ class PhaseAwareTokenMixing(nn.Module):
 class WaveBlock(nn.Module):
     """x = x + PATM(N(x)); x = x + MLP(N(x)), MLP ratio ``mlp_ratio``; x [N, R, K, C]."""
 
-    def __init__(self, dim: int, rows: int = 13, cols: int = 3, mlp_ratio: int = 4, norm: str = "batch"):
+    def __init__(self, dim: int, rows: int, cols: int, mlp_ratio: int, norm: str):
         super().__init__()
         self.norm_kind = norm
         self.norm1 = channel_norm(norm, dim)
