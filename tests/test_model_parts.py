@@ -288,7 +288,7 @@ def test_noise_loss_noises_the_scaled_future_at_a_drawn_step(monkeypatch):
     seen = {}
 
     def eps_hat(y_t, c, beta):
-        seen.update(y_t=y_t, beta=beta)
+        seen.update(y_t=y_t, c=c, beta=beta)
         return torch.full_like(y_t, 0.5)
     monkeypatch.setattr(d, "eps", eps_hat)
     loss = d.noise_loss(fut, chi, draws=4, generator=torch.Generator().manual_seed(9))
@@ -298,7 +298,7 @@ def test_noise_loss_noises_the_scaled_future_at_a_drawn_step(monkeypatch):
     ab = d.alpha_bars[t][:, None, None, None]
     y0 = (fut / torch.tensor([2.0, 10.0]))[:, None]
     assert torch.allclose(seen["y_t"], ab.sqrt() * y0 + (1 - ab).sqrt() * eps, atol=1e-6)
-    assert torch.equal(seen["beta"], d.betas[t])
+    assert torch.equal(seen["beta"], d.betas[t]) and seen["c"] is chi
     assert float(loss) == pytest.approx(float(((0.5 - eps) ** 2).mean()), rel=1e-6)
 
 
@@ -337,6 +337,7 @@ def test_noise_estimators_condition_every_sample_on_its_target(kind):
     torch.manual_seed(9)
     cfg = replace(EDGE.model, eps_kind=kind)
     est = build_estimator(cfg).eval()
+    assert type(est).__name__ == {"mlp": "MlpNoiseEstimator", "transformer": "NoiseEstimator"}[kind]
     y, chi, beta = torch.randn(2, 4, 25, 2), torch.randn(2, cfg.ctx_dim), torch.tensor([0.01, 0.3])
     with torch.no_grad():
         out = est(y, chi, beta)
@@ -468,3 +469,75 @@ def test_wave_centre_on_another_grid_and_with_out_of_range_unused_cells():
         wild = cell.clone()
         wild[0, 3], wild[1, 1], wild[2, 0] = -5, 100, 25
         assert torch.equal(blk.centre(x, wild, mask), got)
+
+
+def test_transformer_estimator_without_its_layers_is_positions_then_the_head():
+    """x = inp(y, c) + sinusoidal positions, the eps_layers Transformer layers, then the
+    ConcatSquashLinear head with SiLU between its layers (none after the last)."""
+    from c2ftp.modules.denoiser import NoiseEstimator
+    torch.manual_seed(14)
+    cfg = replace(EDGE.model, eps_kind="transformer")
+    est = NoiseEstimator(cfg).eval()
+    assert len(est.layers) == cfg.eps_layers >= 1
+    y, chi, beta = torch.randn(2, 3, 25, 2), torch.randn(2, cfg.ctx_dim), torch.tensor([0.02, 0.2])
+    est.layers = torch.nn.ModuleList()
+    with torch.no_grad():
+        c = torch.cat([chi, time_embedding(beta)], dim=-1)
+        x = est.inp(y, c) + sinusoidal_positions(25, cfg.eps_dim)
+        for i, lin in enumerate(est.head):
+            x = lin(x, c)
+            x = torch.nn.functional.silu(x) if i < len(est.head) - 1 else x
+        assert len(est.head) >= 2 and torch.allclose(est(y, chi, beta), x, atol=1e-5)
+
+
+def test_denoiser_tables_and_the_noise_term_of_the_reverse_loop(monkeypatch):
+    """The scheduler takes the config's eta; only the scale is a weight of the checkpoint;
+    with eta > 0 each reverse step adds c_t z_t (z passed in), here with a zero eps."""
+    from c2ftp.modules.denoiser import Denoiser
+    cfg = replace(EDGE.model, eta=0.5, eps_basis=4)
+    d = Denoiser(cfg, scale=(2.0, 10.0)).eval()
+    assert d.scheduler.eta == 0.5
+    assert set(d.state_dict()) & {"scale", "betas", "alpha_bars", "eps_proj"} == {"scale"}
+    assert "estimator.pos" not in Denoiser(replace(cfg, eps_kind="transformer")).state_dict()  # rebuilt, not saved
+    monkeypatch.setattr(d, "eps", lambda y, chi, beta: torch.zeros_like(y))
+    torch.manual_seed(15)
+    samples = torch.randn(1, 2, 25, 2) * torch.tensor([2.0, 10.0])
+    noise = torch.randn(3, 1, 2, 25, 2)
+    got = d.refine(samples, torch.zeros(1, cfg.ctx_dim), steps=3, noise=noise)
+    y = samples / torch.tensor([2.0, 10.0])
+    for i, t in enumerate(d.scheduler.timesteps(3)):
+        a, _, c = d.scheduler.coefficients(int(t))
+        assert c > 0
+        y = a * y + c * noise[i]
+    assert torch.allclose(got, y * torch.tensor([2.0, 10.0]), atol=1e-5)
+
+
+def test_coarse_context_is_the_normed_sum_of_social_attention_and_own_motion():
+    """C = LayerNorm(GLU(attention(h_soc)) + h_self), h_self the motion encoder (Linear + ELU,
+    LSTM) of the target's own history; the dense pool reads the grid's centre cell (6, 1)."""
+    from c2ftp.modules.coarse import CoarseModule
+    from .test_model import tensors
+    torch.manual_seed(16)
+    c = CoarseModule(EDGE.model).eval()
+    seen = {}
+    c.glu.register_forward_hook(lambda mod, inp, out: seen.update(glu=out))
+    c.norm.register_forward_pre_hook(lambda mod, inp: seen.update(norm_in=inp[0]))
+    h, nb, m = tensors(2)
+    with torch.no_grad():
+        c(h, nb, m)
+        h_self = c.encoder(h / c.pos_scale)
+        assert torch.allclose(seen["norm_in"], seen["glu"] + h_self, atol=1e-5)
+        assert isinstance(c.encoder.embed[1], torch.nn.ELU)
+        # the dense pool: the Wave-MLP block on the full grid, read at row 6, col 1
+        dense = CoarseModule(replace(EDGE.model, social="dense")).eval()
+        enc = torch.randn(2, 4, 16, EDGE.model.enc_dim)
+        cell = torch.tensor([[19, 0, 5, 38], [19, 20, 7, 1]])
+        mask = torch.tensor([[True, True, False, True], [True, True, True, False]])
+        grid = torch.zeros(2 * 16, 13, 3, EDGE.model.enc_dim)
+        for b in range(2):
+            for s in range(4):
+                if mask[b, s]:
+                    col, row = divmod(int(cell[b, s]), 13)
+                    grid[b * 16:(b + 1) * 16, row, col] = enc[b, s]
+        want = dense.wave(grid)[:, 6, 1].view(2, 16, -1)
+        assert torch.allclose(dense.pool(enc * mask[..., None, None], cell, mask), want, atol=1e-5)
