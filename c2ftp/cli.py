@@ -11,6 +11,8 @@ from c2ftp.extras import MissingExtra, need_torch  # noqa: F401  (MissingExtra: 
 from c2ftp_runtime.cli import (OneLineParser, add_predict_args, int_list, nonneg_int, positive_float, positive_int,
                                positive_int_list, run)
 
+SOURCES = ("ngsim", "ngsim-metric", "commonroad", "highd")  # the readers of c2ftp.data.prepare.READERS
+
 
 def _prepare(a):
     from c2ftp.data.prepare import prepare
@@ -84,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
 
     s = sub.add_parser("prepare", help="recordings -> train/val/test sample sets (.npz)")
-    s.add_argument("--source", required=True, choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
+    s.add_argument("--source", required=True, choices=SOURCES)
     s.add_argument("paths", nargs="+", help="files or directories of the source")
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--split", default="by-vehicle", choices=["by-vehicle", "all"])
@@ -121,7 +123,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--checkpoint", help="run directory with coarse.pt, denoiser.pt, vlstm.pt")
     g.add_argument("--bundle", help="ONNX bundle directory (runtime, no torch)")
     s.add_argument("--data", nargs="+", help="prepared .npz file(s)")
-    s.add_argument("--source", choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
+    s.add_argument("--source", choices=SOURCES)
     s.add_argument("paths", nargs="*", help="raw files for --source")
     s.add_argument("--steps", type=positive_int, default=None, help="tau (default: the bundle's, with --checkpoint 10)")
     s.add_argument("--k", type=positive_int, default=None, help="samples per target (default: the bundle's, with --checkpoint 20)")
@@ -198,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("replay", help="a real recording played to a ScenePredictor at a tracker's rate, jitter "
                        "and dropouts: tick latency, memory, accuracy, optional GIF")
-    s.add_argument("--source", required=True, choices=["ngsim", "ngsim-metric", "commonroad", "highd"])
+    s.add_argument("--source", required=True, choices=SOURCES)
     s.add_argument("paths", nargs="+", help="files or directories of the source")
     s.add_argument("--recording", default=None, help="which recording (default: the one with the most rows)")
     s.add_argument("--bundle", default=None, help="bundle directory (default: the shipped one)")

@@ -102,3 +102,59 @@ def test_replay_hands_every_option_to_replay_and_writes_its_report(monkeypatch, 
     got.clear()
     assert main(["replay", "--source", "ngsim", "t.txt", "--video", str(tmp_path / "v.gif")]) == 0
     assert got["road"] is None and got["show"] is True and got["steps"] == 10  # the bundle's default tau
+
+
+def test_sources_are_the_readers_prepare_has():
+    from c2ftp.cli import SOURCES
+    from c2ftp.data.prepare import READERS
+    assert SOURCES == tuple(READERS) == ("ngsim", "ngsim-metric", "commonroad", "highd")
+
+
+def test_top_level_help_names_the_commands_and_what_each_does(capsys):
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(["--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: c2ftp [-h] COMMAND ...") and "C2F-TP Edge: coarse-to-fine diffusion" in out
+    for cmd, says in (("prepare", "recordings -> train/val/test sample sets"), ("train", "train a stage"),
+                      ("evaluate", "metrics on a test split"), ("export", "checkpoint -> ONNX bundle"),
+                      ("predict", "predict from a prepared .npz"), ("bench", "latency at scene scale"),
+                      ("inspect", "what a bundle holds"), ("replay", "a real recording played"),
+                      ("demo", "the shipped bundle on the shipped NGSIM sample")):
+        assert any(line.split()[:1] == [cmd] and says in line for line in out.splitlines()), cmd
+
+
+@pytest.mark.parametrize("argv,missing", [
+    (["prepare", "x", "--out", "o"], "--source"), (["prepare", "--source", "ngsim", "x"], "--out"),
+    (["prepare", "--source", "ngsim", "--out", "o"], "paths"),
+    (["train", "coarse", "--out", "r"], "--data"), (["train", "coarse", "--data", "d"], "--out"),
+    (["train", "--data", "d", "--out", "r"], "stage"),
+    (["evaluate", "--data", "x"], "one of the arguments --checkpoint --bundle is required"),
+    (["export", "--out", "b"], "--checkpoint"), (["export", "--checkpoint", "c"], "--out"),
+    (["bench"], "--json"), (["replay", "x"], "--source"), (["replay", "--source", "ngsim"], "paths"),
+])
+def test_required_arguments_are_refused_when_missing(argv, missing, capsys):
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(argv)
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and missing in err and "\n" not in err  # one line from every subcommand
+
+
+@pytest.mark.parametrize("argv,allowed", [
+    (["prepare", "--source", "lyft", "x", "--out", "o"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd'"),
+    (["prepare", "--source", "ngsim", "x", "--out", "o", "--split", "random"], "'by-vehicle', 'all'"),
+    (["train", "lstm", "--data", "d", "--out", "r"], "'coarse', 'denoiser', 'joint', 'refine', 'vlstm', 'wta'"),
+    (["train", "coarse", "--data", "d", "--out", "r", "--preset", "big"], "'edge', 'reference'"),
+    (["evaluate", "--bundle", "b", "--source", "lyft"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd'"),
+    (["evaluate", "--bundle", "b", "--placement", "best"], "'top_mode', 'by_probability'"),
+    (["evaluate", "--bundle", "b", "--noise", "sobol"], "'independent', 'latin_hypercube'"),
+    (["evaluate", "--bundle", "b", "--split", "dev"], "'test', 'all', 'train', 'val'"),
+    (["export", "--checkpoint", "c", "--out", "o", "--placement", "best"], "'top_mode', 'by_probability'"),
+    (["export", "--checkpoint", "c", "--out", "o", "--noise", "sobol"], "'independent', 'latin_hypercube'"),
+    (["replay", "--source", "lyft", "x"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd'"),
+])
+def test_a_value_outside_the_choices_is_refused_naming_them(argv, allowed, capsys):
+    with pytest.raises(SystemExit) as e:
+        build_parser().parse_args(argv)
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and "invalid choice" in err and f"(choose from {allowed})" in err and "\n" not in err
