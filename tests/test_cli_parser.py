@@ -158,3 +158,14 @@ def test_a_value_outside_the_choices_is_refused_naming_them(argv, allowed, capsy
         build_parser().parse_args(argv)
     err = capsys.readouterr().err.strip()
     assert e.value.code == 2 and "invalid choice" in err and f"(choose from {allowed})" in err and "\n" not in err
+
+
+def test_every_option_of_every_command_has_a_help_line():
+    """`c2ftp COMMAND --help` explains each argument: none is listed bare (the predict
+    command's options are the runtime's, whose own test asks the same of them)."""
+    import argparse
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    assert sorted(sub.choices) == ["bench", "demo", "evaluate", "export", "inspect", "predict", "prepare", "replay", "train"]
+    for name, sp in sub.choices.items():
+        undocumented = [a.dest for a in sp._actions if not a.help and a.dest != "help"]
+        assert undocumented == [], name
