@@ -78,6 +78,13 @@ JOINT_JERK_W ?= 1.0
 # continue the coarse module's architecture)
 COARSE_MODEL ?=
 JOINT_NEAR_W ?= 0.0
+# REPEAT="--repeat data/commonroad=4": CommonRoad's train samples 4 x in the coarse, joint and refine
+# stages (its loss in the ramp coarse stage is a matter of its share: docs/RESULTS.md, "Where
+# CommonRoad's loss comes from"); REFINE_EXTRA: stage-3 settings after the recipe's (the last
+# --train-set of a key wins), e.g. "--train-set refine_lr=1e-4 --train-set refine_near_weight=3.0
+# --train-set refine_jerk_weight=10.0" (docs/RESULTS.md, "Stage-3 pilots on the candidate's joint module")
+REPEAT ?=
+REFINE_EXTRA ?=
 SCHED := --train-set lr_schedule=cosine
 COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W) $(AUG) $(LAT) \
 	$(COARSE_MODEL)
@@ -88,7 +95,7 @@ JOINT := --epochs 4 --max-train-samples 0 $(SCHED) --train-set early_stop_patien
 # coarse module's samples (frozen), its eps on the 8 lowest DCT components per axis; chosen on
 # val (docs/RESULTS.md, "Fine stage")
 REFINE := --epochs 12 --max-train-samples 30000 $(SCHED) --train-set early_stop_patience=3 --train-set refine_lr=2e-4 \
-	--train-set refine_sample_weight=0.1 --model-set eps_basis=8 --model-set eps_basis_kind=dct $(AUG)
+	--train-set refine_sample_weight=0.1 --model-set eps_basis=8 --model-set eps_basis_kind=dct $(AUG) $(REFINE_EXTRA)
 .PHONY: data train-edge train-ablation ship-edge train-denoiser train-coarse train-refine
 data: $(STAMP)
 	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/ngsim/chenshimao_us101_partial --out data/metric
@@ -101,12 +108,12 @@ train-denoiser: data
 	$(TRAIN) denoiser --data $(ALL) --out $(EDGE) $(SCHED) --train-set early_stop_patience=10 $(AUG)
 	$(TRAIN) vlstm --data $(ALL) --out $(EDGE) $(SCHED)
 train-coarse: data
-	$(TRAIN) coarse --data $(ALL) --out $(EDGE) $(COARSE)
+	$(TRAIN) coarse --data $(ALL) $(REPEAT) --out $(EDGE) $(COARSE)
 train-edge: train-denoiser train-coarse
-	$(TRAIN) joint --data $(ALL) --out $(EDGE) $(JOINT)
-	$(TRAIN) refine --data $(ALL) --out $(EDGE) $(REFINE)
+	$(TRAIN) joint --data $(ALL) $(REPEAT) --out $(EDGE) $(JOINT)
+	$(TRAIN) refine --data $(ALL) $(REPEAT) --out $(EDGE) $(REFINE)
 train-refine: $(STAMP)
-	$(TRAIN) refine --data $(ALL) --out $(EDGE) $(REFINE)
+	$(TRAIN) refine --data $(ALL) $(REPEAT) --out $(EDGE) $(REFINE)
 
 # the US-101-only ablation (coarse + joint on NGSIM + CommonRoad, the shipped denoiser)
 train-ablation: train-denoiser
