@@ -169,3 +169,10 @@ def test_every_option_of_every_command_has_a_help_line():
     for name, sp in sub.choices.items():
         undocumented = [a.dest for a in sp._actions if not a.help and a.dest != "help"]
         assert undocumented == [], name
+
+
+def test_train_help_shows_the_form_of_its_key_value_options(capsys):
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["train", "--help"])
+    out = capsys.readouterr().out
+    assert "--repeat DIR=N" in out and "--model-set KEY=VALUE" in out and "--train-set KEY=VALUE" in out
