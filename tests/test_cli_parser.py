@@ -176,3 +176,9 @@ def test_train_help_shows_the_form_of_its_key_value_options(capsys):
         build_parser().parse_args(["train", "--help"])
     out = capsys.readouterr().out
     assert "--repeat DIR=N" in out and "--model-set KEY=VALUE" in out and "--train-set KEY=VALUE" in out
+
+
+def test_repeatable_train_options_collect_every_value():
+    a = build_parser().parse_args(["train", "coarse", "--data", "d1", "d2", "--out", "r", "--repeat", "d1=2", "--repeat", "d2=3",
+                                   "--model-set", "k=4", "--model-set", "eta=0.5", "--train-set", "lr_schedule=cosine"])
+    assert a.repeat == ["d1=2", "d2=3"] and a.model_set == ["k=4", "eta=0.5"] and a.train_set == ["lr_schedule=cosine"]
