@@ -12,6 +12,7 @@ from c2ftp_runtime.cli import (OneLineParser, add_predict_args, int_list, nonneg
                                positive_int_list, run)
 
 SOURCES = ("ngsim", "ngsim-metric", "commonroad", "highd")  # the readers of c2ftp.data.prepare.READERS
+SOURCE_HELP = "which reader: ngsim (raw NGSIM), ngsim-metric (metric CSVs), commonroad (XML scenes), highd"
 
 
 def _prepare(a):
@@ -86,7 +87,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
 
     s = sub.add_parser("prepare", help="recordings -> train/val/test sample sets (.npz)")
-    s.add_argument("--source", required=True, choices=SOURCES, help="which reader: ngsim (raw NGSIM), ngsim-metric (metric CSVs), commonroad (XML scenes), highd")
+    s.add_argument("--source", required=True, choices=SOURCES, help=SOURCE_HELP)
     s.add_argument("paths", nargs="+", help="files or directories of the source")
     s.add_argument("--out", required=True, help="output directory")
     s.add_argument("--split", default="by-vehicle", choices=["by-vehicle", "all"],
@@ -126,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--checkpoint", help="run directory with coarse.pt, denoiser.pt, vlstm.pt")
     g.add_argument("--bundle", help="ONNX bundle directory (runtime, no torch)")
     s.add_argument("--data", nargs="+", help="prepared .npz file(s)")
-    s.add_argument("--source", choices=SOURCES, help="which reader: ngsim (raw NGSIM), ngsim-metric (metric CSVs), commonroad (XML scenes), highd; with raw files instead of --data")
+    s.add_argument("--source", choices=SOURCES, help=SOURCE_HELP + "; with raw files instead of --data")
     s.add_argument("paths", nargs="*", help="raw files for --source")
     s.add_argument("--steps", type=positive_int, default=None, help="tau (default: the bundle's, with --checkpoint 10)")
     s.add_argument("--k", type=positive_int, default=None, help="samples per target (default: the bundle's, with --checkpoint 20)")
@@ -203,7 +204,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("replay", help="a real recording played to a ScenePredictor at a tracker's rate, jitter "
                        "and dropouts: tick latency, memory, accuracy, optional GIF")
-    s.add_argument("--source", required=True, choices=SOURCES, help="which reader: ngsim (raw NGSIM), ngsim-metric (metric CSVs), commonroad (XML scenes), highd")
+    s.add_argument("--source", required=True, choices=SOURCES, help=SOURCE_HELP)
     s.add_argument("paths", nargs="+", help="files or directories of the source")
     s.add_argument("--recording", default=None, help="which recording (default: the one with the most rows)")
     s.add_argument("--bundle", default=None, help="bundle directory (default: the shipped one)")

@@ -19,6 +19,8 @@ from c2ftp.config import EDGE  # noqa: E402
 from c2ftp.layers.conditioning import ConcatSquashLinear, sinusoidal_positions, time_embedding  # noqa: E402
 from c2ftp.modules.vlstm import VanillaLSTM  # noqa: E402
 
+from .test_sparse import grid_of  # noqa: E402
+
 
 def test_concat_squash_linear_gates_and_shifts_every_sample_by_its_condition():
     torch.manual_seed(0)
@@ -440,16 +442,6 @@ def test_axis_mixing_starts_at_unit_variance_per_output():
         assert float(w.detach().std()) == pytest.approx(7 ** -0.5, rel=0.02)
 
 
-def _grid(x, cell, mask, rows, cols):
-    grid = torch.zeros(x.shape[0], rows, cols, x.shape[-1])
-    for i in range(x.shape[0]):
-        for j in range(x.shape[1]):
-            if mask[i, j]:
-                col, row = divmod(int(cell[i, j]), rows)
-                grid[i, row, col] = x[i, j]
-    return grid
-
-
 def test_wave_centre_on_another_grid_and_with_out_of_range_unused_cells():
     """On a 5 x 5 grid the centre is cell (2, 2) = 2 * 5 + 2; unused slots may hold any cell
     index, inside the grid or not."""
@@ -463,7 +455,7 @@ def test_wave_centre_on_another_grid_and_with_out_of_range_unused_cells():
     cell = torch.tensor([[12, 0, 24, 7], [12, 3, 18, 21], [1, 2, 3, 4]])
     mask = torch.tensor([[True, True, True, False], [True, False, True, True], [False, True, True, False]])
     with torch.no_grad():
-        dense = blk(_grid(x, cell, mask, 5, 5))[:, 2, 2]
+        dense = blk(grid_of(x, cell, mask, 5, 5))[:, 2, 2]
         got = blk.centre(x, cell, mask)
         assert torch.allclose(got, dense, atol=1e-4)
         wild = cell.clone()
@@ -533,11 +525,6 @@ def test_coarse_context_is_the_normed_sum_of_social_attention_and_own_motion():
         enc = torch.randn(2, 4, 16, EDGE.model.enc_dim)
         cell = torch.tensor([[19, 0, 5, 38], [19, 20, 7, 1]])
         mask = torch.tensor([[True, True, False, True], [True, True, True, False]])
-        grid = torch.zeros(2 * 16, 13, 3, EDGE.model.enc_dim)
-        for b in range(2):
-            for s in range(4):
-                if mask[b, s]:
-                    col, row = divmod(int(cell[b, s]), 13)
-                    grid[b * 16:(b + 1) * 16, row, col] = enc[b, s]
-        want = dense.wave(grid)[:, 6, 1].view(2, 16, -1)
+        grid = torch.stack([grid_of(enc[:, :, t], cell, mask) for t in range(16)], dim=1)  # [B, T_h, 13, 3, D]
+        want = dense.wave(grid.flatten(0, 1))[:, 6, 1].view(2, 16, -1)
         assert torch.allclose(dense.pool(enc * mask[..., None, None], cell, mask), want, atol=1e-5)

@@ -21,14 +21,14 @@ ROWS, COLS = 13, 3
 CENTRE = (COLS // 2) * ROWS + ROWS // 2  # cell 19
 
 
-def grid_of(x, cell, mask):
-    """Slots -> the dense [N, rows, cols, C] grid, written out cell by cell."""
+def grid_of(x, cell, mask, rows=ROWS, cols=COLS):
+    """Slots -> the dense [N, rows, cols, C] grid, written out cell by cell (cell = col * rows + row)."""
     n, s, c = x.shape
-    grid = torch.zeros(n, ROWS, COLS, c, dtype=x.dtype)
+    grid = torch.zeros(n, rows, cols, c, dtype=x.dtype)
     for i in range(n):
         for j in range(s):
             if mask[i, j]:
-                col, row = divmod(int(cell[i, j]), ROWS)
+                col, row = divmod(int(cell[i, j]), rows)
                 grid[i, row, col] = x[i, j]
     return grid
 

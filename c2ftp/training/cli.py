@@ -53,8 +53,9 @@ def provenance(dirs, repeats=None) -> list[dict]:
     for d in dirs:
         s = Path(d) / "summary.json"
         entry = {"dir": str(d)}
-        if (repeats or {}).get(d, 1) != 1:
-            entry["repeat"] = repeats[d]
+        n = (repeats or {}).get(d, 1)
+        if n != 1:
+            entry["repeat"] = n
         if s.exists():
             summ = json.loads(s.read_text())
             entry.update(source=summ.get("source"), files=len(summ.get("files", [])),
