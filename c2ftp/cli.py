@@ -111,7 +111,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "epoch, and of the lateral class frequencies and the denoiser's scale; validation "
                         "unchanged; recorded in the checkpoint; repeatable, once per directory)")
     s.add_argument("--seed", type=nonneg_int, default=0, help="torch's seed, the epochs' sample order and the validation subset")
-    s.add_argument("--resume", action="store_true", help="continue from RUN_DIR/<stage>.last.pt")
+    s.add_argument("--resume", action="store_true", help="continue from RUN_DIR/<stage>.last.pt (the same --data, --repeat, settings and --seed as that run)")
     s.add_argument("--device", default=None, help="cpu or cuda (default: cuda when present)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.add_argument("--model-set", action="append", metavar="KEY=VALUE",

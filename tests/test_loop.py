@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+from c2ftp.config import ConfigError
 from c2ftp.training import checkpoint
 from c2ftp.training.loop import fit
 
@@ -252,3 +253,25 @@ def test_cosine_schedule_in_the_loop_ends_at_the_floor(tmp_path):
     from c2ftp.training.loop import COSINE_FLOOR
     rows = fit(**kw(tmp_path, Quadratic(), Recording(8, []), [3.0, 2.0, 1.0], lr_schedule="cosine"))
     assert rows[0]["lr"] == pytest.approx(0.1) and rows[-1]["lr"] == pytest.approx(COSINE_FLOOR * 0.1)
+
+
+def test_resume_refuses_a_run_with_other_settings_and_keeps_it(tmp_path):
+    """A --resume whose payload differs from the stored run's (here one nested setting) stops
+    with the setting's path and both values, and the run's files stay as they were; a payload
+    entry the checkpoint predates is not compared."""
+    run = tmp_path / "run"
+    stored = {"preset": {"train": {"lr": 0.1, "batch": 4}}, "data": [{"dir": "a"}], "seed": 3}
+    fit(**kw(run, Quadratic(), Recording(8, []), [3.0], payload=stored))
+    before = (run / "vlstm.last.pt").read_bytes()
+    other = dict(stored, preset={"train": {"lr": 0.2, "batch": 4}})
+    with pytest.raises(ConfigError) as e:
+        fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=other, resume=True))
+    assert "preset.train.lr: the run's 0.1, this command's 0.2" in str(e.value)
+    assert "preset.train.batch" not in str(e.value) and "seed:" not in str(e.value)
+    assert (run / "vlstm.last.pt").read_bytes() == before
+    with pytest.raises(ConfigError, match=r"data: the run's \[\{'dir': 'a'\}\], this command's \[\{'dir': 'a', 'repeat': 2\}\]"):
+        fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=dict(stored, data=[{"dir": "a", "repeat": 2}]), resume=True))
+    with pytest.raises(ConfigError, match=r"preset.train.near: the run's None, this command's 1\)"):  # a setting the run lacks
+        fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=dict(stored, preset={"train": {"lr": 0.1, "batch": 4, "near": 1}}), resume=True))
+    rows = fit(**kw(run, Quadratic(), Recording(8, []), [1.0, 9.0], payload=dict(stored, newer=1), resume=True))
+    assert [r["val_metric"] for r in rows] == [3.0, 1.0]  # went on from epoch 1

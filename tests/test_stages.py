@@ -338,3 +338,18 @@ def test_bad_device_and_overrides_are_refused(data, tmp_path, capsys):
         assert main(["train", "vlstm", "--data", str(data), "--out", str(tmp_path / "r"), "--model-set", bad]) == 2
         assert says in capsys.readouterr().err
     assert not (tmp_path / "r" / "vlstm.pt").exists()
+
+
+def test_resume_with_another_repeat_is_refused_through_the_cli(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir(), b.mkdir()
+    write_splits(a, train=12, val=6), write_splits(b, train=8, val=4)
+    base = ["train", "vlstm", "--data", str(a), str(b), "--out", str(tmp_path / "r"), "--quiet", "--epochs", "1",
+            "--batch-size", "4", "--resume"]
+    assert main([*base, "--repeat", f"{b}=2"]) == 0
+    assert main([*base, "--epochs", "2"]) == 2
+    err = capsys.readouterr().err
+    assert f"data: the run's [{{'dir': '{a}'}}, {{'dir': '{b}', 'repeat': 2}}], this command's [{{'dir': '{a}'}}, {{'dir': '{b}'}}]" in err
+    assert len(checkpoint.load(tmp_path / "r" / "vlstm.last.pt")["history"]) == 1
+    assert main([*base, "--repeat", f"{b}=2", "--epochs", "2"]) == 0  # the same run goes on
+    assert len(checkpoint.load(tmp_path / "r" / "vlstm.last.pt")["history"]) == 2

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from c2ftp.config import LR_SCHEDULES
+from c2ftp.config import LR_SCHEDULES, ConfigError
 from c2ftp.data.batches import Batch
 from c2ftp.io import atomic_write_bytes, write_png
 from c2ftp.progress import progress
@@ -75,6 +75,28 @@ def epochs_since_best(rows: list[dict], select_from_epoch: int) -> int:
     return len(vals) - 1 - int(np.argmin(vals))
 
 
+def differences(old, new, path: str = ""):
+    """(path, old, new) for each leaf where two nested dicts differ (a missing key reads None)."""
+    if isinstance(old, dict) and isinstance(new, dict):
+        for k in list(old) + [k for k in new if k not in old]:
+            yield from differences(old.get(k), new.get(k), f"{path}.{k}" if path else str(k))
+    elif old != new:
+        yield path, old, new
+
+
+def check_resumable(last_file: Path, ck: dict, payload: dict) -> None:
+    """--resume goes on with the run in ``last_file`` only when this command describes the same
+    run: every entry of ``payload`` (preset, data with its repeats, seed, ...) that the
+    checkpoint stores is equal; else ConfigError naming each setting that differs (an entry
+    newer than the checkpoint is not compared)."""
+    differ = list(differences({k: ck[k] for k in payload if k in ck}, {k: payload[k] for k in payload if k in ck}))
+    if differ:
+        shown = "; ".join(f"{p}: the run's {o!r}, this command's {n!r}" for p, o, n in differ)
+        raise ConfigError(f"--resume: {last_file} is a run with other settings ({shown}); expected the "
+                          f"same --data / --repeat / --train-set / --model-set / --seed as that run, "
+                          f"or a new --out")
+
+
 def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, train: Batch,
         validate, epochs: int, lr: float, batch_size: int, samples_per_epoch: int,
         decay_every: int, decay: float, grad_clip: float, weight_decay: float, run_dir: Path,
@@ -100,6 +122,7 @@ def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, 
     start, best, rows = 0, float("inf"), []
     if resume and last_file.exists():
         ck = checkpoint.load(last_file)
+        check_resumable(last_file, ck, payload)
         model.load_state_dict(ck["state_dict"])
         opt.load_state_dict(ck["optimizer"])
         sched.load_state_dict(ck["lr_scheduler"])
