@@ -11,7 +11,7 @@ DEFAULT = ["runtime/tests/test_runtime_core.py", "runtime/tests/test_scheduler.p
 MODEL = ["tests/test_model_parts.py", "tests/test_model.py", "tests/test_sparse.py", "tests/test_wta.py", "tests/test_objectives.py", "tests/test_checkpoint.py",
          "-k", "not real_data and not torchrun and not same_seed"]
 TESTS = {
-    "runtime/c2ftp_runtime/predictor.py": DEFAULT,
+    "runtime/c2ftp_runtime/predictor.py": DEFAULT + ["runtime/tests/test_predictor_inputs.py"],
     "runtime/c2ftp_runtime/backends.py": DEFAULT + ["runtime/tests/test_native_guard.py"],
     "runtime/c2ftp_runtime/session.py": DEFAULT,
     "runtime/c2ftp_runtime/featurize.py": ["tests/test_featurize.py", "tests/test_frames.py", "tests/test_native.py"],
