@@ -73,7 +73,8 @@ LAT ?=
 JOINT_PLACEMENT ?= by_probability
 # the coarse samples' jerk beside min-of-K in the joint stage (docs/RESULTS.md, "Shipped edge model (bundle 1.6)")
 JOINT_JERK_W ?= 1.0
-# the next run's candidates, off by default (1.6's recipe): COARSE_MODEL="--model-set residual_ramp=true"
+# the final run's settings, off by default (1.6's recipe; with all of them on, models/final-run-1.7
+# lost at 5 s on every test split: docs/RESULTS.md, "The final run"): COARSE_MODEL="--model-set residual_ramp=true"
 # JOINT_NEAR_W=1.0 (docs/RESULTS.md, "Where the first second goes"; the joint and refine stages
 # continue the coarse module's architecture)
 COARSE_MODEL ?=
