@@ -256,22 +256,32 @@ def test_cosine_schedule_in_the_loop_ends_at_the_floor(tmp_path):
 
 
 def test_resume_refuses_a_run_with_other_settings_and_keeps_it(tmp_path):
-    """A --resume whose payload differs from the stored run's (here one nested setting) stops
-    with the setting's path and both values, and the run's files stay as they were; a payload
-    entry the checkpoint predates is not compared."""
+    """A --resume whose payload differs from the stored run's (here one preset setting, then the
+    data) stops with the setting's path and both values, and the run's files stay as they were;
+    a preset setting the run predates reads as its default; a top-level entry the checkpoint
+    predates is not compared."""
+    from dataclasses import replace
+
+    from c2ftp.config import EDGE
     run = tmp_path / "run"
-    stored = {"preset": {"train": {"lr": 0.1, "batch": 4}}, "data": [{"dir": "a"}], "seed": 3}
+    preset = EDGE.to_dict()
+    stored = {"preset": preset, "data": [{"dir": "a"}], "seed": 3}
     fit(**kw(run, Quadratic(), Recording(8, []), [3.0], payload=stored))
     before = (run / "vlstm.last.pt").read_bytes()
-    other = dict(stored, preset={"train": {"lr": 0.2, "batch": 4}})
+    other = dict(stored, preset=replace(EDGE, train=replace(EDGE.train, coarse_lr=0.5)).to_dict())
     with pytest.raises(ConfigError) as e:
         fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=other, resume=True))
-    assert "preset.train.lr: the run's 0.1, this command's 0.2" in str(e.value)
-    assert "preset.train.batch" not in str(e.value) and "seed:" not in str(e.value)
+    assert f"(preset.train.coarse_lr: the run's {EDGE.train.coarse_lr!r}, this command's 0.5)" in str(e.value)
     assert (run / "vlstm.last.pt").read_bytes() == before
     with pytest.raises(ConfigError, match=r"data: the run's \[\{'dir': 'a'\}\], this command's \[\{'dir': 'a', 'repeat': 2\}\]"):
         fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=dict(stored, data=[{"dir": "a", "repeat": 2}]), resume=True))
-    with pytest.raises(ConfigError, match=r"preset.train.near: the run's None, this command's 1\)"):  # a setting the run lacks
-        fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=dict(stored, preset={"train": {"lr": 0.1, "batch": 4, "near": 1}}), resume=True))
-    rows = fit(**kw(run, Quadratic(), Recording(8, []), [1.0, 9.0], payload=dict(stored, newer=1), resume=True))
+    older = tmp_path / "older"  # a run from before joint_near_weight existed
+    fit(**kw(older, Quadratic(), Recording(8, []), [3.0], payload=stored))
+    ck = checkpoint.load(older / "vlstm.last.pt")
+    del ck["preset"]["train"]["joint_near_weight"]
+    checkpoint.save(older / "vlstm.last.pt", ck)
+    near = dict(stored, preset=replace(EDGE, train=replace(EDGE.train, joint_near_weight=1.0)).to_dict())
+    with pytest.raises(ConfigError, match=r"preset.train.joint_near_weight: the run's 0.0, this command's 1.0\)"):
+        fit(**kw(older, Quadratic(), Recording(8, []), [9.0, 1.0], payload=near, resume=True))
+    rows = fit(**kw(older, Quadratic(), Recording(8, []), [1.0, 9.0], payload=dict(stored, newer=1), resume=True))
     assert [r["val_metric"] for r in rows] == [3.0, 1.0]  # went on from epoch 1

@@ -14,7 +14,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from c2ftp.config import LR_SCHEDULES, ConfigError
+from c2ftp.config import LR_SCHEDULES, ConfigError, Preset
 from c2ftp.data.batches import Batch
 from c2ftp.io import atomic_write_bytes, write_png
 from c2ftp.progress import progress
@@ -87,14 +87,18 @@ def differences(old, new, path: str = ""):
 def check_resumable(last_file: Path, ck: dict, payload: dict) -> None:
     """--resume goes on with the run in ``last_file`` only when this command describes the same
     run: every entry of ``payload`` (preset, data with its repeats, seed, ...) that the
-    checkpoint stores is equal; else ConfigError naming each setting that differs (an entry
-    newer than the checkpoint is not compared)."""
-    differ = list(differences({k: ck[k] for k in payload if k in ck}, {k: payload[k] for k in payload if k in ck}))
+    checkpoint stores is equal; else ConfigError naming each setting that differs. A top-level
+    entry the checkpoint predates is not compared; a preset setting it predates reads as the
+    setting's default (what loading that checkpoint gives)."""
+    stored, given = {k: ck[k] for k in payload if k in ck}, {k: payload[k] for k in payload if k in ck}
+    if isinstance(stored.get("preset"), dict):
+        stored["preset"] = Preset.from_dict(stored["preset"]).to_dict()
+    differ = list(differences(stored, given))
     if differ:
         shown = "; ".join(f"{p}: the run's {o!r}, this command's {n!r}" for p, o, n in differ)
         raise ConfigError(f"--resume: {last_file} is a run with other settings ({shown}); expected the "
-                          f"same --data / --repeat / --train-set / --model-set / --seed as that run, "
-                          f"or a new --out")
+                          f"command that started it (its --preset, --data, --repeat, --train-set, --model-set, "
+                          f"--batch-size, --max-train-samples, --init and --seed), or a new --out")
 
 
 def fit(*, stage: str, objective: nn.Module, model: nn.Module, model_kind: str, train: Batch,

@@ -1,7 +1,7 @@
 """Predictor's input checks and track entry points at their edges, on the shipped bundle
 (torch-free): the index and type a refusal names, first_target's and t_now's bounds, the
 rows' spacing a too-sparse scene is told, the default lanes and headings of
-predict_resampled, and the threads setting."""
+predict_resampled, and the threads each session runs with."""
 from __future__ import annotations
 
 import numpy as np
@@ -17,8 +17,12 @@ def predictor():
     return Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=1)
 
 
-def test_threads_is_kept_as_given():
-    assert Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=2).threads == 2
+def test_threads_reach_every_session_and_are_kept():
+    p = Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=2)
+    assert p.threads == 2
+    for s in (p.coarse, p.context, p.estimator):
+        o = s.sess.get_session_options()
+        assert (o.intra_op_num_threads, o.inter_op_num_threads) == (2, 1)
     assert Predictor(DEFAULT_BUNDLE, steps=1, k=2).threads is None
 
 
@@ -62,8 +66,9 @@ def _line(n_vehicles=2, dt=0.1, span=3.0, t_end=10.0, lane=True):
 def test_t_now_a_hair_after_the_latest_row_is_the_latest_row(predictor):
     rows = _line()
     at = predictor.predict_tracks(**rows, t_now=10.0)
-    hair = predictor.predict_tracks(**rows, t_now=10.0 + 5e-7)
-    np.testing.assert_array_equal(at.prediction.trajectories, hair.prediction.trajectories)
+    for t in (10.0 + 5e-7, 10.0 + 1e-6):  # within the tolerance, its edge included
+        hair = predictor.predict_tracks(**rows, t_now=t)
+        np.testing.assert_array_equal(at.prediction.trajectories, hair.prediction.trajectories)
     with pytest.raises(InputError, match=r"t_now=10\.01; expected a finite time at or before the latest row \(10\.000 s\)"):
         predictor.predict_tracks(**rows, t_now=10.01)
 
