@@ -271,7 +271,8 @@ def test_resume_refuses_a_run_with_other_settings_and_keeps_it(tmp_path):
     other = dict(stored, preset=replace(EDGE, train=replace(EDGE.train, coarse_lr=0.5)).to_dict())
     with pytest.raises(ConfigError) as e:
         fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=other, resume=True))
-    assert f"(preset.train.coarse_lr: the run's {EDGE.train.coarse_lr!r}, this command's 0.5)" in str(e.value)
+    assert f"--resume: {run / 'vlstm.last.pt'} is a run with other settings (preset.train.coarse_lr: the run's " \
+        f"{EDGE.train.coarse_lr!r}, this command's 0.5);" in str(e.value)
     assert (run / "vlstm.last.pt").read_bytes() == before
     with pytest.raises(ConfigError, match=r"data: the run's \[\{'dir': 'a'\}\], this command's \[\{'dir': 'a', 'repeat': 2\}\]"):
         fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=dict(stored, data=[{"dir": "a", "repeat": 2}]), resume=True))
@@ -285,3 +286,11 @@ def test_resume_refuses_a_run_with_other_settings_and_keeps_it(tmp_path):
         fit(**kw(older, Quadratic(), Recording(8, []), [9.0, 1.0], payload=near, resume=True))
     rows = fit(**kw(older, Quadratic(), Recording(8, []), [1.0, 9.0], payload=dict(stored, newer=1), resume=True))
     assert [r["val_metric"] for r in rows] == [3.0, 1.0]  # went on from epoch 1
+
+
+def test_differences_names_each_leaf_and_a_subtree_against_a_value():
+    from c2ftp.training.loop import differences
+    old = {"a": {"b": 1, "c": [1, 2]}, "d": 2}
+    new = {"a": {"b": 1, "c": [1, 3], "e": 4}, "d": {"f": 5}}
+    assert list(differences(old, new)) == [("a.c", [1, 2], [1, 3]), ("a.e", None, 4), ("d", 2, {"f": 5})]
+    assert list(differences(old, old)) == []
