@@ -63,12 +63,15 @@ def _line(n_vehicles=2, dt=0.1, span=3.0, t_end=10.0, lane=True):
     return rows
 
 
-def test_t_now_a_hair_after_the_latest_row_is_the_latest_row(predictor):
+def test_t_now_inside_the_tolerance_is_the_latest_row_and_an_earlier_one_is_predicted_from(predictor):
     rows = _line()
     at = predictor.predict_tracks(**rows, t_now=10.0)
     for t in (10.0 + 5e-7, 10.0 + 1e-6):  # within the tolerance, its edge included
         hair = predictor.predict_tracks(**rows, t_now=t)
         np.testing.assert_array_equal(at.prediction.trajectories, hair.prediction.trajectories)
+    earlier = predictor.predict_tracks(**rows, t_now=9.0)  # an earlier time is predicted from there
+    assert earlier.t_now == pytest.approx(9.0) and at.t_now == pytest.approx(10.0)
+    np.testing.assert_allclose(earlier.origin_xy, at.origin_xy - [0.0, 10.0], atol=1e-4)  # 1 s back at 10 m/s
     with pytest.raises(InputError, match=r"t_now=10\.01; expected a finite time at or before the latest row \(10\.000 s\)"):
         predictor.predict_tracks(**rows, t_now=10.01)
 
