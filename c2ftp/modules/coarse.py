@@ -100,12 +100,17 @@ class CoarseModule(nn.Module):
         (gauss [B,6,25,5], p_lat [B,3], p_lon [B,2])."""
         return self.forward_slots(hist, *dense_to_slots(nbrs, nbrs_mask))
 
+    def context(self, hist, slot_nbrs, slot_cell, slot_mask):
+        """The interaction context C = LN(GLU(attention(h_soc)) + h_self) [B, T_h, D] the heads
+        and the decoder read (slot_* as ``dense_to_slots`` returns them)."""
+        h_self = self.encoder(hist / self.pos_scale)  # [B, T_h, D]
+        h_soc = self.social(slot_nbrs, slot_cell, slot_mask)
+        return self.norm(self.glu(self.temporal(h_soc)) + h_self)
+
     def forward_slots(self, hist, slot_nbrs, slot_cell, slot_mask):
         """hist [B,16,2], slot_nbrs [B,S,16,2], slot_cell [B,S] int64, slot_mask [B,S] bool
         -> (gauss [B,6,25,5], p_lat [B,3], p_lon [B,2])."""
-        h_self = self.encoder(hist / self.pos_scale)  # [B, T_h, D]
-        h_soc = self.social(slot_nbrs, slot_cell, slot_mask)
-        ctx = self.norm(self.glu(self.temporal(h_soc)) + h_self)  # C [B, T_h, D]
+        ctx = self.context(hist, slot_nbrs, slot_cell, slot_mask)
         last = ctx[:, -1]
         p_lat = self.lat_head(last).softmax(-1)
         p_lon = self.lon_head(last).softmax(-1)
