@@ -33,12 +33,10 @@ from c2ftp.data.samples import SampleSet
 from c2ftp.metrics.kinematic_grid import miss_rate
 from c2ftp.metrics.trajectory import min_ade_fde
 from c2ftp.modules.slots import dense_to_slots
-from c2ftp.modules.wta import constant_velocity
+from c2ftp.modules.wta import integrate, relu_mlp
 from c2ftp.training import checkpoint
 from c2ftp_runtime.io import atomic_write_json
-
-DOMAINS = {"ngsim": "data/metric/val.npz", "commonroad": "data/commonroad/val.npz", "mona": "data/mona/val.npz"}
-
+from recipe_pilots import val_subsets  # benchmarks/: the same validation subsets
 
 class HypothesisHead(nn.Module):
     def __init__(self, coarse, k: int, hidden: int, layers: int):
@@ -46,13 +44,9 @@ class HypothesisHead(nn.Module):
         self.coarse, self.k = coarse, k
         spec = coarse.spec
         self.num_fut, self.dt_s = spec.num_fut_steps, spec.dt_s
-        dims = [spec.num_hist_steps * coarse.cfg.enc_dim] + [hidden] * layers
-        body = []
-        for a, b in zip(dims[:-1], dims[1:]):
-            body += [nn.Linear(a, b), nn.ReLU()]
-        self.body = nn.Sequential(*body)
-        self.traj = nn.Linear(dims[-1], k * self.num_fut * 2)
-        self.logit = nn.Linear(dims[-1], k)
+        self.body = relu_mlp([spec.num_hist_steps * coarse.cfg.enc_dim] + [hidden] * layers)
+        self.traj = nn.Linear(hidden, k * self.num_fut * 2)
+        self.logit = nn.Linear(hidden, k)
 
     def forward(self, hist, nbrs, nbrs_mask):
         """-> (traj [B, K, 25, 2] metres, logits [B, K], p_lat [B, 3], p_lon [B, 2])."""
@@ -62,9 +56,16 @@ class HypothesisHead(nn.Module):
         p_lon = self.coarse.lon_head(last).softmax(-1)
         h = self.body(ctx.flatten(1))
         res = self.traj(h).view(-1, self.k, self.num_fut, 2)
-        disp = res * self.coarse.pos_scale * self.dt_s
-        traj = constant_velocity(hist, self.num_fut)[:, None] + torch.cumsum(disp, dim=2)
-        return traj, self.logit(h), p_lat, p_lon
+        return integrate(hist, res, self.coarse.pos_scale, self.dt_s), self.logit(h), p_lat, p_lon
+
+
+def load_pilot(run_dir) -> HypothesisHead:
+    """A pilot run's best.pt (written by ``main``) as its model, eval mode."""
+    ck = torch.load(Path(run_dir) / "best.pt", weights_only=False)
+    coarse, _ = checkpoint.build_model(checkpoint.load(ck["args"]["init"]))
+    model = HypothesisHead(coarse, ck["args"]["k"], ck["args"]["hidden"], ck["args"]["layers"])
+    model.load_state_dict(ck["state_dict"])
+    return model.eval()
 
 
 def loss_terms(traj, logits, p_lat, p_lon, fut, lat, lon):
@@ -94,15 +95,6 @@ def score(traj, s: SampleSet) -> dict:
             "minADE_1s": float(ade[0])}
 
 
-def val_sets(n: int) -> dict:
-    sets = {}
-    for name, path in DOMAINS.items():
-        s = SampleSet.load(path)
-        keep = np.sort(np.random.default_rng(0).choice(len(s), n, replace=False)) if n < len(s) else np.arange(len(s))
-        sets[name] = s.subset(keep)
-    return sets
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--out", required=True)
@@ -124,7 +116,7 @@ def main(argv=None) -> int:
     torch.manual_seed(a.seed)
     coarse, _ = checkpoint.build_model(checkpoint.load(a.init))
     model = HypothesisHead(coarse, a.k, a.hidden, a.layers)
-    sets = val_sets(a.max)
+    sets = val_subsets(a.max)
     log = {"args": vars(a), "epochs": [], "peers": {}}
     for p in a.peers:
         if Path(p).exists():

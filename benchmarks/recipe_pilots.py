@@ -60,6 +60,17 @@ def score(out: dict, s: SampleSet) -> dict:
             "truth_jerk": float(jerk(s.fut).mean())}
 
 
+def val_subsets(n: int) -> dict:
+    """{domain: at most n samples of its validation split}: a seeded random subset (seed 0), in
+    order, the same for every run and every pilot script."""
+    sets = {}
+    for name, path in DOMAINS.items():
+        s = SampleSet.load(path)
+        keep = np.sort(np.random.default_rng(0).choice(len(s), n, replace=False)) if n < len(s) else np.arange(len(s))
+        sets[name] = s.subset(keep)
+    return sets
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", nargs="+", required=True)
@@ -69,11 +80,7 @@ def main(argv=None) -> int:
     ap.add_argument("--short-s", type=float, default=0.0, help="also score with histories cut to this (0: no)")
     ap.add_argument("--json", required=True)
     a = ap.parse_args(argv)
-    sets = {}
-    for name, path in DOMAINS.items():
-        s = SampleSet.load(path)
-        keep = np.sort(np.random.default_rng(0).choice(len(s), a.max, replace=False)) if a.max < len(s) else np.arange(len(s))
-        sets[name] = s.subset(keep)
+    sets = val_subsets(a.max)
     if a.short_s:
         sys.path.insert(0, str(Path(__file__).parent))
         from history_length import cut

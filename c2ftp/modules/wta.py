@@ -23,6 +23,21 @@ def constant_velocity(hist, num_fut_steps: int):
     return hist[:, -1:, :] + k[None, :, None] * v[:, None, :]
 
 
+def relu_mlp(dims) -> nn.Sequential:
+    """Linear + ReLU for each consecutive pair of ``dims`` (in, hidden, ..., hidden)."""
+    body = []
+    for a, b in zip(dims[:-1], dims[1:]):
+        body += [nn.Linear(a, b), nn.ReLU()]
+    return nn.Sequential(*body)
+
+
+def integrate(hist, residual, pos_scale, dt_s: float):
+    """residual [B, K, T_f, 2] velocity residuals (units of ``pos_scale`` per second) ->
+    trajectories [B, K, T_f, 2] in metres: constant velocity + the integrated residuals."""
+    disp = residual * pos_scale * dt_s
+    return constant_velocity(hist, residual.shape[2])[:, None] + torch.cumsum(disp, dim=2)
+
+
 class WtaMlp(nn.Module):
     def __init__(self, k: int, hidden: int, layers: int, spec: FeatureSpec = DEFAULT_SPEC,
                  pos_scale_m=(1.0, 20.0), num_nbrs: int | None = None):
@@ -34,10 +49,7 @@ class WtaMlp(nn.Module):
         t_h = spec.num_hist_steps
         self.in_dim = t_h * 2 + 2 + self.num_nbrs * t_h * 2 + self.num_nbrs
         dims = [self.in_dim] + [hidden] * layers
-        body = []
-        for a, b in zip(dims[:-1], dims[1:]):
-            body += [nn.Linear(a, b), nn.ReLU()]
-        self.body = nn.Sequential(*body)
+        self.body = relu_mlp(dims)
         self.traj_head = nn.Linear(dims[-1], k * self.num_fut * 2)
         self.logit_head = nn.Linear(dims[-1], k)
 
@@ -51,10 +63,8 @@ class WtaMlp(nn.Module):
                           nb.reshape(b, -1), m], dim=-1)
 
     def integrate(self, hist, residual):
-        """residual [B, K, T_f, 2] velocity residuals (units of pos_scale per second) ->
-        trajectories [B, K, T_f, 2] in metres: constant velocity + the integrated residuals."""
-        disp = residual * self.pos_scale * self.spec.dt_s
-        return constant_velocity(hist, self.num_fut)[:, None] + torch.cumsum(disp, dim=2)
+        """``integrate`` with this model's position scale and step (metres out)."""
+        return integrate(hist, residual, self.pos_scale, self.spec.dt_s)
 
     def forward(self, hist, nbrs, nbrs_mask):
         """hist [B, 16, 2], nbrs [B, 39, 16, 2], nbrs_mask [B, 39] -> (traj [B, K, 25, 2] metres,

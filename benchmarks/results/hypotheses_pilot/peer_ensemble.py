@@ -3,7 +3,8 @@
 from the most probable), scored like the peer on the validation subsets."""
 import sys, numpy as np, torch
 sys.path.insert(0, "benchmarks")
-from hypotheses_pilot import val_sets, score
+from hypotheses_pilot import score
+from recipe_pilots import val_subsets
 from c2ftp.training import checkpoint
 from c2ftp.data.batches import Batch
 peers = [checkpoint.build_model(checkpoint.load(f"models/wta/seed{i}/wta.pt"))[0] for i in range(3)]
@@ -13,7 +14,7 @@ def run(p, s):
         for i in range(0, len(s), 512):
             h, _, nb, m, _, _ = b.index(slice(i, i + 512)).tensors(); a, c = p(h, nb, m); t.append(a.numpy()); l.append(c.softmax(-1).numpy())
     return np.concatenate(t), np.concatenate(l)
-for name, s in val_sets(3000).items():
+for name, s in val_subsets(3000).items():
     outs = [run(p, s) for p in peers]
     picks = []
     for (t, l), n in zip(outs, (7, 7, 6)):

@@ -5,19 +5,16 @@
 import sys, json
 import numpy as np, torch
 sys.path.insert(0, "benchmarks")
-from hypotheses_pilot import HypothesisHead, val_sets, score
-from c2ftp.training import checkpoint
+from hypotheses_pilot import load_pilot, score
+from recipe_pilots import val_subsets
 from c2ftp.training.checkpoint import load_run
 from c2ftp.evaluation.cli import predict_checkpoint, model_inputs
 
 run = sys.argv[1]
-ck = torch.load(f"{run}/best.pt", weights_only=False)
-coarse, _ = checkpoint.build_model(checkpoint.load(ck["args"]["init"]))
-model = HypothesisHead(coarse, ck["args"]["k"], ck["args"]["hidden"], ck["args"]["layers"])
-model.load_state_dict(ck["state_dict"]); model.eval()
+model = load_pilot(run)
 _, den, _ = load_run("models/edge")
 res = {}
-for name, s in val_sets(3000).items():
+for name, s in val_subsets(3000).items():
     h, nb, m = (torch.from_numpy(x) for x in model_inputs(s))
     with torch.no_grad():
         hyps, logits = [], []

@@ -7,8 +7,8 @@ starting from the hypotheses pilot's (frozen) K trajectories; val each epoch at 
 import sys, json, math, time
 import numpy as np, torch
 sys.path.insert(0, "benchmarks")
-from hypotheses_pilot import HypothesisHead, val_sets, score
-from c2ftp.training import checkpoint
+from hypotheses_pilot import load_pilot, score
+from recipe_pilots import val_subsets
 from c2ftp.training.checkpoint import load_run
 from c2ftp.training.objectives import jerk
 from c2ftp.data.batches import Batch, load_split
@@ -20,10 +20,7 @@ run, out = sys.argv[1], sys.argv[2]
 epochs, per_epoch, lr = int(sys.argv[3]), 30000, float(sys.argv[4])
 jw = float(sys.argv[5]) if len(sys.argv) > 5 else 1.0
 torch.manual_seed(0)
-ck = torch.load(f"{run}/best.pt", weights_only=False)
-coarse, _ = checkpoint.build_model(checkpoint.load(ck["args"]["init"]))
-hyp = HypothesisHead(coarse, ck["args"]["k"], ck["args"]["hidden"], ck["args"]["layers"])
-hyp.load_state_dict(ck["state_dict"]); hyp.eval()
+hyp = load_pilot(run)
 for p in hyp.parameters(): p.requires_grad_(False)
 _, den, _ = load_run("models/edge")
 den.train()
@@ -31,7 +28,7 @@ opt = torch.optim.Adam([p for p in den.parameters() if p.requires_grad], lr=lr)
 train = load_split(["data/metric", "data/mona"] + ["data/commonroad"] * 4, "train")
 tb = Batch.from_samples(train)
 aug = Augment(0.5, 0.15, 0.3)
-sets = val_sets(3000)
+sets = val_subsets(3000)
 rng = np.random.default_rng(0)
 taus = (3, 10, 15)
 
