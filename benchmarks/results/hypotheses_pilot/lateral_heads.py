@@ -9,7 +9,7 @@ on it with plain cross-entropy, 5 epochs, batch 256, AdamW 1e-3 (x 0.7 an epoch)
 training seeds: a linear head and an MLP (2 x 256 ReLU). On NGSIM val and test: accuracy,
 recall left / right, top-label ECE of p_lat, at argmax and with the decision argmax(p x w)
 (w = (1, w_left, w_right) chosen on val: the largest smaller recall at a val accuracy no lower
-than the shipped head's 91.91 %; its probabilities softmax(logits + log w) for the ECE).
+than the shipped head's; its probabilities softmax(logits + log w) for the ECE).
 
     python benchmarks/results/hypotheses_pilot/lateral_heads.py [--mirror] --json OUT.json
 """
@@ -28,9 +28,6 @@ from c2ftp.data.samples import SampleSet
 from c2ftp.metrics.trajectory import calibration_error
 from c2ftp.modules.slots import dense_to_slots
 from c2ftp.training import checkpoint
-
-SHIPPED_VAL_ACC = 0.9191  # the shipped head's NGSIM val accuracy at argmax (printed below)
-
 
 def contexts(coarse, s: SampleSet):
     """-> (flattened context [N, 16 * 64], the shipped head's p_lat [N, 3])."""
@@ -72,6 +69,7 @@ def main():
     feats = {n: contexts(coarse, s) for n, s in ev.items()}
     out = {"mirror": a.mirror, "shipped": {n: stats(np.log(feats[n][1].numpy()), ev[n].lat) for n in ev}, "heads": []}
     print("shipped head", out["shipped"], flush=True)
+    floor = out["shipped"]["val"]["acc"]  # the accuracy a weighted decision must keep on val
     d = x.shape[1]
     makers = {"linear": lambda: nn.Linear(d, 3),
               "mlp 2 x 256": lambda: nn.Sequential(nn.Linear(d, 256), nn.ReLU(), nn.Linear(256, 256), nn.ReLU(), nn.Linear(256, 3))}
@@ -97,7 +95,7 @@ def main():
                 for wr in np.arange(1, 8.01, 0.25):
                     r = stats(lg["val"], ev["val"].lat, np.array([1, wl, wr]))
                     score = min(r["recall_left"], r["recall_right"])
-                    if r["acc"] >= SHIPPED_VAL_ACC and (best is None or score > best[0]):
+                    if r["acc"] >= floor and (best is None or score > best[0]):
                         best = (score, float(wl), float(wr))
             w = np.array([1, best[1], best[2]])
             row = {"head": name, "seed": seed, "w": w.tolist(),
