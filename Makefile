@@ -13,7 +13,7 @@ $(BIN)/python:
 # both distributions, editable: the runtime (runtime/, c2ftp-runtime, with its native core)
 # first, then the training project that depends on it
 $(STAMP): $(BIN)/python pyproject.toml runtime/pyproject.toml
-	$(BIN)/pip install --quiet torch==2.13.0 pybind11 "setuptools>=68" wheel
+	$(BIN)/pip install --quiet torch==2.13.0 pybind11 "setuptools>=77" wheel
 	$(BIN)/pip install --quiet -e runtime/ --no-build-isolation
 	$(BIN)/pip install --quiet -e '.[train,dev]'
 	touch $(STAMP)
@@ -31,7 +31,7 @@ test: $(STAMP)
 # that is not the one the sources on disk give (c2ftp_runtime.backends.native_stale)
 .PHONY: native
 native: $(BIN)/python
-	$(BIN)/pip install --quiet pybind11 "setuptools>=68" wheel
+	$(BIN)/pip install --quiet pybind11 "setuptools>=77" wheel
 	C2FTP_NATIVE_REQUIRED=1 $(BIN)/pip install -e runtime/ --no-build-isolation
 	C2FTP_BACKEND=native $(BIN)/python -c "import sys, c2ftp_runtime.backends as b; i = b.backend_info(); \
 		print(i); sys.exit(0 if i['backend'] == 'native' and not i['stale'] else \
@@ -64,7 +64,7 @@ NOISE ?= latin_hypercube
 US101 := data/metric data/commonroad
 ALL := data/metric data/commonroad data/mona
 EDGE ?= models/edge
-ABLATION ?= models/edge-us101-only
+ABLATION ?= runs/edge-us101-only
 TRAIN := $(BIN)/c2ftp train --preset edge --resume --quiet
 # augmentation of the C2F-TP stages' training batches (docs/DESIGN.md §4; chosen on val,
 # docs/RESULTS.md, "Recipe pilots"); the baselines (vanilla LSTM, WTA MLP) train without it
@@ -73,7 +73,7 @@ LAT ?=
 JOINT_PLACEMENT ?= by_probability
 # the coarse samples' jerk beside min-of-K in the joint stage (docs/RESULTS.md, "Shipped edge model (bundle 1.6)")
 JOINT_JERK_W ?= 1.0
-# the final run's settings, off by default (1.6's recipe; with all of them on, models/final-run-1.7
+# the final run's settings, off by default (1.6's recipe; with all of them on, lab/runs/final-run-1.7
 # lost at 5 s on every test split: docs/RESULTS.md, "The final run"): COARSE_MODEL="--model-set residual_ramp=true"
 # JOINT_NEAR_W=1.0 (docs/RESULTS.md, "Where the first second goes"; the joint and refine stages
 # continue the coarse module's architecture)
@@ -122,7 +122,7 @@ train-ablation: train-denoiser
 	$(TRAIN) coarse --data $(US101) --out $(ABLATION) $(COARSE)
 	$(TRAIN) joint --data $(US101) --out $(ABLATION) $(JOINT)
 
-WTA := models/wta/seed0/wta.pt,models/wta/seed1/wta.pt,models/wta/seed2/wta.pt
+WTA := $(EDGE)/wta/seed0/wta.pt,$(EDGE)/wta/seed1/wta.pt,$(EDGE)/wta/seed2/wta.pt
 EVAL = $(BIN)/c2ftp evaluate --seeds 0,1,2 --threads 1 --wta $(WTA)
 EXPORT = $(BIN)/c2ftp export --check --data data/metric/test.npz --placement $(PLACEMENT) --noise $(NOISE)
 # evaluate RUN with BUNDLE on the three test splits: $(call evaluate,BUNDLE,RUN)

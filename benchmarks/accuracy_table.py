@@ -2,7 +2,7 @@
 test split, the shipped models and every baseline on the same samples.
 
     python benchmarks/accuracy_table.py "NGSIM US-101" edge=models/edge/eval_ngsim_metric.json \
-        "US-101 only"=models/edge-us101-only/eval_ngsim_metric.json \
+        "US-101 only"=lab/runs/edge-us101-only/eval_ngsim_metric.json \
         "previous (1.2)"=models/edge/baseline_1_2_eval_ngsim_metric.json
 
 The RMSE column is the coarse mixture mean's (sum_m P(m) mu_m) at 1-5 s, or the most

@@ -306,7 +306,7 @@ def run_bench_cli(a) -> None:
     from c2ftp.training.checkpoint import save_untrained_run
     from c2ftp_export.bundle import export_bundle
     bundle = Path(a.bundle) if a.bundle else assets.bundle_dir()
-    run_dir = Path(a.checkpoint) if a.checkpoint else assets.RUN_DIR
+    run_dir = Path(a.checkpoint) if a.checkpoint else assets.run_dir()
     baseline = None
     if a.baseline:
         base_run = Path(a.baseline) / "run"

@@ -183,7 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="cap per configuration: fewer calls (>= 10) when one call is slow")
     s.add_argument("--edge-only", action="store_true", help="skip the (untrained) reference preset")
     s.add_argument("--baseline", default=None,
-                   help="another bundle timed beside it in the same run (e.g. benchmarks/baselines/c2ftp-edge-1.0); "
+                   help="another bundle timed beside it in the same run (e.g. runtime/tests/fixtures/c2ftp-edge-1.0); "
                         "its run/ subdirectory, when present, gives its FLOPs")
     s.add_argument("--batches", type=positive_int_list, default=None, help="comma-separated targets per call (default 1,8,32,64)")
     s.add_argument("--inputs", default=None,

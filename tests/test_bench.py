@@ -10,7 +10,7 @@ from c2ftp.cli import main
 
 from .conftest import ROOT
 
-BASELINE_1_0 = ROOT / "benchmarks" / "baselines" / "c2ftp-edge-1.0"
+BASELINE_1_0 = ROOT / "runtime" / "tests" / "fixtures" / "c2ftp-edge-1.0"
 
 
 def test_bench_quick_schema_with_baseline(tiny_bundle, tmp_path):

@@ -159,7 +159,7 @@ def test_bench_cli_passes_its_options_and_writes_every_output(monkeypatch, tmp_p
     assert main(["bench", "--json", str(out), "--quick", "--edge-only", "--baseline", str(base), "--block", "4",
                  "--providers", "CPUExecutionProvider,Other", "--batches", "1,2", "--markdown", str(tmp_path / "b.md"),
                  "--plot", str(tmp_path / "b.png"), "--max-seconds", "7"]) == 0
-    assert got["bundles"] == {"edge": (assets.bundle_dir(), assets.RUN_DIR, True)}
+    assert got["bundles"] == {"edge": (assets.bundle_dir(), assets.run_dir(), True)}
     assert got["baseline"] == (base, None)  # no denoiser.pt in its run: no FLOPs for it
     assert (got["calls"], got["warmup"], got["quick"], got["block"], got["batches"]) == (3, 1, True, 4, (1, 2))
     assert got["providers"] == ["CPUExecutionProvider", "Other"] and got["max_seconds_per_config"] == 7.0

@@ -81,7 +81,7 @@ print("ok")
     assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
 
 
-BASELINE_1_0 = ROOT / "benchmarks" / "baselines" / "c2ftp-edge-1.0"
+BASELINE_1_0 = ROOT / "runtime" / "tests" / "fixtures" / "c2ftp-edge-1.0"
 
 
 def test_format_1_0_bundle_still_loads_and_matches_its_checkpoints(metric_samples):

@@ -42,15 +42,14 @@ def test_same_major_any_minor_loads(tmp_path, version):
 
 
 def test_every_shipped_format_still_loads_and_predicts():
-    """The bundles kept in benchmarks/baselines (1.0: dense inputs, transformer estimator;
+    """The bundles kept in runtime/tests/fixtures (1.0: dense inputs, transformer estimator;
     1.3: the previous default) and the shipped one load with their version's defaults and
     predict finite trajectories of the manifest's K."""
     from c2ftp_runtime import DEFAULT_BUNDLE, Predictor, load_manifest
     from c2ftp_runtime.synthetic import scene_inputs
-    base = Path(__file__).resolve().parents[2] / "benchmarks" / "baselines"
+    base = Path(__file__).resolve().parent / "fixtures"
     bundles = sorted(base.glob("c2ftp-edge-1.*")) + [DEFAULT_BUNDLE]
-    if len(bundles) < 3:
-        pytest.skip(f"{base}: the older bundles live in the repository beside runtime/")
+    assert len(bundles) >= 5, f"{base}: the fixture bundles 1.0, 1.3, 1.4 and 1.5 are missing"
     seen = set()
     for b in bundles:
         m = load_manifest(b)

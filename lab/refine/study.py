@@ -1,7 +1,7 @@
 """Pilot table of the fine stage on validation splits (torch, the runtime's sample chain):
 refined samples beside the coarse samples they start from, per domain, tau and variant.
 
-    python benchmarks/refine_pilots.py --run models/edge --basis 0,4,8,12 --taus 1,3,10,15 \
+    python -m lab.refine.study --run models/edge --basis 0,4,8,12 --taus 1,3,10,15 \
         --data data/metric data/commonroad data/mona [--refine runs/x/refine.pt] [--n 1000]
 
 A variant is a denoiser checkpoint (stage 1 or refine.pt) with a DCT basis r applied to its

@@ -1,14 +1,13 @@
 """Stage 3 on K learned hypotheses: 1.6's refine denoiser fine-tuned through the unrolled loop
 starting from the hypotheses pilot's (frozen) K trajectories; val each epoch at tau 3/10.
 
-    python benchmarks/results/hypotheses_pilot/stage3_on_hypotheses.py runs/hyp_a runs/hyp_ar 4 2e-4
+    python -m lab.hypotheses.stage3_on_hypotheses.py runs/hyp_a runs/hyp_ar 4 2e-4
 (from the repository root: the pilot run dir, an output dir, epochs, lr; writes OUT/log.json, OUT/den.pt)
 """
 import sys, json, math, time
 import numpy as np, torch
-sys.path.insert(0, "benchmarks")
-from hypotheses_pilot import load_pilot, score
-from recipe_pilots import val_subsets
+from lab.hypotheses.study import load_pilot, score
+from lab.common import val_subsets
 from c2ftp.training.checkpoint import load_run
 from c2ftp.training.objectives import jerk
 from c2ftp.data.batches import Batch, load_split

@@ -8,11 +8,11 @@ constant velocity (as the peer's) + K logits. Loss: the peer's (winner's ADE + t
 cross-entropy on the winner) + the maneuver heads' cross-entropy. The encoder starts from
 ``--init`` (a coarse/joint checkpoint) and is trained with it (``--freeze``: head only).
 
-Scored on the seeded validation subsets of benchmarks/recipe_pilots.py (3,000 per domain,
+Scored on the seeded validation subsets of lab/recipe/study.py (3,000 per domain,
 CommonRoad all 184), minADE / minFDE @ 5 s / MR@2m of the K hypotheses, beside the WTA
 peer checkpoints given by ``--peers`` on the same samples.
 
-    python benchmarks/hypotheses_pilot.py --out runs/hyp_a --epochs 6
+    python -m lab.hypotheses.study --out runs/hyp_a --epochs 6
 """
 from __future__ import annotations
 
@@ -36,7 +36,7 @@ from c2ftp.modules.slots import dense_to_slots
 from c2ftp.modules.wta import integrate, relu_mlp
 from c2ftp.training import checkpoint
 from c2ftp_runtime.io import atomic_write_json
-from recipe_pilots import val_subsets  # benchmarks/: the same validation subsets
+from lab.common import val_subsets  # the same validation subsets
 
 class HypothesisHead(nn.Module):
     def __init__(self, coarse, k: int, hidden: int, layers: int):
@@ -109,7 +109,7 @@ def main(argv=None) -> int:
     ap.add_argument("--cr-repeat", type=int, default=4)
     ap.add_argument("--max", type=int, default=3000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--peers", nargs="*", default=[f"models/wta/seed{i}/wta.pt" for i in range(3)])
+    ap.add_argument("--peers", nargs="*", default=[f"models/edge/wta/seed{i}/wta.pt" for i in range(3)])
     a = ap.parse_args(argv)
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -3,7 +3,7 @@
 # recipe (Makefile train-edge: denoiser, coarse, joint, refine; no vlstm) trained on MONA alone,
 # evaluated on the whole NGSIM and CommonRoad test splits (torch, the runtime's sample chain,
 # tau 10, K 20, seeds 0-2), the grid's values chosen on MONA's val split
-# usage: models/lodo/lodo_full.sh [RUN_DIR] [SEED]
+# usage: lab/runs/lodo/lodo_full.sh [RUN_DIR] [SEED]
 set -e
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1

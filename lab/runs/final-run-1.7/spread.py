@@ -3,8 +3,7 @@ on 1.6's validation subsets, tau 10, seed 0: python runs/r20/spread.py RUN S1,S2
 import sys
 import numpy as np
 import torch
-sys.path.insert(0, "benchmarks")
-from recipe_pilots import DOMAINS
+from lab.common import DOMAINS
 from c2ftp.data.samples import SampleSet
 from c2ftp.evaluation.cli import model_inputs
 from c2ftp.metrics.kinematic_grid import miss_rate

@@ -5,7 +5,7 @@ scored on --max validation samples of every domain (a seeded random subset, the 
 every run), and optionally on the same
 samples with the history cut to --short-s seconds (the runtime's short-history fill).
 
-    python benchmarks/recipe_pilots.py --runs runs/pilot_base runs/pilot_mirror \\
+    python -m lab.recipe.study --runs runs/pilot_base runs/pilot_mirror \\
         --denoiser-from models/edge --json runs/pilots.json
 
 Columns: coarse samples' and refined minADE / minFDE @ 5 s and MR@2m, lateral accuracy and
@@ -26,9 +26,7 @@ from c2ftp.evaluation.cli import predict_checkpoint
 from c2ftp.metrics.kinematic_grid import miss_rate
 from c2ftp.metrics.trajectory import calibration_error, jerk, maneuver_accuracy, min_ade_fde
 from c2ftp_runtime.io import atomic_write_json
-
-DOMAINS = {"ngsim": "data/metric/val.npz", "commonroad": "data/commonroad/val.npz", "mona": "data/mona/val.npz"}
-
+from lab.common import DOMAINS, val_subsets
 
 def run_with_denoiser(run: Path, fallback: Path, tmp: Path) -> Path:
     """A directory holding the run's coarse checkpoint and a denoiser (the run's own or the
@@ -60,17 +58,6 @@ def score(out: dict, s: SampleSet) -> dict:
             "truth_jerk": float(jerk(s.fut).mean())}
 
 
-def val_subsets(n: int) -> dict:
-    """{domain: at most n samples of its validation split}: a seeded random subset (seed 0), in
-    order, the same for every run and every pilot script."""
-    sets = {}
-    for name, path in DOMAINS.items():
-        s = SampleSet.load(path)
-        keep = np.sort(np.random.default_rng(0).choice(len(s), n, replace=False)) if n < len(s) else np.arange(len(s))
-        sets[name] = s.subset(keep)
-    return sets
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", nargs="+", required=True)
@@ -82,8 +69,7 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     sets = val_subsets(a.max)
     if a.short_s:
-        sys.path.insert(0, str(Path(__file__).parent))
-        from history_length import cut
+        from benchmarks.history_length import cut
         for name in list(sets):
             sets[f"{name}@{a.short_s:g}s"] = cut(sets[name], a.short_s)
     rows = []

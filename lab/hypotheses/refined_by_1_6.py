@@ -1,12 +1,11 @@
 """Val subsets: the hypotheses pilot's K hypotheses, refined by 1.6's denoiser (tau 10), and the union of the top-10 hypotheses with 10 of 1.6's samples.
 
-    python benchmarks/results/hypotheses_pilot/refined_by_1_6.py runs/hyp_a   (writes runs/hyp_a/union.json)
+    python -m lab.hypotheses.refined_by_1_6.py runs/hyp_a   (writes runs/hyp_a/union.json)
 """
 import sys, json
 import numpy as np, torch
-sys.path.insert(0, "benchmarks")
-from hypotheses_pilot import load_pilot, score
-from recipe_pilots import val_subsets
+from lab.hypotheses.study import load_pilot, score
+from lab.common import val_subsets
 from c2ftp.training.checkpoint import load_run
 from c2ftp.evaluation.cli import predict_checkpoint, model_inputs
 

@@ -1,7 +1,7 @@
 """What the sample placement and the sample noise cost per prediction (1 thread, K = 20).
 
-    python benchmarks/sampling_cost.py --bundle c2ftp/assets/c2ftp-edge --inputs data/metric/test.npz \
-        [--targets 1,32,64] [--calls 60] [--steps 10] [--json benchmarks/results/sampling_cost.json]
+    python -m lab.levers.sampling_cost --bundle c2ftp/assets/c2ftp-edge --inputs data/metric/test.npz \
+        [--targets 1,32,64] [--calls 60] [--steps 10] [--json lab/levers/sampling_cost.json]
 
 One Predictor per variant (placement x noise) on the same bundle and targets, called in turn
 call by call (so that the machine's drift hits every variant alike); p50 and p90 per

@@ -3,8 +3,7 @@ of run B against run A, paired bootstrap 95 % interval of mean(B)/mean(A) - 1.
 python runs/r20/paired.py A B SEEDS JSON"""
 import json, sys
 import numpy as np
-sys.path.insert(0, "benchmarks")
-from recipe_pilots import DOMAINS
+from lab.common import DOMAINS
 from c2ftp.data.samples import SampleSet
 from c2ftp.evaluation.cli import predict_checkpoint
 from c2ftp.metrics.trajectory import jerk

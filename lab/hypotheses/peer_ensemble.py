@@ -2,12 +2,11 @@
 20 of their 60 hypotheses (top 7 / 7 / 6 by each peer's logits; or greedy farthest-point by endpoint
 from the most probable), scored like the peer on the validation subsets."""
 import sys, numpy as np, torch
-sys.path.insert(0, "benchmarks")
-from hypotheses_pilot import score
-from recipe_pilots import val_subsets
+from lab.hypotheses.study import score
+from lab.common import val_subsets
 from c2ftp.training import checkpoint
 from c2ftp.data.batches import Batch
-peers = [checkpoint.build_model(checkpoint.load(f"models/wta/seed{i}/wta.pt"))[0] for i in range(3)]
+peers = [checkpoint.build_model(checkpoint.load(f"models/edge/wta/seed{i}/wta.pt"))[0] for i in range(3)]
 def run(p, s):
     b = Batch.from_samples(s); t, l = [], []
     with torch.no_grad():

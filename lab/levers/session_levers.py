@@ -1,7 +1,7 @@
 """Optimisation levers for the edge preset, measured side by side in one process:
 p50 of one prediction (tau = 10, K = 20, 1 target, 1 thread) for each variant, interleaved.
 
-    python benchmarks/levers.py --bundle c2ftp/assets/c2ftp-edge --checkpoint models/edge [--calls 200]
+    python -m lab.levers.session_levers --bundle c2ftp/assets/c2ftp-edge --checkpoint models/edge [--calls 200]
 
 Variants: baseline session options; spinning off; each optimisation level; the estimator
 through onnxruntime's transformer optimizer; the estimator quantized to int8 (dynamic);

@@ -11,7 +11,7 @@ recall left / right, top-label ECE of p_lat, at argmax and with the decision arg
 (w = (1, w_left, w_right) chosen on val: the largest smaller recall at a val accuracy no lower
 than the shipped head's; its probabilities softmax(logits + log w) for the ECE).
 
-    python benchmarks/results/hypotheses_pilot/lateral_heads.py [--mirror] --json OUT.json
+    python -m lab.hypotheses.lateral_heads.py [--mirror] --json OUT.json
 """
 import argparse
 import json

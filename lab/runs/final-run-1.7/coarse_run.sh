@@ -9,5 +9,5 @@ date; echo coarse
 $B/c2ftp train --preset edge --resume --quiet coarse --data data/metric data/commonroad data/mona --repeat data/commonroad=4 --out runs/r19 --epochs 12 --max-train-samples 0 --train-set lr_schedule=cosine --train-set early_stop_patience=3 --train-set coarse_mse_weight=0.05 $AUG --model-set residual_ramp=true
 date; echo val
 mkdir -p runs/r19/coarse_only && ln -sf ../coarse.pt runs/r19/coarse_only/coarse.pt
-$B/python benchmarks/recipe_pilots.py --runs runs/r19/coarse_only --denoiser-from models/edge --json runs/r19/val_pilots.json > runs/r19/val_pilots.txt 2>&1
+$B/python -m lab.recipe.study --runs runs/r19/coarse_only --denoiser-from models/edge --json runs/r19/val_study.json > runs/r19/val_study.txt 2>&1
 date; echo done

@@ -6,7 +6,7 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1
 B=.venv/bin
 date; echo export
 $B/c2ftp export --check --data data/metric/test.npz --placement by_probability --noise latin_hypercube --checkpoint runs/r20 --out runs/r20-bundle --roads "highway and urban"
-WTA=models/wta/seed0/wta.pt,models/wta/seed1/wta.pt,models/wta/seed2/wta.pt
+WTA=models/edge/wta/seed0/wta.pt,models/edge/wta/seed1/wta.pt,models/edge/wta/seed2/wta.pt
 for d in metric:ngsim_metric:metric commonroad:commonroad:metric mona:mona:mona; do
   IFS=: read dir name gv <<< "$d"
   date; echo eval $name

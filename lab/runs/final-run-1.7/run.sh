@@ -11,5 +11,5 @@ date; echo joint
 date; echo refine
 .venv/bin/c2ftp train --preset edge --resume --quiet refine --data data/metric data/commonroad data/mona --repeat data/commonroad=4 --out runs/r20 --epochs 12 --max-train-samples 30000 --train-set lr_schedule=cosine --train-set early_stop_patience=3 --train-set refine_lr=2e-4 --train-set refine_sample_weight=0.1 --model-set eps_basis=8 --model-set eps_basis_kind=dct --train-set aug_mirror_p=0.5 --train-set aug_speed_range=0.15 --train-set aug_truncate_p=0.3 --train-set refine_lr=1e-4 --train-set refine_near_weight=3.0 --train-set refine_jerk_weight=10.0
 date; echo val pilots
-.venv/bin/python benchmarks/recipe_pilots.py --runs runs/r20 --json runs/r20/val_pilots.json > runs/r20/val_pilots.txt 2>&1
+.venv/bin/python -m lab.recipe.study --runs runs/r20 --json runs/r20/val_study.json > runs/r20/val_study.txt 2>&1
 date; echo done
