@@ -15,6 +15,7 @@ from .featurize import check_track_arrays
 from .frames import from_frame
 from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
+from .parallel import Workers, split_even, usable_cores
 from .session import Session, check_providers
 
 
@@ -25,6 +26,16 @@ DEFAULT_MAX_BATCH = 128
 DEFAULT_MAX_GAP_S = ResampleRule.max_gap_s
 DEFAULT_MIN_HISTORY_S = ResampleRule.min_history_s
 SEED_MAX = 0xFFFF_FFFF_FFFF_FFFF  # Philox4x32 keys are 64 bits (2**64 - 1)
+# threads=None: this many cores for one call (the usable cores, at most 2: measured on 2 cores,
+# benchmarks/results/threads_*.json)
+MAX_DEFAULT_THREADS = 2
+# a call is split into parts of at least this many targets (smaller parts repeat the graphs'
+# per-call overhead for little gain; measured, benchmarks/results/threads_*.json)
+MIN_PART_TARGETS = 8
+
+
+def default_threads() -> int:
+    return min(MAX_DEFAULT_THREADS, usable_cores())
 
 
 def _is_int(v) -> bool:
@@ -104,6 +115,10 @@ class Predictor:
     None takes the bundle's (Manifest.noise). ``steps`` (tau) and ``k``: None takes the
     bundle's ``diffusion.default_steps`` and ``diffusion.k``.
     ``max_gap_s`` and ``min_history_s``: the resampling rule of raw tracks (resample.py).
+    ``threads``: the cores one call may use (None: ``default_threads()``, the usable cores up
+    to 2): a call of at least 2 * MIN_PART_TARGETS targets is split into up to ``threads``
+    contiguous parts run at once, each on its own onnxruntime sessions (one intra-op thread,
+    spinning off; parallel.py). The outputs do not depend on ``threads`` (bit for bit).
     """
 
     def __init__(self, bundle_dir, steps: int | None = None, k: int | None = None, threads: int | None = None,
@@ -136,8 +151,9 @@ class Predictor:
         self.max_batch = int(max_batch)
         self.plausibility = bool(plausibility)
         if threads is not None and (not _is_int(threads) or threads < 1):
-            raise InputError(f"threads={threads!r}; expected a positive integer or None (onnxruntime's default)")
-        self.threads = threads  # onnxruntime's intra-op threads per session (None: its default)
+            raise InputError(f"threads={threads!r}; expected a positive integer or None (the default, "
+                             f"{default_threads()} here)")
+        self.threads = default_threads() if threads is None else int(threads)  # cores for one call
         self.steps, self.k, self.seed = int(steps), int(k), int(seed)
         self.spec = m.feature_spec
         self.max_gap_s, self.min_history_s = float(max_gap_s), float(min_history_s)
@@ -153,9 +169,17 @@ class Predictor:
         self.neighbour_encoding = m.neighbour_encoding
         self.estimator_kind = m.estimator_kind
         self.providers = check_providers(providers)
-        self.coarse, self.context, self.estimator = (
-            Session(graph_path(self.bundle_dir, m.graphs[role]["file"], role), m.graphs[role], threads, self.providers)
-            for role in ("coarse", "context", "estimator"))
+        # one set of sessions per worker: (coarse, context, estimator), one thread each, no spinning
+        self.sessions = [tuple(Session(graph_path(self.bundle_dir, m.graphs[role]["file"], role), m.graphs[role], 1,
+                                       self.providers, spinning=False)
+                               for role in ("coarse", "context", "estimator"))
+                         for _ in range(self.threads)]
+        self.coarse, self.context, self.estimator = self.sessions[0]
+        self._workers = Workers(self.threads)
+
+    def parts(self, b: int) -> list[tuple[int, int]]:
+        """The contiguous parts [(start, stop)] a chunk of ``b`` targets runs in at once."""
+        return split_even(b, max(1, min(self.threads, b // MIN_PART_TARGETS)))
 
     def _validate(self, hist, nbrs, nbrs_mask):
         s = self.spec
@@ -217,9 +241,20 @@ class Predictor:
                              for f in ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples")})
 
     def _predict_chunk(self, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int) -> Prediction:
+        parts = self.parts(hist.shape[0])
+        if len(parts) == 1:
+            return self._predict_part(0, hist, nbrs, nbrs_mask, rng_seed, first_target)
+        out = self._workers.map(lambda w, az: self._predict_part(w, hist[az[0]:az[1]], nbrs[az[0]:az[1]],
+                                                                 nbrs_mask[az[0]:az[1]], rng_seed,
+                                                                 first_target + az[0]), parts)
+        return Prediction(**{f: np.concatenate([getattr(p, f) for p in out])
+                             for f in ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples")})
+
+    def _predict_part(self, w: int, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int) -> Prediction:
+        coarse, context, estimator = self.sessions[w]
         feeds, ctx_feeds = self.graph_feeds(hist, nbrs, nbrs_mask)
-        gauss, probs = self.coarse.run(feeds, check=False)
-        (chi,) = self.context.run(ctx_feeds, check=False)  # once per prediction
+        gauss, probs = coarse.run(feeds, check=False)
+        (chi,) = context.run(ctx_feeds, check=False)  # once per prediction
         b = hist.shape[0]
         mode = probs.argmax(axis=1)
         samples = draw_samples(gauss, probs, self.k, self.placement, self.noise, rng_seed, first_target, backend=bk)
@@ -228,10 +263,10 @@ class Predictor:
         eps = np.empty_like(y)
         # y, chi and beta bound once; each step writes eps into its buffer (IOBinding: 8-12 %
         # faster than session.run at 1-64 targets, benchmarks/scene_levers.py)
-        io = self.estimator.bind({"y": y, "context": np.ascontiguousarray(chi), "beta": beta}, {"eps": eps})
+        io = estimator.bind({"y": y, "context": np.ascontiguousarray(chi), "beta": beta}, {"eps": eps})
         for i in range(len(self._t)):
             beta.fill(self._beta[i])
-            self.estimator.run_binding(io)
+            estimator.run_binding(io)
             # y <- a_t y - b_t eps (+ c_t z), scheduler.py (5), in place
             noise = None
             if self._c[i] != 0.0:

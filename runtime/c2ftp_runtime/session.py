@@ -11,13 +11,17 @@ from .errors import BundleError, InputError
 _ORT_DTYPES = {"tensor(float)": np.float32, "tensor(bool)": np.bool_, "tensor(int64)": np.int64}
 
 
-def session_options(threads: int | None) -> ort.SessionOptions:
+def session_options(threads: int | None, spinning: bool = True) -> ort.SessionOptions:
+    """``threads``: onnxruntime's intra-op threads (None: its default); ``spinning`` False sets
+    ``session.intra_op.allow_spinning`` = 0 (idle pool threads sleep instead of spinning)."""
     so = ort.SessionOptions()
     if threads is not None:
         if not (isinstance(threads, int) and threads >= 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None")
         so.intra_op_num_threads = threads
         so.inter_op_num_threads = 1
+    if not spinning:
+        so.add_session_config_entry("session.intra_op.allow_spinning", "0")
     so.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     so.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     return so
@@ -45,10 +49,11 @@ class Session:
     """One graph. ``spec`` is the manifest's {"inputs": [...], "outputs": [...]} with
     name / shape (ints or axis names for dynamic axes) / dtype for each tensor."""
 
-    def __init__(self, path: Path, spec: dict, threads: int | None = None, providers=None):
+    def __init__(self, path: Path, spec: dict, threads: int | None = None, providers=None,
+                 spinning: bool = True):
         self.path = Path(path)
         providers = check_providers(providers)
-        options = session_options(threads)
+        options = session_options(threads, spinning)
         try:
             self.sess = ort.InferenceSession(str(path), sess_options=options, providers=providers)
         except Exception as e:  # onnxruntime raises its own exception types

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from c2ftp_runtime import DEFAULT_BUNDLE, InputError, Predictor, resample_tracks
-from c2ftp_runtime.predictor import SEED_MAX
+from c2ftp_runtime.predictor import SEED_MAX, default_threads
 from c2ftp_runtime.synthetic import scene_inputs
 
 
@@ -18,12 +18,15 @@ def predictor():
 
 
 def test_threads_reach_every_session_and_are_kept():
+    # threads = N: N sets of one-thread sessions, one per worker (parallel.py, test_parallel.py)
     p = Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=2)
-    assert p.threads == 2
-    for s in (p.coarse, p.context, p.estimator):
-        o = s.sess.get_session_options()
-        assert (o.intra_op_num_threads, o.inter_op_num_threads) == (2, 1)
-    assert Predictor(DEFAULT_BUNDLE, steps=1, k=2).threads is None
+    assert p.threads == 2 and len(p.sessions) == 2
+    assert (p.coarse, p.context, p.estimator) == p.sessions[0]
+    for ss in p.sessions:
+        for s in ss:
+            o = s.sess.get_session_options()
+            assert (o.intra_op_num_threads, o.inter_op_num_threads) == (1, 1)
+    assert Predictor(DEFAULT_BUNDLE, steps=1, k=2).threads == default_threads()
 
 
 def test_a_non_finite_value_is_refused_at_its_index(predictor):

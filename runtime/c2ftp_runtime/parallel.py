@@ -1,0 +1,97 @@
+"""The Predictor's small worker pool: ``threads = N`` means N cores for one call.
+
+A call's work is split into at most N parts; part 0 runs on the calling thread, parts 1..N-1
+on N - 1 pool threads owned by the Predictor, each part with its own set of onnxruntime
+sessions (intra-op 1 thread, inter-op 1, spinning off: an idle pool burns no CPU and slows no
+other session in the process). onnxruntime and the native core release the GIL while they
+compute, so the parts run concurrently. This is the fastest way measured on 2 cores
+(docs/RESULTS.md, benchmarks/results/threads_*.json): onnxruntime's own intra-op pool with
+spinning on was 1.9x slower than one thread, 3.4-3.6x with another process running.
+"""
+from __future__ import annotations
+
+import os
+import threading
+import weakref
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+
+def usable_cores() -> int:
+    """The cores this process may run on (its affinity mask), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
+
+
+class Workers:
+    """Runs up to ``n`` parts of a call at once: part 0 on the caller's thread, the rest on
+    ``n - 1`` threads started on first use. Safe to use from several threads at once (their
+    parts queue; a part never waits on another part)."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+        self._ex: ThreadPoolExecutor | None = None
+        self._lock = threading.Lock()
+
+    def _executor(self) -> ThreadPoolExecutor:
+        with self._lock:
+            if self._ex is None:
+                self._ex = ThreadPoolExecutor(max_workers=self.n - 1, thread_name_prefix="c2ftp-part")
+                weakref.finalize(self, self._ex.shutdown, wait=False)
+            return self._ex
+
+    def map(self, fn, items: list) -> list:
+        """[fn(0, items[0]), fn(1, items[1]), ...] with fn(w, .) of part w on worker w
+        (len(items) <= n); the first exception of a part is raised after every part ended."""
+        if len(items) > self.n:
+            raise ValueError(f"{len(items)} parts for {self.n} workers")
+        if len(items) == 1:
+            return [fn(0, items[0])]
+        ex = self._executor()
+        futs = [ex.submit(fn, w, it) for w, it in enumerate(items[1:], 1)]
+        try:
+            first = fn(0, items[0])
+        finally:
+            done = [f.exception() for f in futs]  # waits for every part
+        for e in done:
+            if e is not None:
+                raise e
+        return [first] + [f.result() for f in futs]
+
+    def close(self) -> None:
+        with self._lock:
+            if self._ex is not None:
+                self._ex.shutdown(wait=True)
+                self._ex = None
+
+
+def split_even(n: int, parts: int) -> list[tuple[int, int]]:
+    """[(start, stop)] of ``parts`` contiguous ranges covering 0..n, sizes differing by <= 1."""
+    edges = [round(i * n / parts) for i in range(parts + 1)]
+    return [(a, z) for a, z in zip(edges[:-1], edges[1:]) if z > a]
+
+
+def split_weighted(weights: np.ndarray, parts: int) -> list[tuple[int, int]]:
+    """[(start, stop)] of at most ``parts`` contiguous, non-empty ranges of a sequence whose
+    sums of ``weights`` are as equal as cutting at cumulative multiples of total / parts makes them."""
+    w = np.asarray(weights, dtype=np.float64)
+    n = w.size
+    if parts <= 1 or n <= 1:
+        return [(0, n)]
+    cum = np.cumsum(w)
+    cuts = np.searchsorted(cum, cum[-1] * np.arange(1, parts) / parts, side="left") + 1
+    edges = sorted({0, n, *np.clip(cuts, 1, n - 1).tolist()})
+    return [(a, z) for a, z in zip(edges[:-1], edges[1:]) if z > a]
+
+
+def runs(idx: np.ndarray) -> list[tuple[int, int]]:
+    """[(pos, length)] of the maximal runs of consecutive integers in ``idx``."""
+    if idx.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(idx) != 1) + 1
+    starts = np.concatenate([[0], breaks])
+    ends = np.concatenate([breaks, [idx.size]])
+    return list(zip(starts.tolist(), (ends - starts).tolist()))

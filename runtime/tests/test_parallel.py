@@ -1,0 +1,98 @@
+"""threads = N: a call split into contiguous parts run at once on N sets of one-thread sessions
+(parallel.py). The outputs are those of threads = 1, bit for bit, at any batch size (1, odd,
+chunked beyond max_batch), from concurrent callers too."""
+from __future__ import annotations
+
+import threading
+
+import numpy as np
+import pytest
+
+from c2ftp_runtime import DEFAULT_BUNDLE, Predictor
+from c2ftp_runtime.parallel import Workers, runs, split_even, split_weighted
+from c2ftp_runtime.predictor import MIN_PART_TARGETS, default_threads
+from c2ftp_runtime.synthetic import scene_inputs
+
+FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples")
+
+
+@pytest.fixture(scope="module")
+def inputs():
+    return scene_inputs(70, seed=3)
+
+
+@pytest.fixture(scope="module")
+def pair():
+    return (Predictor(DEFAULT_BUNDLE, steps=3, k=6, threads=1, max_batch=40),
+            Predictor(DEFAULT_BUNDLE, steps=3, k=6, threads=2, max_batch=40))
+
+
+def same(a, b) -> bool:
+    return all(np.array_equal(getattr(a, f), getattr(b, f)) for f in FIELDS)
+
+
+@pytest.mark.parametrize("b", [1, 2, 2 * MIN_PART_TARGETS - 1, 2 * MIN_PART_TARGETS + 1, 33, 70])
+def test_two_threads_give_one_threads_outputs_bit_for_bit(pair, inputs, b):
+    one, two = pair
+    a = tuple(x[:b] for x in inputs)
+    assert same(one.predict(*a, seed=5), two.predict(*a, seed=5))
+    assert len(two.parts(min(b, two.max_batch))) == (2 if min(b, 40) >= 2 * MIN_PART_TARGETS else 1)
+
+
+def test_each_worker_has_its_own_one_thread_sessions_without_spinning(pair):
+    _, two = pair
+    assert two.threads == 2 and len(two.sessions) == 2
+    assert len({id(s) for ss in two.sessions for s in ss}) == 6
+    for ss in two.sessions:
+        for s in ss:
+            o = s.sess.get_session_options()
+            assert (o.intra_op_num_threads, o.inter_op_num_threads) == (1, 1)
+            assert o.get_session_config_entry("session.intra_op.allow_spinning") == "0"
+    assert Predictor(DEFAULT_BUNDLE, steps=1, k=2).threads == default_threads() >= 1
+
+
+def test_concurrent_callers_get_their_own_outputs(pair, inputs):
+    one, two = pair
+    want = {b: one.predict(*(x[:b] for x in inputs), seed=b) for b in (9, 20, 37)}
+    got, errors = {}, []
+
+    def call(b):
+        try:
+            for _ in range(3):
+                got.setdefault(b, []).append(two.predict(*(x[:b] for x in inputs), seed=b))
+        except Exception as e:  # pragma: no cover - reported below
+            errors.append(e)
+
+    ts = [threading.Thread(target=call, args=(b,)) for b in want]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    assert not errors
+    assert all(same(p, want[b]) for b, ps in got.items() for p in ps)
+
+
+def test_a_failing_part_raises_after_every_part_ended():
+    w = Workers(2)
+    ended = []
+
+    def fn(i, x):
+        ended.append(i)
+        if i == 1:
+            raise ValueError("part 1")
+        return x
+
+    with pytest.raises(ValueError, match="part 1"):
+        w.map(fn, [10, 11])
+    assert sorted(ended) == [0, 1]
+    assert w.map(lambda i, x: (i, x), [5, 6]) == [(0, 5), (1, 6)]
+    w.close()
+
+
+def test_splits_cover_the_range():
+    assert split_even(5, 2) == [(0, 2), (2, 5)] or split_even(5, 2) == [(0, 3), (3, 5)]
+    assert split_even(1, 3) == [(0, 1)]
+    assert split_weighted(np.ones(10), 2) == [(0, 5), (5, 10)]
+    assert split_weighted(np.array([9.0, 1, 1, 1]), 2) == [(0, 1), (1, 4)]
+    assert split_weighted(np.ones(1), 2) == [(0, 1)]
+    assert runs(np.array([0, 1, 2, 5, 6, 9])) == [(0, 3), (3, 2), (5, 1)]
