@@ -1,4 +1,4 @@
-"""Memory soak of the live runtime (issue 21): real scenes played back to back through one
+"""Memory soak of the live runtime: real scenes played back to back through one
 ScenePredictor for --minutes of recording time (each scene shifted in time after the one
 before it, with --gap-s between so that its objects are forgotten, and its ids offset so that
 none is reused), at a tracker's rate with jitter and dropouts; the report gives the tick
