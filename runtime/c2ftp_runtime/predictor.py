@@ -1,6 +1,8 @@
 """Predictor: bundle -> coarse -> mode + K samples -> context once -> tau estimator steps."""
 from __future__ import annotations
 
+import threading
+import time
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -15,7 +17,7 @@ from .featurize import check_track_arrays
 from .frames import from_frame
 from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
-from .parallel import Workers, split_even, usable_cores
+from .parallel import Workers, runs, split_even, split_weighted, usable_cores
 from .session import Session, check_providers
 
 
@@ -32,6 +34,11 @@ MAX_DEFAULT_THREADS = 2
 # a call is split into parts of at least this many targets (smaller parts repeat the graphs'
 # per-call overhead for little gain; measured, benchmarks/results/threads_*.json)
 MIN_PART_TARGETS = 8
+# the coarse graph's work per target ~ 1 + SLOT_WORK * its slots (splits parts of equal work)
+SLOT_WORK = 0.25
+# calls of up to this many targets keep their estimator buffers and bindings (per thread)
+KEEP_BUFFERS_UP_TO = 8
+CONCAT_FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples", "steps")
 
 
 def default_threads() -> int:
@@ -55,6 +62,11 @@ class Prediction:
     coarse: np.ndarray  # [B, 6, 25, 5] float32: mu_x, mu_y, sigma_x, sigma_y, rho
     mode: np.ndarray  # [B] int64, the most probable mode
     coarse_samples: np.ndarray  # [B, K, 25, 2] float32, the K samples before refinement
+    steps: np.ndarray | None = None  # [B] int64, the reverse steps each target got (0: coarse samples)
+    # the call's wall ms (wall_ms; by phase: graphs_ms, samples_ms, steps_ms), the ms spent in
+    # the coarse and context graphs and in the reverse-step loops, summed over the parts run at
+    # once (coarse_cpu_ms, context_cpu_ms, estimator_cpu_ms), parts, target_steps = sum(steps)
+    timing: dict | None = None
 
     @property
     def coarse_mean(self) -> np.ndarray:
@@ -159,12 +171,8 @@ class Predictor:
         self.max_gap_s, self.min_history_s = float(max_gap_s), float(min_history_s)
         self.resample_rule()  # refuses bad limits now, naming them
         self.scale = np.asarray(m.scale, dtype=np.float32)
-        tab = d.schedules.get(self.steps) or schedule_from(self.scheduler, self.steps)
-        self._t = [int(t) for t in tab.t]
-        self._beta = np.asarray(tab.beta, dtype=np.float32)
-        self._a = [np.float32(v) for v in tab.a]
-        self._b = [np.float32(v) for v in tab.b]
-        self._c = [np.float32(v) for v in tab.c]
+        self._schedules: dict = {}
+        self._t, self._beta, self._a, self._b, self._c = self.schedule(self.steps)
         # 1.0 bundles take the dense 39-cell grid; 1.1 bundles the packed slots (slots.py)
         self.neighbour_encoding = m.neighbour_encoding
         self.estimator_kind = m.estimator_kind
@@ -175,7 +183,13 @@ class Predictor:
                                for role in ("coarse", "context", "estimator"))
                          for _ in range(self.threads)]
         self.coarse, self.context, self.estimator = self.sessions[0]
+        # the estimator with B = 1, K = k fixed, for calls of one target: 13 % faster a call, the
+        # same outputs bit for bit (test_packed_slots: each target's outputs alone = in a batch)
+        est = m.graphs["estimator"]
+        self.estimator_one = [Session(graph_path(self.bundle_dir, est["file"], "estimator"), est, 1, self.providers,
+                                      spinning=False, dims={"B": 1, "K": self.k}) for _ in range(self.threads)]
         self._workers = Workers(self.threads)
+        self._local = threading.local()  # per thread: small calls' estimator buffers and bindings
 
     def parts(self, b: int) -> list[tuple[int, int]]:
         """The contiguous parts [(start, stop)] a chunk of ``b`` targets runs in at once."""
@@ -215,15 +229,46 @@ class Predictor:
         feeds = {"hist": hist, "nbrs": nbrs, "nbrs_mask": nbrs_mask}
         return feeds, feeds
 
+    def schedule(self, steps: int) -> tuple:
+        """(t, beta, a, b, c) of a tau-step reverse schedule: the bundle's table, else computed
+        (scheduler.py), cached."""
+        sch = self._schedules.get(steps)
+        if sch is None:
+            d = self.manifest.diffusion
+            tab = d.schedules.get(steps) or schedule_from(self.scheduler, steps)
+            sch = ([int(t) for t in tab.t], np.asarray(tab.beta, dtype=np.float32), [np.float32(v) for v in tab.a],
+                   [np.float32(v) for v in tab.b], [np.float32(v) for v in tab.c])
+            self._schedules[steps] = sch
+        return sch
+
+    def check_steps(self, steps, b: int) -> np.ndarray:
+        """Per-target reverse steps [b] int64 from None (the Predictor's), an int or an array
+        of ints in 0..num_steps (0: the coarse samples, unrefined)."""
+        if steps is None:
+            return np.full(b, self.steps, dtype=np.int64)
+        if _is_int(steps):
+            if not 0 <= steps <= self.scheduler.num_steps:
+                raise InputError(f"steps={steps!r}; expected an integer in 0..{self.scheduler.num_steps}")
+            return np.full(b, int(steps), dtype=np.int64)
+        a = np.asarray(steps)
+        if a.shape != (b,) or not np.issubdtype(a.dtype, np.integer):
+            raise InputError(f"steps: {a.dtype} of shape {list(a.shape)}; expected None, an integer or "
+                             f"integers of shape [{b}] (one per target)")
+        if a.size and not (0 <= a.min() and a.max() <= self.scheduler.num_steps):
+            raise InputError(f"steps range {int(a.min())}..{int(a.max())}; expected 0..{self.scheduler.num_steps}")
+        return a.astype(np.int64)
+
     def predict(self, hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray,
-                seed: int | None = None, first_target: int = 0) -> Prediction:
+                seed: int | None = None, first_target: int = 0, steps=None) -> Prediction:
         """hist [B,16,2] f32, nbrs [B,39,16,2] f32, nbrs_mask [B,39] bool (metres, target
         frame) -> Prediction with trajectories [B,K,25,2].
 
         Calls of more than ``max_batch`` targets run in chunks (bounded memory); target i's
         noise comes from (seed, first_target + i) alone, so a target's prediction does not
         depend on the batch it is in or on the chunking (a caller that feeds a long list in
-        pieces passes each piece's offset as ``first_target``)."""
+        pieces passes each piece's offset as ``first_target``). ``steps``: None (the
+        Predictor's tau), an int, or one int per target (0..num_steps; 0 returns the coarse
+        samples): a target's output is the one it gets alone at its steps."""
         self._validate(hist, nbrs, nbrs_mask)
         if self.plausibility:
             check_inputs(hist, nbrs, nbrs_mask, self.spec)
@@ -232,49 +277,176 @@ class Predictor:
             raise InputError(f"first_target={first_target!r}; expected an integer >= 0 (the noise index of target 0)")
         first = int(first_target)
         b = hist.shape[0]
+        st = self.check_steps(steps, b)
         if b <= self.max_batch:
-            return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, first)
+            return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, first, st)
         parts = [self._predict_chunk(hist[a:a + self.max_batch], nbrs[a:a + self.max_batch],
-                                     nbrs_mask[a:a + self.max_batch], rng_seed, first + a)
+                                     nbrs_mask[a:a + self.max_batch], rng_seed, first + a, st[a:a + self.max_batch])
                  for a in range(0, b, self.max_batch)]
-        return Prediction(**{f: np.concatenate([getattr(p, f) for p in parts])
-                             for f in ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples")})
+        out = Prediction(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in CONCAT_FIELDS})
+        out.timing = {k: float(sum(p.timing[k] for p in parts)) for k in parts[0].timing}
+        return out
 
-    def _predict_chunk(self, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int) -> Prediction:
-        parts = self.parts(hist.shape[0])
-        if len(parts) == 1:
-            return self._predict_part(0, hist, nbrs, nbrs_mask, rng_seed, first_target)
-        out = self._workers.map(lambda w, az: self._predict_part(w, hist[az[0]:az[1]], nbrs[az[0]:az[1]],
-                                                                 nbrs_mask[az[0]:az[1]], rng_seed,
-                                                                 first_target + az[0]), parts)
-        return Prediction(**{f: np.concatenate([getattr(p, f) for p in out])
-                             for f in ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples")})
-
-    def _predict_part(self, w: int, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int) -> Prediction:
-        coarse, context, estimator = self.sessions[w]
-        feeds, ctx_feeds = self.graph_feeds(hist, nbrs, nbrs_mask)
-        gauss, probs = coarse.run(feeds, check=False)
-        (chi,) = context.run(ctx_feeds, check=False)  # once per prediction
+    def _predict_chunk(self, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int, steps: np.ndarray) -> Prediction:
+        """Three phases, each split over the workers: (1) the coarse and context graphs over the
+        targets grouped by occupied-cell count (each group's slot axis S = its count: no empty
+        slot is encoded; S = 1 for targets without neighbours, the graphs refuse S = 0);
+        (2) the K samples (the calling thread); (3) the reverse steps over parts of equal work."""
+        t0 = time.perf_counter()
         b = hist.shape[0]
+        n_parts = len(self.parts(b))
+        counts = nbrs_mask.sum(axis=1)
+        order = np.argsort(counts, kind="stable")
+        if n_parts == 1:
+            pieces = [order]
+        else:  # a target's graph work ~ 1 + SLOT_WORK * S (measured)
+            w = 1.0 + SLOT_WORK * np.maximum(counts[order], 1)
+            pieces = [order[a:z] for a, z in split_weighted(w, n_parts)]
+        res = self._workers.map(lambda w_, idx: self._graphs(w_, idx, counts[idx], hist, nbrs, nbrs_mask), pieces)
+        t1 = time.perf_counter()
+        cpu = {"coarse": 0.0, "context": 0.0, "estimator": 0.0}
+        if len(res) == 1 and len(res[0][0]) == 1:  # one group: the targets in order
+            _, gauss, probs, chi = res[0][0][0]
+        else:
+            g0, p0, x0 = res[0][0][0][1:4]
+            gauss = np.empty((b,) + g0.shape[1:], g0.dtype)
+            probs = np.empty((b,) + p0.shape[1:], p0.dtype)
+            chi = np.empty((b,) + x0.shape[1:], x0.dtype)
+            for groups, _, _ in res:
+                for idx, g, pr, x in groups:
+                    gauss[idx], probs[idx], chi[idx] = g, pr, x
+        for _, tc, tx in res:
+            cpu["coarse"] += tc
+            cpu["context"] += tx
         mode = probs.argmax(axis=1)
         samples = draw_samples(gauss, probs, self.k, self.placement, self.noise, rng_seed, first_target, backend=bk)
-        y = samples / self.scale  # y_tau in the diffusion space; updated in place below
-        beta = np.empty(b, dtype=np.float32)
-        eps = np.empty_like(y)
-        # y, chi and beta bound once; each step writes eps into its buffer (IOBinding: 8-12 %
-        # faster than session.run at 1-64 targets, benchmarks/scene_levers.py)
-        io = estimator.bind({"y": y, "context": np.ascontiguousarray(chi), "beta": beta}, {"eps": eps})
-        for i in range(len(self._t)):
-            beta.fill(self._beta[i])
-            estimator.run_binding(io)
-            # y <- a_t y - b_t eps (+ c_t z), scheduler.py (5), in place
-            noise = None
-            if self._c[i] != 0.0:
-                noise = bk.target_normal(rng_seed, first_target, b, y[0].size, stream=1 + i).reshape(y.shape)
-            bk.reverse_step(y, eps, self._a[i], self._b[i], self._c[i], noise)
-        y *= self.scale
-        return Prediction(trajectories=y, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),
-                          coarse_samples=samples)
+        t2 = time.perf_counter()
+        live = np.flatnonzero(steps > 0) if steps.any() else steps[:0]
+        if not live.size:
+            traj = samples.copy()
+        else:
+            # by steps (most first), then target index; parts of equal sum(1 + steps)
+            order = live if steps.min() == steps.max() else live[np.lexsort((live, -steps[live]))]
+            if n_parts == 1 or order.size < 2:
+                pieces = [order]
+            else:
+                pieces = [order[a:z] for a, z in split_weighted(1.0 + steps[order], n_parts)]
+            res = self._workers.map(lambda w_, idx: self._refine(w_, idx, steps[idx], samples, chi, rng_seed,
+                                                                 first_target), pieces)
+            if len(res) == 1 and order is live and live.size == b:
+                traj, cpu["estimator"] = res[0][1], res[0][2]
+            else:
+                traj = np.empty_like(samples)
+                for idx, y, te in res:
+                    traj[idx] = y
+                    cpu["estimator"] += te
+                traj[steps == 0] = samples[steps == 0]
+        t3 = time.perf_counter()
+        wall = (t3 - t0) * 1e3
+        timing = {"wall_ms": wall, "graphs_ms": (t1 - t0) * 1e3, "samples_ms": (t2 - t1) * 1e3,
+                  "steps_ms": (t3 - t2) * 1e3, "target_steps": float(steps.sum()), "parts": float(n_parts),
+                  **{f"{k}_cpu_ms": v * 1e3 for k, v in cpu.items()}}
+        return Prediction(trajectories=traj, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),
+                          coarse_samples=samples, steps=steps.copy(), timing=timing)
+
+    def _graphs(self, w: int, idx: np.ndarray, counts: np.ndarray, hist, nbrs, nbrs_mask):
+        """Worker w's coarse and context graphs over targets ``idx`` (ascending ``counts``), one
+        call per occupied-cell count: [(idx_g, gauss, probs, context)], seconds in each graph."""
+        coarse, context, _ = self.sessions[w]
+        out, tc, tx = [], 0.0, 0.0
+        groups = [idx] if counts[0] == counts[-1] else np.split(idx, np.flatnonzero(counts[1:] != counts[:-1]) + 1)
+        for g in groups:
+            feeds, ctx_feeds = self.graph_feeds(hist[g], nbrs[g], nbrs_mask[g])
+            t0 = time.perf_counter()
+            gauss, probs = coarse.run(feeds, check=False)
+            t1 = time.perf_counter()
+            (chi,) = context.run(ctx_feeds, check=False)  # once per prediction
+            tx += time.perf_counter() - t1
+            tc += t1 - t0
+            out.append((g, gauss, probs, chi))
+        return out, tc, tx
+
+    def _refine(self, w: int, idx: np.ndarray, steps: np.ndarray, samples, chi, rng_seed: int, first_target: int):
+        """Worker w's reverse steps for targets ``idx`` (``steps`` non-increasing): target j runs
+        its own tau-step schedule in the last steps[j] of max(steps) estimator calls, so each
+        call takes a prefix of the targets. -> (idx, trajectories, seconds in the estimator)."""
+        n = idx.size
+        est = self.estimator_one[w] if n == 1 else self.sessions[w][2]
+        whole = n == samples.shape[0] and (n < 2 or bool(np.all(idx[1:] > idx[:-1])))  # every target, in order
+        y, ctx, beta, eps, binds = self._buffers(w, n, samples.shape[1:], chi.shape[1:])
+        np.divide(samples if whole else samples[idx], self.scale, out=y)  # y_tau in the diffusion space
+        np.copyto(ctx, chi if whole else chi[idx])
+        t0 = time.perf_counter()
+        if int(steps[0]) == int(steps[-1]):  # one level (the common case): every call takes all
+            _, betas, a, b, c = self.schedule(int(steps[0]))
+            io = binds.get(n)
+            if io is None:
+                # y, chi and beta bound once; each call writes eps into its buffer (IOBinding:
+                # 8-12 % faster than session.run at 1-64 targets, benchmarks/scene_levers.py)
+                io = binds[n] = est.bind({"y": y, "context": ctx, "beta": beta}, {"eps": eps})
+            for j in range(int(steps[0])):
+                beta.fill(betas[j])
+                est.run_binding(io)
+                noise = None
+                if c[j] != 0.0:  # target k's noise from (seed, first_target + k, stream 1 + j) alone
+                    noise = self._normals(rng_seed, first_target, idx, y[0].size, 1 + j).reshape(y.shape)
+                bk.reverse_step(y, eps, a[j], b[j], c[j], noise)  # y <- a_t y - b_t eps (+ c_t z), in place
+            return idx, y * self.scale, time.perf_counter() - t0
+        for m, level in self._plan(steps):
+            for lo, hi, j, sch in level:  # each level's beta at its own step j
+                beta[lo:hi] = sch[1][j]
+            io = binds.get(m)
+            est_m = self.estimator_one[w] if m == 1 else self.sessions[w][2]
+            if io is None:  # bound once per prefix of m targets
+                io = binds[m] = est_m.bind({"y": y[:m], "context": ctx[:m], "beta": beta[:m]}, {"eps": eps[:m]})
+            est_m.run_binding(io)
+            for lo, hi, j, (_, _, a, b, c) in level:
+                noise = None
+                if c[j] != 0.0:
+                    noise = self._normals(rng_seed, first_target, idx[lo:hi], y[0].size, 1 + j).reshape(y[lo:hi].shape)
+                bk.reverse_step(y[lo:hi], eps[lo:hi], a[j], b[j], c[j], noise)
+        return idx, y * self.scale, time.perf_counter() - t0
+
+    def _buffers(self, w: int, n: int, y_shape: tuple, ctx_shape: tuple):
+        """(y, context, beta, eps, {prefix: IOBinding}) of worker w's sessions for n targets:
+        kept per thread for small n (a binding costs ~50 us, a call at one target ~2 ms),
+        fresh otherwise."""
+        key = (w, n)
+        cache = getattr(self._local, "buffers", None)
+        if cache is None:
+            cache = self._local.buffers = {}
+        got = cache.get(key)
+        if got is None:
+            got = (np.empty((n,) + y_shape, np.float32), np.empty((n,) + ctx_shape, np.float32),
+                   np.empty(n, np.float32), np.empty((n,) + y_shape, np.float32), {})
+            if n <= KEEP_BUFFERS_UP_TO:
+                cache[key] = got
+        return got
+
+    def _plan(self, steps: np.ndarray) -> list:
+        """The estimator calls of targets with non-increasing ``steps``: [(m, [(lo, hi, j,
+        schedule)])] per call, m the prefix of targets it takes, (lo, hi) each level's targets
+        (one steps value) and j their step in its schedule; a level of s steps runs in the
+        last s of max(steps) calls."""
+        n, smax = steps.size, int(steps[0])
+        if int(steps[-1]) == smax:  # one level (the common case)
+            sch = self.schedule(smax)
+            return [(n, [(0, n, i, sch)]) for i in range(smax)]
+        edges = np.flatnonzero(steps[1:] != steps[:-1]) + 1
+        lows = [0, *edges.tolist()]
+        highs = [*edges.tolist(), n]
+        levels = [(int(steps[lo]), lo, hi, self.schedule(int(steps[lo]))) for lo, hi in zip(lows, highs)]
+        plan = []
+        for i in range(smax):
+            active = [(lo, hi, i - (smax - s), sch) for s, lo, hi, sch in levels if s >= smax - i]
+            plan.append((active[-1][1], active))
+        return plan
+
+    @staticmethod
+    def _normals(seed: int, first_target: int, idx: np.ndarray, per: int, stream: int) -> np.ndarray:
+        """[len(idx), per] normals of targets first_target + idx (philox.target_normal)."""
+        out = [bk.target_normal(seed, first_target + int(idx[p]), n, per, stream=stream) for p, n in runs(idx)]
+        return out[0] if len(out) == 1 else np.concatenate(out)
 
     def predict_tracks(self, vehicle_id, t_s, x_m, y_m, lane=None, seed: int | None = None,
                        heading_rad=None, t_now: float | None = None, max_gap_s: float | None = None,

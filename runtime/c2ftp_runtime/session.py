@@ -11,10 +11,13 @@ from .errors import BundleError, InputError
 _ORT_DTYPES = {"tensor(float)": np.float32, "tensor(bool)": np.bool_, "tensor(int64)": np.int64}
 
 
-def session_options(threads: int | None, spinning: bool = True) -> ort.SessionOptions:
+def session_options(threads: int | None, spinning: bool = True, dims: dict | None = None) -> ort.SessionOptions:
     """``threads``: onnxruntime's intra-op threads (None: its default); ``spinning`` False sets
-    ``session.intra_op.allow_spinning`` = 0 (idle pool threads sleep instead of spinning)."""
+    ``session.intra_op.allow_spinning`` = 0 (idle pool threads sleep instead of spinning);
+    ``dims``: {axis name: size} fixed for this session (free dimension overrides)."""
     so = ort.SessionOptions()
+    for name, size in (dims or {}).items():
+        so.add_free_dimension_override_by_name(name, int(size))
     if threads is not None:
         if not (isinstance(threads, int) and threads >= 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None")
@@ -50,10 +53,10 @@ class Session:
     name / shape (ints or axis names for dynamic axes) / dtype for each tensor."""
 
     def __init__(self, path: Path, spec: dict, threads: int | None = None, providers=None,
-                 spinning: bool = True):
+                 spinning: bool = True, dims: dict | None = None):
         self.path = Path(path)
         providers = check_providers(providers)
-        options = session_options(threads, spinning)
+        options = session_options(threads, spinning, dims)
         try:
             self.sess = ort.InferenceSession(str(path), sess_options=options, providers=providers)
         except Exception as e:  # onnxruntime raises its own exception types
