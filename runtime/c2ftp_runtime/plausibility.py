@@ -16,7 +16,12 @@ Raw tracks (``check_tracks``): no vehicle faster than MAX_SPEED_MPS between its 
 (where rows carry lane ids) the lane width implied by the lateral offsets in the targets'
 frames and the lane differences (the lower quartile of |x'| / |lane difference| over the rows
 within LANE_CHECK_RANGE_M along travel and LANE_CHECK_MAX_LANES lanes aside) at most
-MAX_LANE_WIDTH_M. Real NGSIM, CommonRoad and MONA tracks pass (tests run them on the shared data).
+MAX_LANE_WIDTH_M; and (given the targets' frames) no target moving faster than
+FLIP_MIN_SPEED_MPS over the last second in a direction more than FLIP_MAX_OFF_DEG from its
+frame's direction of travel: that direction is the tracker's / map's ``heading_rad`` when one
+is given (a motion-derived direction always lies within it), so this refuses a flipped
+heading (pointing backwards, the target's history and future would be mirrored). Real NGSIM,
+CommonRoad and MONA tracks pass (tests run them on the shared data).
 """
 from __future__ import annotations
 
@@ -36,6 +41,11 @@ MAX_LANE_WIDTH_M = 7.0
 LANE_CHECK_RANGE_M = 60.0
 LANE_CHECK_MAX_LANES = 2
 LANE_WIDTH_QUANTILE = 0.25
+# a target at least this fast over the last HEADING_CHECK_WINDOW_S whose frame direction (its
+# heading_rad) is more than FLIP_MAX_OFF_DEG from that motion: a flipped heading
+FLIP_MIN_SPEED_MPS = 2.0
+FLIP_MAX_OFF_DEG = 90.0
+HEADING_CHECK_WINDOW_S = 1.0
 
 
 def _first(bad: np.ndarray) -> tuple[int, ...]:
@@ -112,6 +122,8 @@ def check_tracks(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarray, y_m: 
                              f"{MAX_SPEED_MPS:.0f} m/s; likely cause: feet instead of metres, or t_s not in "
                              "seconds (plausibility=False skips this check)")
     now = np.abs(t_s - t_s.max()) < 1e-3
+    if origin_xy is not None and forward_xy is not None and len(origin_xy):
+        check_heading_motion(vehicle_id, t_s, x_m, y_m, origin_xy, forward_xy)
     if origin_xy is None or lane is None or target_lane is None or not origin_xy.size:
         return
     have = now & (lane >= 0)
@@ -133,4 +145,47 @@ def check_tracks(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarray, y_m: 
     if width > MAX_LANE_WIDTH_M:
         raise InputError(f"tracks: the lateral offsets and the lane ids imply lanes {width:.1f} m wide; expected "
                          f"about 3.7 m (at most {MAX_LANE_WIDTH_M:.0f} m); likely cause: feet instead of metres "
+                         "(plausibility=False skips this check)")
+
+
+def check_heading_motion(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarray, y_m: np.ndarray,
+                         origin_xy: np.ndarray, forward_xy: np.ndarray,
+                         window_s: float = HEADING_CHECK_WINDOW_S) -> None:
+    """Each target (the vehicle whose row at the latest time is at its frame's origin, within
+    ORIGIN_TOL_M) against its motion from the row nearest ``window_s`` before: InputError
+    naming the vehicle, its heading, its motion and what was expected when it moves faster
+    than FLIP_MIN_SPEED_MPS more than FLIP_MAX_OFF_DEG away from its frame's direction of
+    travel (forward_xy: the heading_rad given). Targets without a row at least half a
+    window back, or without their own row now, are not judged."""
+    t_s = np.asarray(t_s, np.float64)
+    x_m, y_m = np.asarray(x_m, np.float64), np.asarray(y_m, np.float64)
+    t_now = float(t_s.max())
+    now = np.flatnonzero(np.abs(t_s - t_now) < 1e-3)
+    o = np.asarray(origin_xy, np.float64)
+    f = np.asarray(forward_xy, np.float64)
+    d = np.hypot(o[:, None, 0] - x_m[now][None], o[:, None, 1] - y_m[now][None])  # [A, rows now]
+    cos_max = np.cos(np.deg2rad(FLIP_MAX_OFF_DEG))
+    for a in range(o.shape[0]):
+        j = int(np.argmin(d[a]))
+        if d[a, j] > ORIGIN_TOL_M:
+            continue
+        vid = vehicle_id[now[j]]
+        mine = np.flatnonzero((vehicle_id == vid) & (t_s <= t_now - 0.5 * window_s))
+        if not mine.size:
+            continue
+        k = mine[np.argmin(np.abs(t_s[mine] - (t_now - window_s)))]
+        dx, dy = x_m[now[j]] - x_m[k], y_m[now[j]] - y_m[k]
+        dist = float(np.hypot(dx, dy))
+        speed = dist / (t_now - float(t_s[k]))
+        if speed <= FLIP_MIN_SPEED_MPS or (dx * f[a, 0] + dy * f[a, 1]) / dist >= cos_max:
+            continue
+        heading = float(np.arctan2(f[a, 1], f[a, 0]))
+        motion = float(np.arctan2(dy, dx))
+        off = float(np.degrees(abs((heading - motion + np.pi) % (2 * np.pi) - np.pi)))
+        raise InputError(f"vehicle {int(vid)}: heading {heading:.3f} rad ({np.degrees(heading):.1f} deg) at "
+                         f"t = {t_now:.2f} s points {off:.0f} deg away from its motion over the last "
+                         f"{t_now - float(t_s[k]):.1f} s ({motion:.3f} rad, {np.degrees(motion):.1f} deg, at "
+                         f"{speed:.1f} m/s); expected a heading_rad within {FLIP_MAX_OFF_DEG:.0f} deg of the "
+                         f"direction of travel for a vehicle moving faster than {FLIP_MIN_SPEED_MPS:g} m/s; likely "
+                         "cause: a flipped tracker heading (off by pi), or degrees instead of radians "
                          "(plausibility=False skips this check)")
