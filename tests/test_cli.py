@@ -22,7 +22,7 @@ def test_npz(tmp_path_factory, metric_samples):
 def check_report_shape(rep, n, steps, k, with_vlstm):
     assert rep["n_samples"] == n and rep["steps"] == steps and rep["k"] == k
     want = {"c2ftp": {"minADE", "minFDE"}, "c2ftp_coarse": {"rmse", "rmse_mixture", "minADE", "minFDE", "nll"},
-            "cv_grid": {"minADE", "minFDE"}, "cv": {"rmse", "minADE", "minFDE"}}
+            "cv_grid": {"minADE", "minFDE"}, "ctra_grid": {"minADE", "minFDE"}, "cv": {"rmse", "minADE", "minFDE"}}
     if with_vlstm:
         want["vlstm"] = {"rmse", "minADE", "minFDE"}
     assert {k: set(v) for k, v in rep["models"].items()} == want
@@ -33,8 +33,10 @@ def check_report_shape(rep, n, steps, k, with_vlstm):
     assert all(0.0 <= acc[key] <= 1.0 for key in ("lat", "lon", "mode"))
     cv = rep["models"]["cv"]
     assert cv["minADE"][-1] < cv["minFDE"][-1]
-    assert set(rep["miss_rate_2m"]) == {"c2ftp", "c2ftp_coarse", "cv_grid"}
+    assert set(rep["miss_rate_2m"]) == {"c2ftp", "c2ftp_coarse", "cv_grid", "ctra_grid"}
     assert all(0.0 <= v <= 1.0 for v in rep["miss_rate_2m"].values()) and rep["cv_grid"]["spec"]["k"] == 20
+    assert rep["ctra_grid"]["spec"]["k"] == 20 and sum(rep["by_motion_class"]["counts"].values()) == n
+    assert set(rep["by_motion_class"]["models"]) == set(want)
 
 
 def test_evaluate_bundle_and_checkpoint_agree(tiny_bundle, test_npz, tmp_path, capsys):

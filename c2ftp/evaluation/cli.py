@@ -187,14 +187,15 @@ def evaluate(a, show=True) -> dict:
             note = "skipped: no --vlstm checkpoint given (the learned baseline runs in torch)"
         if note:
             print(f"vlstm baseline {note}", file=sys.stderr)
-    grid = None
-    if a.grid_val:
-        from c2ftp.metrics.kinematic_grid import choose_grid
+    grid = ctra = None
+    if a.grid_val:  # the kinematic grid and the CTRA grid, each tuned on the validation split
+        from c2ftp.metrics.kinematic_grid import choose_ctra, choose_grid
         v = SampleSet.load(a.grid_val)
         grid = choose_grid(v.hist, v.fut, DEFAULT_SPEC.dt_s)
+        ctra = choose_ctra(v.hist, v.fut, DEFAULT_SPEC.dt_s)
     wta = wta_runs(a.wta, s) if a.wta else None
     refined, means = out["refined"], out["means"]
-    rep = build_report(s.fut, refined, out["samples"], means, s.hist, a.steps, a.k, vlstm, note, grid=grid,
+    rep = build_report(s.fut, refined, out["samples"], means, s.hist, a.steps, a.k, vlstm, note, grid=grid, ctra=ctra,
                        coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon), wta=wta)
     rep["evaluated"] = {"samples": len(s), "split": (a.split if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)], "sampling_seed": a.seed}

@@ -14,50 +14,84 @@ PAPER_NOTE = ("paper (full NGSIM I-80 + US-101, authors' figures): coarse RMSE 0
 
 def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k: int, vlstm=None,
                  vlstm_note: str | None = None, grid=None, dt_s: float = DEFAULT_SPEC.dt_s,
-                 coarse=None, labels=None, wta=None) -> dict:
+                 coarse=None, labels=None, wta=None, ctra=None) -> dict:
     """fut [N,25,2]; refined, coarse_samples [N,K,25,2]; coarse_mean [N,25,2]; hist [N,16,2];
     grid: (GridSpec, selection table or None) of the kinematic-grid baseline; coarse: (gauss
     [N,6,25,5], mode probs [N,6]) for the mixture NLL; labels: (lat [N], lon [N]) for the
     maneuver accuracy; wta: the winner-takes-all MLP peer's trajectories [N,K,25,2], or a dict
     {label: [N,K,25,2]} of several training seeds' checkpoints (models "wta_mlp", their mean,
-    and "wta_mlp_<label>" each; their spread under "wta_mlp_training_seeds")."""
-    from c2ftp.metrics.kinematic_grid import GridSpec, kinematic_grid, miss_rate
+    and "wta_mlp_<label>" each; their spread under "wta_mlp_training_seeds"); ctra: (CtraSpec,
+    selection table or None) of the CTRA grid baseline ("ctra_grid").
+
+    "by_motion_class": every model's minADE / minFDE per horizon and miss rate on the
+    straight / turning / standing windows (c2ftp.metrics.motion) beside the totals, with the
+    class counts and the definitions."""
+    from c2ftp.metrics.kinematic_grid import CtraSpec, GridSpec, ctra_grid, kinematic_grid, miss_rate
     ade, fde = min_ade_fde(refined, fut)
     c_ade, c_fde = min_ade_fde(coarse_samples, fut)
     spec, table = grid if grid is not None else (GridSpec(), None)
     grid_samples = kinematic_grid(hist, fut.shape[1], dt_s, spec)
     g_ade, g_fde = min_ade_fde(grid_samples, fut)
+    c_spec, c_table = ctra if ctra is not None else (CtraSpec(), None)
+    ctra_samples = ctra_grid(hist, fut.shape[1], dt_s, c_spec)
+    t_ade, t_fde = min_ade_fde(ctra_samples, fut)
+    cv = constant_velocity(hist, fut.shape[1])
     models = {"c2ftp": {"minADE": ade, "minFDE": fde},
               "c2ftp_coarse": {"rmse": rmse_by_horizon(coarse_mean, fut), "minADE": c_ade, "minFDE": c_fde},
               "cv_grid": {"minADE": g_ade, "minFDE": g_fde},
-              "cv": deterministic_report(constant_velocity(hist, fut.shape[1]), fut)}
+              "ctra_grid": {"minADE": t_ade, "minFDE": t_fde},
+              "cv": deterministic_report(cv, fut)}
+    trajs = {"c2ftp": refined, "c2ftp_coarse": coarse_samples, "cv_grid": grid_samples, "ctra_grid": ctra_samples,
+             "cv": cv}
     if coarse is not None:
         # the mixture's own mean sum_m P(m) mu_m, beside the most probable mode's mean
         models["c2ftp_coarse"]["rmse_mixture"] = rmse_by_horizon(mixture_mean(coarse[0], coarse[1]), fut)
         models["c2ftp_coarse"]["nll"] = mixture_nll(coarse[0], coarse[1], fut)
     if vlstm is not None:
         models["vlstm"] = deterministic_report(vlstm, fut)
+        trajs["vlstm"] = vlstm
     out = {"n_samples": int(fut.shape[0]), "steps": int(steps), "k": int(k), "models": models,
            "miss_rate_2m": {"c2ftp": miss_rate(refined, fut), "c2ftp_coarse": miss_rate(coarse_samples, fut),
-                            "cv_grid": miss_rate(grid_samples, fut)},
+                            "cv_grid": miss_rate(grid_samples, fut), "ctra_grid": miss_rate(ctra_samples, fut)},
            "cv_grid": {"spec": spec.to_dict(), "chosen_on": "validation split" if table else "default values",
-                       "candidates": table}}
+                       "candidates": table},
+           "ctra_grid": {"spec": c_spec.to_dict(), "chosen_on": "validation split" if c_table else "default values",
+                         "candidates": c_table}}
+    out["by_motion_class"] = motion_class_report(trajs, hist, fut, dt_s)
     # roughness (mean |third difference|, m per step^3) of the samples beside the truth's
     out["jerk"] = {"truth": float(jerk(fut).mean()), "c2ftp": float(jerk(refined).mean()),
                    "c2ftp_coarse": float(jerk(coarse_samples).mean())}
     if coarse is not None and labels is not None:
         out["maneuver_accuracy"] = maneuver_accuracy(coarse[1], labels[0], labels[1])
     if wta is not None:
-        add_wta(out, wta, fut)
+        add_wta(out, wta, fut, hist=hist)
     if vlstm_note:
         out["notes"] = {"vlstm": vlstm_note}
     return out
 
 
-def add_wta(report: dict, wta, fut) -> None:
-    """The WTA MLP peer's minADE / minFDE per horizon and miss rate into ``report`` (in place)."""
+def motion_class_report(trajs: dict, hist, fut, dt_s: float = DEFAULT_SPEC.dt_s) -> dict:
+    """{"definition", "counts", "models": {name: {class: {n, minADE, minFDE, miss_rate_2m} or None}}}
+    of trajectories {name: [N, K, T, 2] or [N, T, 2]} on the windows (hist, fut)."""
+    from c2ftp.metrics.motion import DEFINITION, class_counts, class_metrics, motion_classes
+    cls = motion_classes(hist, fut, dt_s)
+    return {"definition": DEFINITION, "counts": class_counts(cls),
+            "models": {name: class_metrics(t, fut, cls) for name, t in trajs.items()}}
+
+
+def add_wta(report: dict, wta, fut, hist=None) -> None:
+    """The WTA MLP peer's minADE / minFDE per horizon and miss rate into ``report`` (in place);
+    by motion class too where the report has "by_motion_class" and ``hist`` is given."""
     from c2ftp.metrics.kinematic_grid import miss_rate
     runs = wta if isinstance(wta, dict) else {None: wta}
+    if hist is not None and "by_motion_class" in report:
+        from c2ftp.metrics.motion import class_metrics, mean_group_metrics, motion_classes
+        cls = motion_classes(hist, fut)
+        per_cls = {label: class_metrics(smp, fut, cls) for label, smp in runs.items()}
+        bm = report["by_motion_class"]["models"]
+        bm["wta_mlp"] = mean_group_metrics(list(per_cls.values()))
+        if len(runs) > 1:
+            bm.update({f"wta_mlp_{label}": p for label, p in per_cls.items()})
     per = {}
     for label, smp in runs.items():
         ade, fde = min_ade_fde(smp, fut)
@@ -85,9 +119,25 @@ def markdown(report: dict) -> str:
     if "jerk" in report:
         rows += ["jerk, mean |third difference| (m/step^3): " + ", ".join(
             f"{m} {v:.4f}" for m, v in report["jerk"].items())]
+    if "by_motion_class" in report:
+        rows += ["", motion_class_markdown(report["by_motion_class"])]
     if "maneuver_accuracy" in report:
         rows += ["maneuver accuracy (most probable vs labels): " + ", ".join(
             f"{m} {v:.3f}" for m, v in report["maneuver_accuracy"].items() if v is not None)]
+    return "\n".join(rows)
+
+
+def motion_class_markdown(bmc: dict) -> str:
+    """The by-motion-class table: minADE / minFDE at 5 s and the miss rate per model and class."""
+    counts = bmc["counts"]
+    names = [c for c in counts if counts[c]]
+    rows = ["by motion class (c2ftp/metrics/motion.py), " + ", ".join(f"{c} n = {counts[c]}" for c in counts)
+            + ": minADE / minFDE at 5 s (m), miss rate", "",
+            "| model | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for model, per in bmc["models"].items():
+        cells = [f"{per[c]['minADE'][-1]:.2f} / {per[c]['minFDE'][-1]:.2f}, {per[c]['miss_rate_2m']:.3f}"
+                 if per.get(c) else "-" for c in names]
+        rows.append(f"| {model} | " + " | ".join(cells) + " |")
     return "\n".join(rows)
 
 
@@ -130,4 +180,10 @@ def aggregate_seeds(reports: list[dict], seeds: list[int]) -> dict:
             spread[name][met] = {"per_seed": vals.tolist(), "std": vals.std(0).tolist(),
                                  "min": vals.min(0).tolist(), "max": vals.max(0).tolist()}
     out["models"], out["spread"] = models, spread
+    if "by_motion_class" in reports[0]:
+        from c2ftp.metrics.motion import mean_group_metrics
+        first = reports[0]["by_motion_class"]
+        out["by_motion_class"] = dict(first, models={
+            name: mean_group_metrics([r["by_motion_class"]["models"][name] for r in reports])
+            for name in first["models"]})
     return out

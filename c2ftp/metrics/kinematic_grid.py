@@ -3,12 +3,19 @@
 K constant-velocity futures over a grid of longitudinal accelerations x lateral offsets,
 from the velocity over the last second; the lateral velocity is kept for ``lat_keep_s`` and
 each lateral offset is reached with a smoothstep over ``lat_ramp_s``. Target frame, metres.
+
+Beside it the CTRA grid (constant turn rate and acceleration, ``ctra_grid``): K rollouts of
+(acceleration a, turn rate omega) pairs from the history's present state, for the turns the
+lateral-offset grid cannot follow. Both are tuned on a validation split by one mechanism
+(``choose_grid``: the candidate with the lowest minADE + minFDE at 5 s).
 """
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from c2ftp_runtime.domain import MIN_DIRECTION_M, motion_now, window_steps
 
 from .trajectory import min_ade_fde
 
@@ -54,14 +61,132 @@ def kinematic_grid(hist: np.ndarray, num_fut_steps: int, dt_s: float, g: GridSpe
     return out.reshape(hist.shape[0], g.k, num_fut_steps, 2).astype(np.float32)
 
 
-def choose_grid(hist_val: np.ndarray, fut_val: np.ndarray, dt_s: float, candidates=CANDIDATES) -> tuple[GridSpec, list]:
-    """The candidate with the lowest minADE + minFDE at the last horizon on a validation split."""
+def choose_grid(hist_val: np.ndarray, fut_val: np.ndarray, dt_s: float, candidates=CANDIDATES,
+                rollout=None) -> tuple:
+    """The candidate with the lowest minADE + minFDE at the last horizon on a validation split.
+
+    ``rollout(hist, num_fut_steps, dt_s, spec) -> [N, K, T, 2]``: ``kinematic_grid`` (default)
+    or ``ctra_grid`` (``choose_ctra``); each candidate needs a ``to_dict``."""
+    rollout = rollout or kinematic_grid
     scores = []
     for g in candidates:
-        ade, fde = min_ade_fde(kinematic_grid(hist_val, fut_val.shape[1], dt_s, g), fut_val)
+        ade, fde = min_ade_fde(rollout(hist_val, fut_val.shape[1], dt_s, g), fut_val)
         scores.append((ade[-1] + fde[-1], g, ade[-1], fde[-1]))
     best = min(scores, key=lambda r: r[0])
     return best[1], [dict(g.to_dict(), val_minADE_5s=a, val_minFDE_5s=f) for _, g, a, f in scores]
+
+
+@dataclass(frozen=True)
+class CtraSpec:
+    """A CTRA grid: every (acceleration, turn rate) pair of ``accels`` x ``omegas``.
+
+    ``relative_accel`` / ``relative_omega``: the values are offsets on top of the history's
+    estimated acceleration / yaw rate now (c2ftp_runtime.domain.motion_now: the change
+    between the last two seconds), else absolute values. ``heading``: the rollouts start
+    along the last second's motion ("motion": omega = a = 0 is the CV of the last second's
+    velocity) or along the target frame's +y ("frame": the heading the frame was built from,
+    the lane direction where the tracks carry one; omega = a = 0 drives along the lane)."""
+    accels: tuple = (-2.0, -1.0, 0.0, 1.0)  # m/s^2
+    omegas: tuple = (0.0, -0.2, 0.2, -0.4, 0.4)  # rad/s, positive: to the left
+    relative_accel: bool = False
+    relative_omega: bool = False
+    heading: str = "motion"
+
+    @property
+    def k(self) -> int:
+        return len(self.accels) * len(self.omegas)
+
+    def to_dict(self) -> dict:
+        return {"accels": list(self.accels), "omegas": list(self.omegas), "relative_accel": self.relative_accel,
+                "relative_omega": self.relative_omega, "heading": self.heading, "k": self.k}
+
+
+def _lin(lo, hi, n):
+    return tuple(float(v) for v in np.round(np.linspace(lo, hi, n), 4))
+
+
+# searched on a validation split: 20-sample shapes of (accelerations x turn rates) from the
+# issue's grid (first: a in {-2, -1, 0, 1} x omega in {0, +-0.2, +-0.4}) to the kinematic
+# grid's (10 accelerations x two slight turns, the lateral offsets' counterpart), each with
+# absolute values or offsets on the estimated rates, starting along the motion or the frame
+_SHAPES = ([((-2.0, -1.0, 0.0, 1.0), w) for w in ((0.0, -0.2, 0.2, -0.4, 0.4), (0.0, -0.05, 0.05, -0.2, 0.2),
+                                                   (0.0, -0.01, 0.01, -0.2, 0.2))]
+           + [((-1.5, -0.5, 0.25, 1.0), w) for w in ((0.0, -0.2, 0.2, -0.4, 0.4), (0.0, -0.05, 0.05, -0.2, 0.2),
+                                                      (0.0, -0.01, 0.01, -0.2, 0.2))]
+           + [(_lin(-1.5, 1.0, 5), w) for w in ((-0.005, 0.005, -0.15, 0.15), (-0.01, 0.01, -0.25, 0.25))]
+           + [(a, w) for a in (_lin(-1.5, 1.0, 10), _lin(-2.5, 1.5, 10)) for w in ((-0.005, 0.005), (-0.01, 0.01),
+                                                                                  (-0.02, 0.02))])
+CTRA_CANDIDATES = [CtraSpec(a, w, ra, rw, hd) for a, w in _SHAPES for hd in ("motion", "frame")
+                   for ra, rw in ((False, False), (False, True), (True, True))]
+
+
+def ctra_rollout(speed, heading, accel, omega, num_fut_steps: int, dt_s: float) -> np.ndarray:
+    """Constant turn rate and acceleration from the present state: speed [N] (m/s), heading [N]
+    (radians, atan2 convention of the target frame: pi/2 straight ahead), accel / omega [N, K]
+    -> positions [N, K, T, 2] relative to the position now.
+
+    Per step: the arc length travelled (the speed max(v + a t, 0): a braking car stops, it
+    does not reverse) along a chord at the step's mid heading, L * sinc(omega dt / 2): exact
+    on a circle (a = 0) and on a straight line (omega = 0) for any dt."""
+    v0 = np.asarray(speed, np.float64)[:, None, None]
+    th0 = np.asarray(heading, np.float64)[:, None, None]
+    a = np.asarray(accel, np.float64)[..., None]
+    w = np.asarray(omega, np.float64)[..., None]
+    t = dt_s * np.arange(num_fut_steps + 1)  # knots 0 .. T
+    with np.errstate(divide="ignore"):
+        t_stop = np.where(a < 0, v0 / np.where(a < 0, -a, 1.0), np.inf)
+    te = np.minimum(t, t_stop)
+    dist = v0 * te + 0.5 * a * te * te  # [N, K, T + 1]
+    step = np.diff(dist, axis=-1)
+    chord = step * np.sinc(w * dt_s / (2 * np.pi))  # np.sinc(x) = sin(pi x) / (pi x)
+    mid = th0 + w * (t[:-1] + 0.5 * dt_s)
+    out = np.stack([np.cumsum(chord * np.cos(mid), -1), np.cumsum(chord * np.sin(mid), -1)], axis=-1)
+    return out
+
+
+def ctra_state(hist: np.ndarray, dt_s: float, accel, omega, heading: str = "motion") -> tuple[np.ndarray, np.ndarray]:
+    """The present (speed [N, K], heading [N, K]) of each (accel, omega) [N, K] sample.
+
+    The last second's chord p(0) - p(-1 s) is the motion at its midpoint (-0.5 s): its
+    direction is the heading then and chord / sinc(omega w / 2) / w the speed then (the arc
+    length of a turn at omega); both are advanced half a window by the sample's omega and
+    accel. With omega = 0, a = 0 the rollout is the last second's velocity kept (the CV of
+    ``kinematic_grid``). The direction of a chord shorter than MIN_DIRECTION_M (1 m) is
+    the frame's +y (the heading the frame was built from). ``heading="frame"``: every
+    rollout starts along the frame's +y (the heading now, no half-window advance)."""
+    n = window_steps(dt_s)
+    w = n * dt_s
+    d = np.asarray(hist[:, -1] - hist[:, -1 - n], np.float64)  # [N, 2]
+    length = np.hypot(d[:, 0], d[:, 1])
+    th = np.where(length >= MIN_DIRECTION_M, np.arctan2(d[:, 1], d[:, 0]), np.pi / 2)[:, None]
+    v_mid = length[:, None] / w / np.sinc(omega * w / (2 * np.pi))
+    speed = np.maximum(v_mid + accel * w / 2, 0.0)
+    if heading == "frame":
+        return speed, np.full(np.shape(omega), np.pi / 2)
+    if heading != "motion":
+        raise ValueError(f"heading={heading!r}; expected 'motion' or 'frame'")
+    return speed, th + omega * w / 2
+
+
+def ctra_grid(hist: np.ndarray, num_fut_steps: int, dt_s: float, g: CtraSpec = CtraSpec()) -> np.ndarray:
+    """hist [N, T_h, 2] -> [N, K, T_f, 2], K = len(accels) * len(omegas) (accel-major)."""
+    hist = np.asarray(hist, np.float64)
+    m = motion_now(hist, dt_s)
+    acc = np.repeat(np.asarray(g.accels, np.float64), len(g.omegas))[None, :]  # [1, K]
+    om = np.tile(np.asarray(g.omegas, np.float64), len(g.accels))[None, :]
+    acc = acc + (m["accel"][:, None] if g.relative_accel else 0.0)
+    om = om + (m["yaw_rate"][:, None] if g.relative_omega else 0.0)
+    acc, om = np.broadcast_to(acc, (hist.shape[0], g.k)), np.broadcast_to(om, (hist.shape[0], g.k))
+    speed, heading = ctra_state(hist, dt_s, acc, om, g.heading)
+    # the rollout's per-sample present state: speed / heading [N, K] flattened to N * K rows
+    out = ctra_rollout(speed.reshape(-1), heading.reshape(-1), acc.reshape(-1, 1), om.reshape(-1, 1),
+                       num_fut_steps, dt_s)
+    return out.reshape(hist.shape[0], g.k, num_fut_steps, 2).astype(np.float32)
+
+
+def choose_ctra(hist_val: np.ndarray, fut_val: np.ndarray, dt_s: float, candidates=CTRA_CANDIDATES):
+    """``choose_grid`` over CTRA candidates."""
+    return choose_grid(hist_val, fut_val, dt_s, candidates, rollout=ctra_grid)
 
 
 def miss_rate(samples: np.ndarray, fut: np.ndarray, threshold_m: float = 2.0) -> float:
