@@ -61,9 +61,11 @@ def _replay(a):
         road = lambda rec: lane_bounds(a.paths, rec)  # noqa: E731  (the map of the replayed scene)
     rep = replay(read_tracks(a.source, a.paths, show_progress=not a.quiet), p, recording=a.recording,
                  rate_hz=a.rate_hz, jitter_ms=a.jitter_ms, dropout=a.dropout, cadence_hz=a.cadence_hz,
-                 duration_s=a.duration_s or None, seed=a.seed, video=a.video, show=not a.quiet, road=road)
-    print(json.dumps({k: rep[k] for k in ("recording", "ticks", "tick_ms", "tick_ms_by_objects", "objects_per_tick", "rss_mb",
-                                          "status_counts", "accuracy_5s")}, indent=1))
+                 duration_s=a.duration_s or None, seed=a.seed, video=a.video, show=not a.quiet, road=road,
+                 budget_ms=a.budget_ms, ego_id=a.ego_id)
+    print(json.dumps({k: rep[k] for k in ("recording", "ticks", "tick_ms", "tick_ms_by_objects", "tick_ms_by_size",
+                                          "objects_per_tick", "rss_mb", "status_counts", "accuracy_5s", "budget")},
+                     indent=1))
     if a.json:
         atomic_write_json(Path(a.json), rep)
 
@@ -218,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=nonneg_int, default=0, help="the jitter's, the dropouts' and the sampling's seed")
     s.add_argument("--json", default=None, help="write the report here")
     s.add_argument("--video", default=None, help="write a GIF of the scene with the predictions here")
+    s.add_argument("--budget-ms", type=positive_float, default=None,
+                   help="per-tick budget: objects beyond the ego's neighbours get fewer reverse steps (runtime budget.py)")
+    s.add_argument("--ego-id", type=int, default=None, help="the vehicle whose position is the ego's (with --budget-ms)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_replay)
 

@@ -8,6 +8,9 @@ and the process's resident memory are recorded, and each prediction of a vehicle
 recording reaches 5 s further is scored against it (minADE / minFDE at 5 s over the K samples,
 caller's frame), by status. ``--video`` writes a GIF of the scene: every track of the
 recording as the road (grey), the vehicles now, their last 3 s and their predicted samples.
+``budget_ms``: the ScenePredictor's per-tick budget (runtime budget.py; ``ego_id``: the
+recording's vehicle whose position is the ego's, its neighbours within ``near_m`` get the full
+tau); the report says whether the ticks held it and which steps the objects got.
 """
 from __future__ import annotations
 
@@ -32,6 +35,36 @@ def _by_objects(ticks) -> dict:
     bins = [(f"<={hi}", n <= hi) for hi in OBJECT_BINS] + [(f">{OBJECT_BINS[-1]}", n > OBJECT_BINS[-1])]
     return {name: {"ticks": int(sel.sum()), "p50": float(np.percentile(ms[sel], 50)),
                    "p99": float(np.percentile(ms[sel], 99))} for name, sel in bins if sel.any()}
+
+
+SIZE_BINS = ((1, 8), (9, 16), (17, 32), (33, 48), (49, 64), (65, None))
+
+
+def _by_size(ticks) -> dict:
+    """Tick latency p50 / p99 (ms) by scene size: ticks with 1-8, 9-16, 17-32, 33-48, 49-64 and
+    more than 64 objects (disjoint bins)."""
+    n = np.array([r["objects"] for r in ticks])
+    ms = np.array([r["ms"] for r in ticks])
+    out = {}
+    for lo, hi in SIZE_BINS:
+        sel = (n >= lo) & (n <= (hi if hi is not None else np.inf))
+        if sel.any():
+            out[f"{lo}-{hi}" if hi else f">{lo - 1}"] = {"ticks": int(sel.sum()), "p50": float(np.percentile(ms[sel], 50)),
+                                                        "p99": float(np.percentile(ms[sel], 99))}
+    return out
+
+
+def _budget_report(ticks, budget_ms: float) -> dict:
+    """Whether the ticks held the budget, and the steps the objects got."""
+    ms = np.array([r["ms"] for r in ticks])
+    steps = np.concatenate([r["steps"] for r in ticks if r["steps"].size]) if ticks else np.zeros(0, np.int64)
+    tau = max((r["tau"] for r in ticks), default=0)
+    p99 = float(np.percentile(ms, 99))
+    return {"budget_ms": budget_ms, "held_p99": p99 <= budget_ms, "p99_ms": p99,
+            "ticks_over": int((ms > budget_ms).sum()), "share_over": float((ms > budget_ms).mean()),
+            "steps_mean": float(steps.mean()) if steps.size else None, "tau": tau,
+            "share_full_tau": float((steps == tau).mean()) if steps.size else None,
+            "share_coarse_only": float((steps == 0).mean()) if steps.size else None}
 
 
 def _per_minute(ticks) -> list[float]:
@@ -77,7 +110,8 @@ def _lists(t: TrackTable, rate_hz: float, jitter_s: float, dropout: float, durat
 def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz: float = 10.0,
            jitter_ms: float = 0.0, dropout: float = 0.0, cadence_hz: float = 10.0,
            duration_s: float | None = 60.0, seed: int = 0, video: Path | None = None,
-           show: bool = True, road=None) -> dict:
+           show: bool = True, road=None, budget_ms: float | None = None, ego_id: int | None = None,
+           near_m: float = 30.0) -> dict:
     from c2ftp.benchmark import resident_mb
     from c2ftp.progress import progress
     from c2ftp_runtime import ScenePredictor
@@ -94,7 +128,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
                       for k in ("recording", "vehicle_id", "t_s", "x_m", "y_m", "lane", "length_m", "width_m",
                                 "heading_rad")})
     rng = np.random.default_rng(seed)
-    sp = ScenePredictor(predictor=predictor)
+    sp = ScenePredictor(predictor=predictor, budget_ms=budget_ms, near_m=near_m)
     every = max(1, int(round(rate_hz / cadence_hz)))
     ticks, errs, frames = [], {"full": [], "short": []}, []
     rss0 = resident_mb()
@@ -115,9 +149,14 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
                           lane=lane if np.any(lane >= 0) else None)
             if k % every or not len(sp):
                 continue
-            out = sp.predict()
+            ego = None
+            if ego_id is not None and np.any(ids == ego_id):
+                j = int(np.flatnonzero(ids == ego_id)[0])
+                ego = (float(x[j]), float(y[j]))
+            out = sp.predict(ego_xy=ego)
             ticks.append({"t_s": ts, "ms": (time.perf_counter() - t_a) * 1e3, "objects": int(out.ids.size),
-                          "rss_mb": resident_mb()})
+                          "rss_mb": resident_mb(), "steps": out.steps[out.steps >= 0],
+                          "tau": int(sp.predictor.steps)})
             for s_ in out.status:
                 statuses[str(s_)] += 1
             if out.tracks is None:
@@ -140,12 +179,13 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
     rep = {"recording": rec, "rate_hz": rate_hz, "jitter_ms": jitter_ms, "dropout": dropout, "cadence_hz": cadence_hz,
            "ticks": len(ticks), "tick_ms": {"p50": float(np.percentile(ms, 50)), "p99": float(np.percentile(ms, 99)),
                                             "max": float(ms.max())},
-           "tick_ms_by_objects": _by_objects(ticks),
+           "tick_ms_by_objects": _by_objects(ticks), "tick_ms_by_size": _by_size(ticks),
            "objects_per_tick": {"mean": float(np.mean([r["objects"] for r in ticks])),
                                 "max": int(max(r["objects"] for r in ticks))},
            "rss_mb": {"start": rss0, "end": ticks[-1]["rss_mb"], "max": float(max(r["rss_mb"] for r in ticks)),
                       "median_per_minute": _per_minute(ticks)},
            "status_counts": statuses, "threads": getattr(predictor, "threads", None),
+           "budget": _budget_report(ticks, budget_ms) if budget_ms is not None else None,
            "accuracy_5s": {s_: ({"n": len(e), "minADE": float(np.mean([a for a, _ in e])),
                                  "minFDE": float(np.mean([b for _, b in e]))} if e else {"n": 0})
                            for s_, e in errs.items()}}

@@ -483,9 +483,11 @@ class Predictor:
         return self.predict_resampled(r, with_lanes=lane is not None, with_headings=heading_rad is not None, seed=seed)
 
     def predict_resampled(self, r: Resampled, with_lanes: bool = True, with_headings: bool = True,
-                          seed: int | None = None) -> TrackPrediction:
+                          seed: int | None = None, steps=None) -> TrackPrediction:
         """Predictions from tracks already on the grid (resample.resample_tracks; at least one
-        vehicle with enough history): what predict_tracks and ScenePredictor run."""
+        vehicle with enough history): what predict_tracks and ScenePredictor run. ``steps``:
+        as predict's, or a function (vehicle_ids [B], origin_xy [B, 2]) -> steps [B] of the
+        targets (ScenePredictor's budget, budget.py)."""
         too_short = r.present_ids[r.status == TOO_SHORT]
         lanes = r.lane if with_lanes else None
         heads = r.heading_rad if with_headings else None
@@ -496,7 +498,9 @@ class Predictor:
                 last = r.t_s == r.t_now
                 target_lane = np.array([r.lane[last & (r.vehicle_id == v)][0] for v in ids])
             check_tracks(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, f.origin_xy, f.forward_xy, target_lane)
-        p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed)
+        if callable(steps):
+            steps = steps(ids, f.origin_xy)
+        p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed, steps=steps)
         pos = {int(v): i for i, v in enumerate(r.present_ids)}
         idx = np.array([pos[int(v)] for v in ids], dtype=np.int64)
         return TrackPrediction(vehicle_ids=ids, prediction=p, hist=f.hist, origin_xy=f.origin_xy,

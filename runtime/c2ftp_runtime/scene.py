@@ -15,15 +15,22 @@ starts a new track of that id (``events``). Refused with InputError, the state u
 non-finite values, time going back, duplicate ids in one list, lists whose objects mostly jump
 faster than ``max_speed_mps`` (feet or another unit instead of metres).
 
+A per-tick budget (``budget_ms``): objects near the ego position the caller gives, or marked
+by it, get the full tau and K; the others fewer reverse steps, down to tau = 0 (their coarse
+samples), by the rule of budget.py, whose cost model is measured from the recent ticks. Each
+prediction says what every object got (``steps``) and the plan (``budget``).
+
 Thread-safe: one lock around the buffers; the prediction itself runs outside it.
 """
 from __future__ import annotations
 
 import threading
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from .budget import StepBudget
 from .errors import InputError
 from .featurize import check_headings
 from .plausibility import MAX_SPEED_MPS
@@ -48,13 +55,18 @@ class ScenePrediction:
     """Every object present at ``t_s``: ``ids`` [P] and ``status`` [P] ("full", "short",
     "too_short"); ``tracks`` holds the predictions of the predicted ones (tracks.vehicle_ids
     are the caller's ids) or None when none could be predicted; ``events`` the id switches and
-    re-appearances seen since the previous predict."""
+    re-appearances seen since the previous predict; ``steps`` [P] the reverse steps each object
+    got (-1: not predicted; 0: its coarse samples); ``budget`` the tick's plan (None without a
+    budget): budget_ms, planned_ms (None before anything was measured), priority (objects with
+    the full tau by rule), tau."""
     t_s: float
     ids: np.ndarray
     status: np.ndarray
     history_s: np.ndarray
     tracks: TrackPrediction | None
     events: list
+    steps: np.ndarray | None = None
+    budget: dict | None = None
 
     def of(self, obj_id) -> dict:
         """One object's status and, when predicted, its trajectories [K, 25, 2] in the caller's frame."""
@@ -63,6 +75,8 @@ class ScenePrediction:
             raise InputError(f"object {obj_id!r} is not present at t = {self.t_s:.3f} s; present: {self.ids.tolist()}")
         i = int(hit[0])
         out = {"id": obj_id, "status": str(self.status[i]), "history_s": float(self.history_s[i])}
+        if self.steps is not None:
+            out["steps"] = int(self.steps[i])
         if self.tracks is not None and self.status[i] != TOO_SHORT:
             j = int(np.flatnonzero(self.tracks.vehicle_ids == obj_id)[0])
             out["trajectories_xy"] = self.tracks.trajectories_xy[j]
@@ -79,10 +93,13 @@ def _column(name, v, n, dtype):
 class ScenePredictor:
     """See the module docstring. ``predictor``: a Predictor to use (else one is built from
     ``bundle_dir`` and ``predictor_kwargs``); its ``max_gap_s`` / ``min_history_s`` are the
-    resampling limits."""
+    resampling limits. ``budget_ms``: the per-tick budget (None: every object gets the full
+    tau), ``near_m``: the ego distance within which an object has priority, ``budget_margin``:
+    the share of the budget kept spare (budget.py)."""
 
     def __init__(self, bundle_dir=None, predictor: Predictor | None = None, forget_after_s: float = 2.0,
-                 max_speed_mps: float = MAX_SPEED_MPS, **predictor_kwargs):
+                 max_speed_mps: float = MAX_SPEED_MPS, budget_ms: float | None = None, near_m: float = 30.0,
+                 budget_margin: float = 0.1, **predictor_kwargs):
         if predictor is None:
             from . import default_bundle
             predictor = Predictor(bundle_dir if bundle_dir is not None else default_bundle(), **predictor_kwargs)
@@ -101,6 +118,8 @@ class ScenePredictor:
         self._last_t: float | None = None
         self._events: list = []
         self._lock = threading.Lock()
+        self.budget = None if budget_ms is None else StepBudget(budget_ms, predictor.steps, near_m, budget_margin)
+        self._update_ms = 0.0  # update() time since the last predict (part of the tick)
 
     @property
     def last_update_s(self) -> float | None:
@@ -113,6 +132,13 @@ class ScenePredictor:
         """One object list at time ``t_s`` (seconds, non-decreasing over calls): ids [N]
         (unique), x_m / y_m [N] in any planar frame (metres), optional heading_rad [N] (NaN:
         none) and lane [N] (< 0: none)."""
+        t0 = time.perf_counter()
+        try:
+            self._update(t_s, ids, x_m, y_m, heading_rad, lane)
+        finally:
+            self._update_ms += (time.perf_counter() - t0) * 1e3
+
+    def _update(self, t_s, ids, x_m, y_m, heading_rad, lane) -> None:
         if isinstance(t_s, bool) or not isinstance(t_s, (int, float, np.integer, np.floating)) or not np.isfinite(t_s):
             raise InputError(f"t_s={t_s!r}; expected a finite time in seconds")
         t_s = float(t_s)
@@ -192,10 +218,14 @@ class ScenePredictor:
                 for name in ("t", "x", "y", "heading", "lane"):
                     del getattr(tr, name)[:cut]
 
-    def predict(self, t_s: float | None = None, seed: int | None = None) -> ScenePrediction:
+    def predict(self, t_s: float | None = None, seed: int | None = None, ego_xy=None,
+                priority_ids=None) -> ScenePrediction:
         """Predictions for every object present at ``t_s`` (default: the latest update; at most
-        ``max_gap_s`` before it)."""
+        ``max_gap_s`` before it). With a budget: ``ego_xy`` (x, y in the updates' frame) and
+        ``priority_ids`` say which objects get the full tau (budget.py)."""
+        t0 = time.perf_counter()
         with self._lock:
+            update_ms, self._update_ms = self._update_ms, 0.0
             if self._last_t is None:
                 raise InputError("no object list yet: call update() first")
             now = self._last_t if t_s is None else float(t_s)
@@ -213,12 +243,27 @@ class ScenePredictor:
         heading = arr["heading"] if np.any(~np.isnan(arr["heading"])) else None
         lane = arr["lane"] if np.any(arr["lane"] >= 0) else None
         r = resample_tracks(vid, arr["t"], arr["x"], arr["y"], lane, heading, now, self.rule)
-        tracks = None
+        tracks, plan = None, []
+        steps = np.full(r.present_ids.size, -1, np.int64)
+        bud = self.budget
         if np.any(r.status != TOO_SHORT):  # targets in ascending id order: target i draws from (seed, i)
-            tracks = self.predictor.predict_resampled(r, with_lanes=lane is not None,
-                                                      with_headings=heading is not None, seed=seed)
+            def budgeted(ids_, xy):
+                plan.append(bud.plan(ids_, xy, ego_xy, priority_ids))
+                return plan[0].steps
+            tracks = self.predictor.predict_resampled(r, with_lanes=lane is not None, with_headings=heading is not None,
+                                                      seed=seed, steps=budgeted if bud is not None else None)
+            pos = {int(v): i for i, v in enumerate(r.present_ids)}
+            steps[[pos[int(v)] for v in tracks.vehicle_ids]] = tracks.prediction.steps
+        info = None
+        if bud is not None:
+            tick_ms = (time.perf_counter() - t0) * 1e3 + update_ms
+            if tracks is not None:
+                t = tracks.prediction.timing
+                bud.record(tracks.vehicle_ids.size, t["target_steps"], tick_ms, t["steps_ms"])
+            info = {"budget_ms": bud.budget_ms, "tau": bud.tau, "planned_ms": plan[0].planned_ms if plan else None,
+                    "priority": plan[0].priority if plan else 0}
         return ScenePrediction(t_s=now, ids=r.present_ids, status=r.status.astype(str), history_s=r.history_s,
-                               tracks=tracks, events=events)
+                               tracks=tracks, events=events, steps=steps, budget=info)
 
 
 __all__ = ["ScenePredictor", "ScenePrediction", "FULL", "SHORT", "TOO_SHORT"]

@@ -195,7 +195,7 @@ def test_of_gives_each_objects_own_trajectories_and_status(predictor):
         assert got["status"] == "full" and np.array_equal(got["trajectories_xy"], out.tracks.trajectories_xy[j])
     assert not np.allclose(out.of(4)["trajectories_xy"], out.of(7)["trajectories_xy"])
     nine = out.of(9)
-    assert nine == {"id": 9, "status": "too_short", "history_s": 0.0}
+    assert nine == {"id": 9, "status": "too_short", "history_s": 0.0, "steps": -1}
     with pytest.raises(InputError, match=r"object 5 is not present at t = 3.100 s; present: \[4, 7, 9\]"):
         out.of(5)
 
@@ -215,7 +215,7 @@ def test_nothing_predictable_gives_no_tracks_and_the_latest_time(predictor):
     sp.update(0.1, [1, 2], [0.0, 4.0], [1.0, 1.0])
     out = sp.predict()
     assert out.tracks is None and out.t_s == 0.1 and out.status.tolist() == ["too_short"] * 2
-    assert out.of(1) == {"id": 1, "status": "too_short", "history_s": 0.0}  # in grid steps: none yet
+    assert out.of(1) == {"id": 1, "status": "too_short", "history_s": 0.0, "steps": -1}  # in grid steps: none yet
 
 
 def test_predict_time_bounds_are_max_gap_before_the_latest_update_and_it(predictor):
