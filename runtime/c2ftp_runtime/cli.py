@@ -2,7 +2,7 @@
 
     c2ftp-runtime predict --input scene.csv --out pred.json    # tracks or prepared samples
     c2ftp-runtime inspect [BUNDLE]                            # what a bundle holds, is it sound
-    c2ftp-runtime bench [--bundle DIR] [--targets 1,32,64]    # latency at scene scale
+    c2ftp-runtime bench [--bundle DIR] [--targets 1,32,64]    # latency at scene scale, where it goes
 
 Bad input ends with one line on stderr and exit status 2 (3: ``inspect`` found a broken bundle).
 """
@@ -129,8 +129,22 @@ def positive_int_list(text: str) -> list[int]:
     return vals
 
 
-def bench(bundle, targets, taus, calls: int, threads: int = 1, inputs=None, providers=None) -> list[dict]:
-    """Latency of whole predictions (ms per call, p50 / p90) at each number of targets and tau.
+SPLIT = ("coarse", "context", "estimator", "numpy")
+
+
+def split_of(timing: dict) -> dict:
+    """A call's ms by part (Prediction.timing): each graph's ms over the parts run at once /
+    parts (its share of the wall time when the parts are balanced; exact at one thread), and
+    numpy = the rest of the wall time (slot packing, sampling, reverse updates, glue)."""
+    parts = timing.get("parts", 1.0) or 1.0
+    out = {k: timing[f"{k}_cpu_ms"] / parts for k in SPLIT[:3]}
+    out["numpy"] = max(0.0, timing["wall_ms"] - sum(out.values()))
+    return out
+
+
+def bench(bundle, targets, taus, calls: int, threads=1, inputs=None, providers=None) -> list[dict]:
+    """Latency of whole predictions (ms per call, p50 / p90) at each number of targets, tau and
+    threads (an int or a list), and where the time goes (``split_ms``: medians of split_of).
     ``inputs``: (hist, nbrs, nbrs_mask) to take the targets from (default: synthetic scenes)."""
     from .predictor import Predictor
     from .synthetic import scene_inputs
@@ -139,21 +153,28 @@ def bench(bundle, targets, taus, calls: int, threads: int = 1, inputs=None, prov
     n = inputs[0].shape[0]
     if max(targets) > n:
         raise InputError(f"targets up to {max(targets)}; the inputs hold {n}")
+    thread_list = [threads] if isinstance(threads, int) else list(threads)
     rows = []
     for tau in taus:
-        p = Predictor(bundle, steps=tau, threads=threads, providers=providers)
-        for b in targets:
-            h, nb, m = (x[:b] for x in inputs)
-            for _ in range(3):
-                p.predict(h, nb, m)
-            ts = []
-            for _ in range(calls):
-                t0 = time.perf_counter()
-                p.predict(h, nb, m)
-                ts.append((time.perf_counter() - t0) * 1e3)
-            p50, p90 = (float(v) for v in np.percentile(ts, [50, 90]))
-            rows.append({"tau": tau, "targets": b, "threads": threads, "calls": calls, "p50_ms": p50,
-                         "p90_ms": p90, "per_target_ms": p50 / b})
+        for th in thread_list:
+            p = Predictor(bundle, steps=tau, threads=th, providers=providers)
+            for b in targets:
+                h, nb, m = (x[:b] for x in inputs)
+                for _ in range(3):
+                    p.predict(h, nb, m)
+                ts, splits = [], []
+                for _ in range(calls):
+                    t0 = time.perf_counter()
+                    out = p.predict(h, nb, m)
+                    ts.append((time.perf_counter() - t0) * 1e3)
+                    if getattr(out, "timing", None):
+                        splits.append(split_of(out.timing))
+                p50, p90 = (float(v) for v in np.percentile(ts, [50, 90]))
+                row = {"tau": tau, "targets": b, "threads": th, "calls": calls, "p50_ms": p50,
+                       "p90_ms": p90, "per_target_ms": p50 / b}
+                if splits:
+                    row["split_ms"] = {k: float(np.median([s[k] for s in splits])) for k in SPLIT}
+                rows.append(row)
     return rows
 
 
@@ -168,11 +189,15 @@ def bench_cmd(a) -> None:
         inputs = load_samples(Path(a.inputs))
     rows = bench(bundle, targets, taus, a.calls, a.threads, inputs, _providers(a.providers))
     from . import backend
-    print(f"bundle {bundle}; {a.threads} thread(s); core {backend()}; "
+    print(f"bundle {bundle}; threads {','.join(map(str, a.threads))}; core {backend()}; "
           f"{'inputs ' + a.inputs if a.inputs else 'synthetic scenes'}; median of {a.calls} calls")
-    print("| tau | targets | p50 ms | p90 ms | per target ms |\n|---|---|---|---|---|")
+    print("| tau | threads | targets | p50 ms | p90 ms | per target ms | coarse | context | estimator | numpy |\n"
+          "|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
-        print(f"| {r['tau']} | {r['targets']} | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | {r['per_target_ms']:.3f} |")
+        sp = r.get("split_ms")
+        cols = " | ".join(f"{sp[k]:.2f}" for k in SPLIT) if sp else " | ".join("-" for _ in SPLIT)
+        print(f"| {r['tau']} | {r['threads']} | {r['targets']} | {r['p50_ms']:.2f} | {r['p90_ms']:.2f} | "
+              f"{r['per_target_ms']:.3f} | {cols} |")
     if a.json:
         atomic_write_json(Path(a.json), {"bundle": str(bundle), "backend": backend(), "rows": rows})
 
@@ -184,7 +209,8 @@ def add_predict_args(s) -> None:
     s.add_argument("--steps", type=positive_int, default=None, help="tau, reverse steps (default: the bundle's)")
     s.add_argument("--k", type=positive_int, default=None, help="samples per target (default: the bundle's)")
     s.add_argument("--seed", type=nonneg_int, default=0, help="noise seed (the same seed, the same samples)")
-    s.add_argument("--threads", type=positive_int, default=None, help="onnxruntime threads (default: onnxruntime's)")
+    s.add_argument("--threads", type=positive_int, default=None,
+                   help="cores for one call (default: the usable cores, at most 2)")
     s.add_argument("--format", default=None, choices=["npz", "json", "csv"],
                    help="output format (default: from the --out suffix, else npz)")
     s.add_argument("--providers", default=None,
@@ -209,7 +235,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--taus", type=positive_int_list, default=None,
                    help="reverse steps, comma-separated (default: the bundle's tabulated ones)")
     s.add_argument("--calls", type=positive_int, default=50, help="timed calls per configuration")
-    s.add_argument("--threads", type=positive_int, default=1, help="onnxruntime threads")
+    s.add_argument("--threads", type=positive_int_list, default=[1, 2],
+                   help="cores for one call, comma-separated (default 1,2)")
     s.add_argument("--inputs", default=None, help="prepared .npz to draw the targets from (default: synthetic)")
     s.add_argument("--providers", default=None, help="comma-separated onnxruntime execution providers")
     s.add_argument("--json", default=None, help="write the rows here")

@@ -64,8 +64,8 @@ class Prediction:
     coarse_samples: np.ndarray  # [B, K, 25, 2] float32, the K samples before refinement
     steps: np.ndarray | None = None  # [B] int64, the reverse steps each target got (0: coarse samples)
     # the call's wall ms (wall_ms; by phase: graphs_ms, samples_ms, steps_ms), the ms spent in
-    # the coarse and context graphs and in the reverse-step loops, summed over the parts run at
-    # once (coarse_cpu_ms, context_cpu_ms, estimator_cpu_ms), parts, target_steps = sum(steps)
+    # each graph summed over the parts run at once (coarse_cpu_ms, context_cpu_ms,
+    # estimator_cpu_ms), parts, target_steps = sum(steps)
     timing: dict | None = None
 
     @property
@@ -376,7 +376,7 @@ class Predictor:
         y, ctx, beta, eps, binds = self._buffers(w, n, samples.shape[1:], chi.shape[1:])
         np.divide(samples if whole else samples[idx], self.scale, out=y)  # y_tau in the diffusion space
         np.copyto(ctx, chi if whole else chi[idx])
-        t0 = time.perf_counter()
+        te = 0.0
         if int(steps[0]) == int(steps[-1]):  # one level (the common case): every call takes all
             _, betas, a, b, c = self.schedule(int(steps[0]))
             io = binds.get(n)
@@ -386,12 +386,14 @@ class Predictor:
                 io = binds[n] = est.bind({"y": y, "context": ctx, "beta": beta}, {"eps": eps})
             for j in range(int(steps[0])):
                 beta.fill(betas[j])
+                t0 = time.perf_counter()
                 est.run_binding(io)
+                te += time.perf_counter() - t0
                 noise = None
                 if c[j] != 0.0:  # target k's noise from (seed, first_target + k, stream 1 + j) alone
                     noise = self._normals(rng_seed, first_target, idx, y[0].size, 1 + j).reshape(y.shape)
                 bk.reverse_step(y, eps, a[j], b[j], c[j], noise)  # y <- a_t y - b_t eps (+ c_t z), in place
-            return idx, y * self.scale, time.perf_counter() - t0
+            return idx, y * self.scale, te
         for m, level in self._plan(steps):
             for lo, hi, j, sch in level:  # each level's beta at its own step j
                 beta[lo:hi] = sch[1][j]
@@ -399,13 +401,15 @@ class Predictor:
             est_m = self.estimator_one[w] if m == 1 else self.sessions[w][2]
             if io is None:  # bound once per prefix of m targets
                 io = binds[m] = est_m.bind({"y": y[:m], "context": ctx[:m], "beta": beta[:m]}, {"eps": eps[:m]})
+            t0 = time.perf_counter()
             est_m.run_binding(io)
+            te += time.perf_counter() - t0
             for lo, hi, j, (_, _, a, b, c) in level:
                 noise = None
                 if c[j] != 0.0:
                     noise = self._normals(rng_seed, first_target, idx[lo:hi], y[0].size, 1 + j).reshape(y[lo:hi].shape)
                 bk.reverse_step(y[lo:hi], eps[lo:hi], a[j], b[j], c[j], noise)
-        return idx, y * self.scale, time.perf_counter() - t0
+        return idx, y * self.scale, te
 
     def _buffers(self, w: int, n: int, y_shape: tuple, ctx_shape: tuple):
         """(y, context, beta, eps, {prefix: IOBinding}) of worker w's sessions for n targets:

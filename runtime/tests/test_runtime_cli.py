@@ -76,13 +76,17 @@ def test_bench_command_table_and_json(tmp_path, capsys):
                    "--json", str(tmp_path / "b.json")])
     out = capsys.readouterr().out.splitlines()
     taus = sorted(load_manifest(DEFAULT_BUNDLE).diffusion.schedules)
-    assert rc == 0 and out[0].startswith(f"bundle {DEFAULT_BUNDLE}; 1 thread(s); core ")
+    assert rc == 0 and out[0].startswith(f"bundle {DEFAULT_BUNDLE}; threads 1,2; core ")
     assert out[0].endswith(f"inputs {tmp_path / 'in.npz'}; median of 1 calls")
-    assert out[1] == "| tau | targets | p50 ms | p90 ms | per target ms |"
-    assert [line.split(" | ")[0:2] for line in out[3:]] == [[f"| {t}", str(b)] for t in taus for b in (1, 4)]
+    assert out[1] == "| tau | threads | targets | p50 ms | p90 ms | per target ms | coarse | context | estimator | numpy |"
+    assert [line.split(" | ")[0:3] for line in out[3:]] == [[f"| {t}", str(th), str(b)] for t in taus for th in (1, 2)
+                                                             for b in (1, 4)]
     j = json.loads((tmp_path / "b.json").read_text())
-    assert j["bundle"] == str(DEFAULT_BUNDLE) and [(r["tau"], r["targets"]) for r in j["rows"]] == \
-        [(t, b) for t in taus for b in (1, 4)]
+    assert j["bundle"] == str(DEFAULT_BUNDLE) and [(r["tau"], r["threads"], r["targets"]) for r in j["rows"]] == \
+        [(t, th, b) for t in taus for th in (1, 2) for b in (1, 4)]
+    for r in j["rows"]:  # where the time goes: the parts add up to the call
+        assert set(r["split_ms"]) == {"coarse", "context", "estimator", "numpy"} and min(r["split_ms"].values()) >= 0
+        assert sum(r["split_ms"].values()) <= r["p90_ms"] * 1.5
 
 
 @pytest.mark.parametrize("suffix,fmt", [(".json", "json"), (".csv", "csv"), (".out", "npz")])
@@ -169,7 +173,9 @@ def test_bench_command_hands_its_threads_and_inputs_to_bench(stand_in, tmp_path,
     assert stand_in.made == [dict(steps=2, threads=2, providers=None)]
     assert all(np.array_equal(c[0], h) for c in stand_in.calls)
     assert cli.main(["bench", "--targets", "1", "--taus", "2", "--calls", "1"]) == 0
-    assert capsys.readouterr().out.splitlines()[-4].endswith("; synthetic scenes; median of 1 calls")
+    out = capsys.readouterr().out.splitlines()  # the header, then the table: one row per default thread count
+    assert out[-5].endswith("; synthetic scenes; median of 1 calls") and "threads 1,2;" in out[-5]
+    assert [r.split(" | ")[1] for r in out[-2:]] == ["1", "2"]
 
 
 def test_a_bad_argument_exits_2_with_one_line(capsys):
@@ -192,7 +198,7 @@ def test_every_command_documented_defaults():
     assert parsed("inspect") == {"command": "inspect", "bundle": None, "json": False}
     assert parsed("inspect", "b", "--json") == {"command": "inspect", "bundle": "b", "json": True}
     assert parsed("bench") == {"command": "bench", "bundle": None, "targets": [1, 32, 64], "taus": None, "calls": 50,
-                               "threads": 1, "inputs": None, "providers": None, "json": None}
+                               "threads": [1, 2], "inputs": None, "providers": None, "json": None}
     assert parsed("bench", "--taus", "3,10", "--threads", "2")["taus"] == [3, 10]
 
 
@@ -253,8 +259,8 @@ def test_bench_command_runs_the_bundle_and_providers_it_is_given(stand_in, tmp_p
     elsewhere = tmp_path / "elsewhere"  # taus given: bench reads no manifest, the stand-in loads nothing
     assert cli.main(["bench", "--bundle", str(elsewhere), "--targets", "1", "--taus", "3", "--calls", "1",
                      "--providers", "CPUExecutionProvider"]) == 0
-    assert stand_in.bundles == [elsewhere]
-    assert stand_in.made == [dict(steps=3, threads=1, providers=["CPUExecutionProvider"])]
+    assert stand_in.bundles == [elsewhere] * 2  # one Predictor per default thread count (1, 2)
+    assert stand_in.made == [dict(steps=3, threads=th, providers=["CPUExecutionProvider"]) for th in (1, 2)]
 
 
 def test_providers_are_comma_separated():
