@@ -91,16 +91,13 @@ class TorchPredictor:
         return nb * m[..., None, None], cells, m
 
     def predict(self, hist, nbrs, mask, seed=0):
-        from c2ftp_runtime.sampling import draw_samples
+        from c2ftp.modules.coarse_to_fine import coarse_to_fine, runtime_sampler
         torch = self.torch
         with torch.inference_mode():
             h, nb, m = torch.from_numpy(hist), torch.from_numpy(nbrs), torch.from_numpy(mask)
             s_nb, s_cell, s_mask = self._slots(nb, m)
-            gauss, p_lat, p_lon = self.coarse.forward_slots(h, s_nb, s_cell, s_mask)
-            probs = self.coarse.mode_probs(p_lat, p_lon)
-            smp = draw_samples(gauss.numpy(), probs.numpy(), self.k, self.placement, self.noise, seed)
-            chi = self.denoiser.context(h, s_nb, s_mask)
-            return self.denoiser.refine(torch.from_numpy(smp), chi, self.steps)
+            return coarse_to_fine(self.coarse, self.denoiser, h, s_nb, s_mask, self.steps,
+                                  runtime_sampler(self.k, self.placement, self.noise, seed), cells=s_cell).refined
 
     def flops(self, hist, nbrs, mask) -> float:
         torch = self.torch

@@ -152,9 +152,9 @@ def test_joint_objective_refuses_unknown_noise_and_placement():
     fut, *_ = fut_and_inputs()
     p_lat, p_lon, _, _ = probs()
     coarse = StubCoarse(gaussians(fut), p_lat, p_lon)
-    with pytest.raises(ValueError, match="noise 'white'; expected one of"):
+    with pytest.raises(ValueError, match="noise='white'; expected one of"):
         JointObjective(coarse, StubDenoiser(), 4, 3, noise="white")
-    with pytest.raises(ValueError, match="placement 'top'; expected one of"):
+    with pytest.raises(ValueError, match="placement='top'; expected one of"):
         JointObjective(coarse, StubDenoiser(), 4, 3, placement="top")
 
 

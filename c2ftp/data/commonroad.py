@@ -26,7 +26,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .paths import expand_files
 from .tracks import DataFormatError, TrackTable
+
+PATTERNS = ("*.xml",)  # the files of a directory the reader reads
 
 
 def _points(elem, path) -> np.ndarray:
@@ -155,9 +158,8 @@ def lane_bounds(files, recording: str) -> list[np.ndarray]:
     """The left and right bounds ([P, 2] metres) of every lanelet of the scene named
     ``recording`` among ``files`` (CommonRoad XML; directories expand as the reader's do) ->
     [] if none is, or if the map cannot be read (a map is a picture, never worth a lost run)."""
-    from .prepare import expand_paths
     try:
-        for f in expand_paths("commonroad", files):
+        for f in expand_files("commonroad", PATTERNS, files):
             root = _root(f)
             if scene_name(root, f) == recording:
                 return [b for ll in _lanelets(root, f).values() for b in (ll["left"], ll["right"])]

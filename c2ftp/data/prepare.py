@@ -10,16 +10,18 @@ from c2ftp.io import atomic_dir, atomic_write_json
 from c2ftp.progress import progress
 from c2ftp_runtime.manifest import sha256_file as sha256
 
+from .commonroad import PATTERNS as COMMONROAD_PATTERNS
 from .commonroad import read_commonroad
 from .highd import read_highd
 from .ngsim import read_ngsim
 from .ngsim_metric import read_ngsim_metric
+from .paths import expand_files
 from .samples import LAT_NAMES, LON_NAMES, SampleSet, build_samples, split_masks
 from .tracks import DataFormatError, TrackTable
 
 READERS = {"ngsim": (read_ngsim, ("*.txt", "*.csv")),
            "ngsim-metric": (read_ngsim_metric, ("*.csv",)),
-           "commonroad": (read_commonroad, ("*.xml",)),
+           "commonroad": (read_commonroad, COMMONROAD_PATTERNS),
            "highd": (read_highd, ("*_tracks.csv",))}
 SPLIT_BY = {"ngsim": "vehicle", "ngsim-metric": "vehicle", "commonroad": "recording",
             "highd": "vehicle"}
@@ -29,20 +31,7 @@ def expand_paths(source: str, paths) -> list[Path]:
     """Files as given; directories expand to their files of the source's pattern."""
     if source not in READERS:
         raise DataFormatError(f"unknown source {source!r}; expected one of {sorted(READERS)}")
-    out = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            found = sorted(f for pat in READERS[source][1] for f in p.glob(pat))
-            if not found:
-                raise DataFormatError(f"{p}: no files matching {READERS[source][1]} for --source {source}")
-            out.extend(found)
-        elif p.is_file():
-            out.append(p)
-        else:
-            raise DataFormatError(f"{p}: no such file or directory")
-    if not out:
-        raise DataFormatError("no input paths given")
-    return out
+    return expand_files(source, READERS[source][1], paths)
 
 
 def read_tracks(source: str, paths, show_progress: bool = True) -> TrackTable:

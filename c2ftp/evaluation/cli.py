@@ -24,12 +24,12 @@ CHECKPOINT_PLACEMENT, CHECKPOINT_NOISE = "by_probability", "latin_hypercube"  # 
 
 def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, show=True, placement=None,
                        noise=None, chunk: int = CHUNK):
-    """The torch model doing what the runtime does: the same sample chain
-    (sampling.draw_samples: placement and noise, target j from (seed, j) whatever the chunk)."""
+    """The torch model doing what the runtime does (c2ftp.modules.coarse_to_fine with the
+    runtime's sample chain: placement and noise, target j from (seed, j) whatever the chunk)."""
     import torch
 
+    from c2ftp.modules.coarse_to_fine import coarse_to_fine, runtime_sampler
     from c2ftp.training.checkpoint import load_run
-    from c2ftp_runtime.sampling import draw_samples
     placement = placement or CHECKPOINT_PLACEMENT
     noise = noise or CHECKPOINT_NOISE
     coarse, denoiser, _ = load_run(run_dir)
@@ -39,15 +39,12 @@ def predict_checkpoint(run_dir, s: SampleSet, steps: int, k: int, seed: int, sho
     with torch.no_grad(), progress(total=(n + chunk - 1) // chunk, desc="evaluate", disable=not show) as bar:
         for a in range(0, n, chunk):
             h, nb, m = (torch.from_numpy(x[a:a + chunk]) for x in feats)
-            gauss, p_lat, p_lon = coarse(h, nb, m)
-            probs = coarse.mode_probs(p_lat, p_lon)
-            mode = probs.argmax(-1)
-            gausses.append(gauss.numpy())
-            probss.append(probs.numpy())
-            smp = torch.from_numpy(draw_samples(gauss.numpy(), probs.numpy(), k, placement, noise, seed, first_target=a))
-            refined.append(denoiser.refine(smp, denoiser.context(h, nb, m), steps).numpy())
-            samples.append(smp.numpy())
-            means.append(gauss[torch.arange(gauss.shape[0]), mode][..., :2].numpy())
+            out = coarse_to_fine(coarse, denoiser, h, nb, m, steps, runtime_sampler(k, placement, noise, seed, a))
+            gausses.append(out.gauss.numpy())
+            probss.append(out.probs.numpy())
+            refined.append(out.refined.numpy())
+            samples.append(out.samples.numpy())
+            means.append(out.gauss[torch.arange(out.gauss.shape[0]), out.probs.argmax(-1)][..., :2].numpy())
             bar.update(1)
     return _outputs(refined, samples, means, gausses, probss)
 

@@ -33,6 +33,14 @@ class MotionEncoder(nn.Module):
         return self.lstm(self.embed(tracks))[0]
 
 
+
+def constant_velocity(hist, num_fut_steps: int):
+    """[B, T_h, 2] -> [B, T_f, 2]: the last history displacement repeated (the torch twin of
+    c2ftp.metrics.trajectory.constant_velocity; the coarse means' and the WTA peer's base)."""
+    v = hist[:, -1] - hist[:, -2]
+    k = torch.arange(1, num_fut_steps + 1, dtype=hist.dtype, device=hist.device)
+    return hist[:, -1:, :] + k[None, :, None] * v[:, None, :]
+
 class CoarseModule(nn.Module):
     def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
         super().__init__()
@@ -131,9 +139,7 @@ class CoarseModule(nn.Module):
 
     def constant_velocity(self, hist):
         """[B, T_h, 2] -> [B, T_f, 2]: the last history displacement repeated (target frame)."""
-        v = hist[:, -1] - hist[:, -2]
-        k = torch.arange(1, self.spec.num_fut_steps + 1, dtype=hist.dtype, device=hist.device)
-        return hist[:, -1:, :] + k[None, :, None] * v[:, None, :]
+        return constant_velocity(hist, self.spec.num_fut_steps)
 
     @staticmethod
     def mode_probs(p_lat, p_lon):

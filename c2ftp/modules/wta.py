@@ -14,13 +14,7 @@ from torch import nn
 
 from c2ftp_runtime.featurize import DEFAULT_SPEC, FeatureSpec
 
-
-def constant_velocity(hist, num_fut_steps: int):
-    """[B, T_h, 2] -> [B, T_f, 2]: the last history displacement repeated (torch twin of
-    c2ftp.metrics.trajectory.constant_velocity)."""
-    v = hist[:, -1] - hist[:, -2]
-    k = torch.arange(1, num_fut_steps + 1, dtype=hist.dtype, device=hist.device)
-    return hist[:, -1:, :] + k[None, :, None] * v[:, None, :]
+from .coarse import constant_velocity
 
 
 def relu_mlp(dims) -> nn.Sequential:

@@ -6,13 +6,14 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from c2ftp.config import JOINT_PLACEMENTS
+from c2ftp.config import JOINT_PLACEMENTS, ConfigError
 from c2ftp.losses.gaussian import (bivariate_nll, mean_error_vs_cv, min_of_k_ade, mixture_mean_sq_error,
                                   sample_bivariate)
 from c2ftp.metrics.trajectory import STEPS_PER_S
 from c2ftp.modules.coarse import CoarseModule
+from c2ftp.modules.coarse_to_fine import CoarseToFine, coarse_to_fine, runtime_sampler
 from c2ftp.modules.denoiser import Denoiser
-from c2ftp_runtime.sampling import NOISES, stratum_table
+from c2ftp_runtime.sampling import NOISES, check_choice, stratum_table
 
 
 def true_mode(lat, lon, num_lon: int):
@@ -138,10 +139,8 @@ class JointObjective(nn.Module):
                  placement: str = "true_mode", lat_weighting: LateralWeighting = PLAIN,
                  jerk_weight: float = 0.0, near_weight: float = 0.0):
         super().__init__()
-        if noise not in NOISES:
-            raise ValueError(f"noise {noise!r}; expected one of {NOISES}")
-        if placement not in JOINT_PLACEMENTS:
-            raise ValueError(f"placement {placement!r}; expected one of {JOINT_PLACEMENTS}")
+        check_choice("noise", noise, NOISES, ConfigError)
+        check_choice("placement", placement, JOINT_PLACEMENTS, ConfigError)
         self.placement, self.lat_weighting = placement, lat_weighting
         self.coarse, self.denoiser, self.k, self.steps = coarse, denoiser, k, steps
         self.coarse_weight = float(coarse_weight)
@@ -156,25 +155,31 @@ class JointObjective(nn.Module):
         for p in self.denoiser.parameters():
             p.requires_grad_(False)
 
-    def refined(self, hist, nbrs, nbrs_mask, mode=None, z=None, gauss_out=None, samples_out=None):
-        gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
-        if gauss_out is not None:
-            gauss_out.append(gauss)
-        if mode is None:
-            mode = CoarseModule.mode_probs(p_lat, p_lon).argmax(-1)
-        g = pick_mode(gauss, mode)
-        if z is None:
-            # one draw per sample shared over its steps (c2ftp_runtime.sampling.trajectory_noise)
-            z = torch.randn(g.shape[0], self.k, 1, 2, device=g.device)
-            if self.noise == "latin_hypercube":
-                z = stratify_one_group(z)
-            z = z.expand(-1, -1, g.shape[1], -1)
-        samples = sample_bivariate(g, z)
+    def chain(self, hist, nbrs, nbrs_mask, placement: str, mode=None, z=None) -> CoarseToFine:
+        """The model (coarse_to_fine) with this stage's samples: "by_probability" the runtime's
+        placement (runtime_samples), "true_mode" all K from ``mode``'s Gaussian (default the
+        most probable; ``z`` [B, K, T, 2] fixed draws, else one torch draw per sample)."""
+        if placement == "by_probability":
+            sample = self.runtime_samples
+        else:
+            def sample(gauss, probs):
+                g = pick_mode(gauss, probs.argmax(-1) if mode is None else mode)
+                return sample_bivariate(g, self.trajectory_draws(g) if z is None else z)
+        return coarse_to_fine(self.coarse, self.denoiser, hist, nbrs, nbrs_mask, self.steps, sample)
+
+    def trajectory_draws(self, g):
+        """One torch draw per sample shared over its steps (c2ftp_runtime.sampling.trajectory_noise)."""
+        z = torch.randn(g.shape[0], self.k, 1, 2, device=g.device)
+        if self.noise == "latin_hypercube":
+            z = stratify_one_group(z)
+        return z.expand(-1, -1, g.shape[1], -1)
+
+    def refined(self, hist, nbrs, nbrs_mask, mode=None, z=None, samples_out=None):
+        """The refined samples of ``mode``'s Gaussian (chain "true_mode") -> (pred, p_lat, p_lon)."""
+        out = self.chain(hist, nbrs, nbrs_mask, "true_mode", mode, z)
         if samples_out is not None:
-            samples_out.append(samples)
-        with torch.no_grad():
-            chi = self.denoiser.context(hist, nbrs, nbrs_mask)
-        return self.denoiser.refine(samples, chi, self.steps), p_lat, p_lon
+            samples_out.append(out.samples)
+        return out.refined, out.p_lat, out.p_lon
 
     def runtime_samples(self, gauss, probs):
         """The K samples as the runtime places them (by predicted probability, Latin
@@ -190,36 +195,26 @@ class JointObjective(nn.Module):
         z = z.to(gauss.device).reshape(b * self.k, 1, 1, 2).expand(-1, -1, tf, -1)
         return sample_bivariate(g.reshape(b * self.k, tf, 5), z).reshape(b, self.k, tf, 2)
 
-    def placed_refined(self, hist, nbrs, nbrs_mask, gauss_out=None, samples_out=None):
-        """The refined samples of the runtime's placement (runtime_samples) -> (pred, p_lat, p_lon)."""
-        g, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
-        if gauss_out is not None:
-            gauss_out.append(g)
-        samples = self.runtime_samples(g, CoarseModule.mode_probs(p_lat, p_lon))
-        if samples_out is not None:
-            samples_out.append(samples)
-        with torch.no_grad():
-            chi = self.denoiser.context(hist, nbrs, nbrs_mask)
-        return self.denoiser.refine(samples, chi, self.steps), p_lat, p_lon
+    def placed_refined(self, hist, nbrs, nbrs_mask):
+        """The refined samples of the runtime's placement (chain "by_probability") -> (pred, p_lat, p_lon)."""
+        out = self.chain(hist, nbrs, nbrs_mask, "by_probability")
+        return out.refined, out.p_lat, out.p_lon
 
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         mode = true_mode(lat, lon, self.coarse.cfg.num_lon)
-        gauss, samples = [], []
-        if self.placement == "by_probability":
-            pred, p_lat, p_lon = self.placed_refined(hist, nbrs, nbrs_mask, gauss_out=gauss, samples_out=samples)
-        else:
-            pred, p_lat, p_lon = self.refined(hist, nbrs, nbrs_mask, mode, gauss_out=gauss, samples_out=samples)
-        loss = min_of_k_ade(pred, fut) + maneuver_ce(p_lat, p_lon, lat, lon, self.lat_weighting)
+        out = self.chain(hist, nbrs, nbrs_mask, self.placement, mode)
+        p_lat, p_lon = out.p_lat, out.p_lon
+        loss = min_of_k_ade(out.refined, fut) + maneuver_ce(p_lat, p_lon, lat, lon, self.lat_weighting)
         if self.coarse_weight:
-            loss = loss + self.coarse_weight * bivariate_nll(pick_mode(gauss[0], mode), fut)
+            loss = loss + self.coarse_weight * bivariate_nll(pick_mode(out.gauss, mode), fut)
         if self.mse_weight:
             probs = CoarseModule.mode_probs(p_lat, p_lon)
             loss = loss + self.mse_weight * mean_error_vs_cv(
-                gauss[0], probs, fut, self.coarse.constant_velocity(hist), steps=self.horizon_steps)
+                out.gauss, probs, fut, self.coarse.constant_velocity(hist), steps=self.horizon_steps)
         if self.jerk_weight:
-            loss = loss + self.jerk_weight * jerk(samples[0]).mean()
+            loss = loss + self.jerk_weight * jerk(out.samples).mean()
         if self.near_weight:
-            loss = loss + self.near_weight * min_of_k_ade(samples[0][:, :, :NEAR_STEPS], fut[:, :NEAR_STEPS])
+            loss = loss + self.near_weight * min_of_k_ade(out.samples[:, :, :NEAR_STEPS], fut[:, :NEAR_STEPS])
         return loss
 
 
@@ -276,12 +271,9 @@ class RefineObjective(nn.Module):
 
     def coarse_samples(self, hist, nbrs, nbrs_mask, seed: int):
         """[B, K, 25, 2] float32 tensor: the samples the runtime would start the loop from."""
-        from c2ftp_runtime.sampling import draw_samples
         with torch.no_grad():
             gauss, p_lat, p_lon = self.coarse(hist, nbrs, nbrs_mask)
-            probs = CoarseModule.mode_probs(p_lat, p_lon)
-        s = draw_samples(gauss.cpu().numpy(), probs.cpu().numpy(), self.k, self.placement, self.noise, seed)
-        return torch.from_numpy(s).to(hist.device)
+            return runtime_sampler(self.k, self.placement, self.noise, seed)(gauss, CoarseModule.mode_probs(p_lat, p_lon))
 
     def losses(self, pred, fut):
         err = (pred - fut[:, None]).norm(dim=-1)  # [B, K, T]

@@ -17,7 +17,7 @@ from . import _sources
 from . import featurize as _np_feat
 from . import frames as _frames
 from . import philox as _np_philox
-from . import sampling as _np_sampling
+from . import sampling_numpy as _np_sampling
 from . import scheduler as _np_scheduler
 from . import slots as _np_slots
 from .errors import InputError

@@ -1,31 +1,15 @@
-"""Samples from the coarse bivariate Gaussians (numpy twin of the training sampler)."""
+"""The K coarse samples of each target (numpy twin of the training sampler): the chain
+``draw_samples`` over the steps of sampling_numpy, done by c2ftp_runtime.backends (the native
+core when built)."""
 from __future__ import annotations
-
-import math
-from functools import lru_cache
 
 import numpy as np
 
+from . import backends
 from .errors import InputError
-
-
-def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """gauss [B, T, 5] = (mu_x, mu_y, sigma_x, sigma_y, rho), z [B, K, T, 2] standard normal
-    -> [B, K, T, 2]: x = mu_x + sx z1, y = mu_y + sy (rho z1 + sqrt(1 - rho^2) z2)."""
-    g = gauss[:, None]
-    mx, my, sx, sy, rho = (g[..., i] for i in range(5))
-    z1, z2 = z[..., 0], z[..., 1]
-    out = np.empty(z.shape, dtype=np.float32)
-    out[..., 0] = mx + sx * z1
-    out[..., 1] = my + sy * (rho * z1 + np.sqrt(np.maximum(1.0 - rho * rho, 0.0)) * z2)
-    return out
-
-
-def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:
-    """The runtime's seeded noise: Philox4x32-10 + Box-Muller (philox.py), float32;
-    identical in the native core."""
-    from .philox import standard_normal as philox_normal
-    return philox_normal(seed, shape, stream)
+from .philox import standard_normal, target_normal  # noqa: F401  (standard_normal: re-exported)
+from .sampling_numpy import (NOISES, PLACEMENTS, check_choice, check_sampling, latin_hypercube,  # noqa: F401
+                             normal_quantile, sample_bivariate, sample_modes, stratum_table)
 
 
 def trajectory_noise(seed: int, b: int, k: int, t: int, first_target: int = 0, normal=None) -> np.ndarray:
@@ -33,109 +17,13 @@ def trajectory_noise(seed: int, b: int, k: int, t: int, first_target: int = 0, n
     standard-normal pair per sample, shared by its T steps, so that each sample is a smooth
     trajectory of the per-step Gaussians (mu_t + L_t z) rather than independent draws that
     jitter from step to step. Target g's pairs depend on (seed, g) alone (batch-invariant)."""
-    from .philox import target_normal
     z = (normal or target_normal)(seed, first_target, b, k * 2)
     return np.ascontiguousarray(np.broadcast_to(z.reshape(b, k, 1, 2), (b, k, t, 2)))
-
-
-PLACEMENTS = ("top_mode", "by_probability")
-
-
-def sample_modes(probs: np.ndarray, k: int, placement: str = "top_mode") -> np.ndarray:
-    """[B, K] int64: the mode each of a target's K samples is drawn from.
-
-    "top_mode": all K from the most probable mode (the paper's Algorithm 1).
-    "by_probability": mode m gets round(K p_m) samples by largest remainders (ties to the
-    lower mode index), the modes in order of probability, so sample 0 is always from the
-    most probable mode and a 30 % lane change gets 6 of 20 samples instead of none.
-    """
-    if placement not in PLACEMENTS:
-        raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
-    probs = np.asarray(probs, dtype=np.float64)
-    b, m = probs.shape
-    top = probs.argmax(axis=1)
-    if placement == "top_mode":
-        return np.repeat(top[:, None], k, axis=1).astype(np.int64)
-    share = probs / np.maximum(probs.sum(axis=1, keepdims=True), 1e-12) * k
-    counts = np.floor(share).astype(np.int64)
-    rest = k - counts.sum(axis=1)
-    frac = share - counts
-    # largest remainders first; a stable sort on -frac keeps ties in mode order
-    order = np.argsort(-frac, axis=1, kind="stable")
-    extra = np.arange(m)[None, :] < rest[:, None]
-    np.add.at(counts, (np.repeat(np.arange(b), m), order.reshape(-1)), extra.reshape(-1).astype(np.int64))
-    # (the most probable mode always gets one: its share is the largest, so it leads the
-    # remainders whenever every share is below one)
-    by_prob = np.argsort(-probs, axis=1, kind="stable")
-    ends = np.cumsum(np.take_along_axis(counts, by_prob, axis=1), axis=1)  # [B, M]
-    slot = (np.arange(k)[None, :, None] >= ends[:, None, :]).sum(axis=2)  # [B, K] position in by_prob
-    return np.take_along_axis(by_prob, slot, axis=1).astype(np.int64)
-
-
-NOISES = ("independent", "latin_hypercube")
 
 
 def mixture_mean(gauss: np.ndarray, probs: np.ndarray) -> np.ndarray:
     """The coarse mixture's mean sum_m P(m) mu_m: gauss [B, M, T, 5], probs [B, M] -> [B, T, 2]."""
     return np.einsum("bm,bmtc->btc", probs, gauss[..., :2])
-
-
-def normal_quantile(p: float) -> float:
-    """Phi^-1(p) for 0 < p < 1 by bisection on Phi(x) = (1 + erf(x / sqrt 2)) / 2 (to 1e-12)."""
-    if not 0.0 < p < 1.0:
-        raise InputError(f"p={p!r}; expected 0 < p < 1")
-    if p >= 0.5:  # odd symmetry: exact 0 at the median, equal magnitudes either side
-        return 0.0 if p == 0.5 else -normal_quantile(1.0 - p)
-    lo, hi = -40.0, 40.0
-    while hi - lo > 1e-12:
-        mid = 0.5 * (lo + hi)
-        if 0.5 * (1.0 + math.erf(mid / math.sqrt(2.0))) < p:
-            lo = mid
-        else:
-            hi = mid
-    return 0.5 * (lo + hi)
-
-
-@lru_cache(maxsize=8)
-def stratum_table(k: int) -> np.ndarray:
-    """[k + 1, k] float32: row n holds the n stratum midpoints Phi^-1((r + 0.5) / n), r < n
-    (rows 0 and the unused tail are zero)."""
-    t = np.zeros((k + 1, k), dtype=np.float64)
-    for n in range(1, k + 1):
-        t[n, :n] = [normal_quantile((r + 0.5) / n) for r in range(n)]
-    return t.astype(np.float32)
-
-
-def latin_hypercube(z: np.ndarray, modes: np.ndarray) -> np.ndarray:
-    """Stratify independent normal pairs z [B, K, 2] within each (target, mode) group of
-    ``modes`` [B, K] (sample_modes): on each axis the n samples of a group take the n
-    stratum midpoints Phi^-1((r + 0.5) / n), r = the rank of the sample's own draw in its
-    group -- a random permutation per axis, so the pairing of the two axes stays random.
-    The K samples then cover each mode's Gaussian evenly instead of clumping: K independent
-    draws leave gaps that a min-of-K metric pays for (docs/RESULTS.md, "Sample noise"). A group of one
-    sits at its mode's mean. -> [B, K, 2] float32."""
-    z = np.asarray(z, dtype=np.float32)
-    modes = np.asarray(modes)
-    b, k, _ = z.shape
-    if modes.shape != (b, k):
-        raise InputError(f"modes have shape {modes.shape}; expected {(b, k)}")
-    table = stratum_table(k)
-    rows = np.arange(b)[:, None]
-    out = np.empty_like(z)
-    for c in range(2):
-        order = np.lexsort((z[..., c], modes), axis=-1)  # by mode, then by the draw
-        sorted_modes = modes[rows, order]
-        first = np.ones((b, k), dtype=bool)
-        first[:, 1:] = sorted_modes[:, 1:] != sorted_modes[:, :-1]
-        pos = np.arange(k)[None, :]
-        start = np.maximum.accumulate(np.where(first, pos, 0), axis=1)  # group start in the order
-        rank = pos - start
-        # last index of each group (the roll wraps first[:, 0], always True, onto the end)
-        ends = np.where(np.roll(first, -1, axis=1), pos, k)
-        end = np.minimum.accumulate(ends[:, ::-1], axis=1)[:, ::-1]
-        size = end - start + 1
-        out[rows, order, c] = table[size, rank]
-    return out
 
 
 def draw_samples(gauss: np.ndarray, probs: np.ndarray, k: int, placement: str, noise: str, seed: int,
@@ -152,15 +40,10 @@ def draw_samples(gauss: np.ndarray, probs: np.ndarray, k: int, placement: str, n
     ``backend``: the module holding sample_modes / latin_hypercube / sample_bivariate /
     target_normal (None: c2ftp_runtime.backends, the native core when built, else numpy;
     both give the same numbers)."""
-    if placement not in PLACEMENTS:
-        raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
-    if noise not in NOISES:
-        raise InputError(f"noise={noise!r}; expected one of {list(NOISES)}")
+    check_sampling(placement, noise)
     if not isinstance(k, (int, np.integer)) or isinstance(k, bool) or k < 1:
         raise InputError(f"k={k!r}; expected a positive integer")
-    if backend is None:
-        from . import backends as backend
-    bk = backend
+    bk = backends if backend is None else backend
     b, _, tf, _ = gauss.shape
     z = trajectory_noise(seed, b, k, tf, first_target, normal=bk.target_normal)
     sm = None if placement == "top_mode" else bk.sample_modes(probs, k, placement)  # [B, K]
