@@ -1,0 +1,40 @@
+"""What the motion classes MEAN at their thresholds (c2ftp/metrics/motion.py): standing is a
+last-second speed BELOW 0.5 m/s and a future within (below) 1 m; the speed is the last
+second's displacement (hist[-1] - hist[-6]) over 1 s. Exact floating-point inputs at each
+threshold, so that < vs <= and the window's length are pinned."""
+from __future__ import annotations
+
+import numpy as np
+
+from c2ftp.metrics.motion import STANDING, STRAIGHT, motion_classes
+
+T = 25
+
+
+def window(last_second_m, reach_m, earlier_m=0.0):
+    """History along +y ending at the origin: the last second (5 steps) covers last_second_m,
+    the second before it earlier_m more; the future creeps along +y to reach_m at 5 s."""
+    y = np.zeros(16)
+    y[-6:] = np.linspace(-last_second_m, 0.0, 6)
+    y[:-6] = -last_second_m - earlier_m * np.linspace(1.0, 0.1, 10)
+    hist = np.stack([np.zeros(16), y], -1)[None]
+    fut = np.stack([np.zeros(T), np.linspace(reach_m / T, reach_m, T)], -1)[None]
+    return hist, fut
+
+
+def test_standing_speed_and_reach_are_strict_thresholds():
+    assert motion_classes(*window(0.25, 0.5)).tolist() == [STANDING]
+    # 0.5 m in the last second is 0.5 m/s: not below 0.5 m/s
+    assert motion_classes(*window(0.5, 0.5)).tolist() == [STRAIGHT]
+    assert motion_classes(*window(0.4375, 0.5)).tolist() == [STANDING]
+    # the future reaching exactly 1 m: not within (below) 1 m
+    assert motion_classes(*window(0.25, 1.0)).tolist() == [STRAIGHT]
+    assert motion_classes(*window(0.25, 0.9375)).tolist() == [STANDING]
+
+
+def test_standing_speed_is_over_the_last_second_only():
+    """0.25 m in the last second after 3 m the second before: standing (a 2 s window would
+    see 1.625 m/s)."""
+    assert motion_classes(*window(0.25, 0.5, earlier_m=3.0)).tolist() == [STANDING]
+    # and the other way round: 0.75 m in the last second after standing
+    assert motion_classes(*window(0.75, 0.5, earlier_m=0.0)).tolist() == [STRAIGHT]
