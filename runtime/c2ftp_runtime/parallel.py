@@ -95,3 +95,43 @@ def runs(idx: np.ndarray) -> list[tuple[int, int]]:
     starts = np.concatenate([[0], breaks])
     ends = np.concatenate([breaks, [idx.size]])
     return list(zip(starts.tolist(), (ends - starts).tolist()))
+
+
+class SplitChooser:
+    """Whether to split a call, by measurement: per size class (targets rounded down to a
+    power of two) it keeps the recent wall ms per target of split and unsplit calls (an
+    exponential average) and splits when that was the faster, trying the other way every
+    ``probe``-th call of the class (and each way once first). On a machine whose other cores
+    are busy, splitting only adds the parts' per-call overheads and hand-offs; there it stops.
+    The outputs are the same either way (bit for bit)."""
+
+    def __init__(self, probe: int = 16, alpha: float = 0.25):
+        self.probe, self.alpha = int(probe), float(alpha)
+        self._cost: dict = {}  # (class, split) -> ms per target
+        self._count: dict = {}  # class -> calls
+        self._lock = threading.Lock()
+
+    @staticmethod
+    def size_class(b: int) -> int:
+        return int(b).bit_length()
+
+    def split(self, b: int) -> bool:
+        c = self.size_class(b)
+        with self._lock:
+            k = self._count[c] = self._count.get(c, 0) + 1
+            on, off = self._cost.get((c, True)), self._cost.get((c, False))
+        if on is None or off is None:
+            return on is None
+        best = on <= off
+        return (not best) if k % self.probe == 0 else best
+
+    def record(self, b: int, split: bool, wall_ms: float) -> None:
+        key = (self.size_class(b), bool(split))
+        v = wall_ms / max(1, b)
+        with self._lock:
+            old = self._cost.get(key)
+            self._cost[key] = v if old is None else old + self.alpha * (v - old)
+
+    def state(self) -> dict:
+        with self._lock:
+            return {f"{2 ** (c - 1)}+ {'split' if s else 'whole'}": v for (c, s), v in sorted(self._cost.items())}

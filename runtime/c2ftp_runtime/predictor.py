@@ -17,7 +17,7 @@ from .featurize import check_track_arrays
 from .frames import from_frame
 from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
-from .parallel import Workers, runs, split_even, split_weighted, usable_cores
+from .parallel import SplitChooser, Workers, runs, split_even, split_weighted, usable_cores
 from .session import Session, check_providers
 
 
@@ -130,14 +130,15 @@ class Predictor:
     ``threads``: the cores one call may use (None: ``default_threads()``, the usable cores up
     to 2): a call of at least 2 * MIN_PART_TARGETS targets is split into up to ``threads``
     contiguous parts run at once, each on its own onnxruntime sessions (one intra-op thread,
-    spinning off; parallel.py). The outputs do not depend on ``threads`` (bit for bit).
+    spinning off; parallel.py), while splitting measures faster than not (``adaptive``;
+    False: always split). The outputs do not depend on ``threads`` or the split (bit for bit).
     """
 
     def __init__(self, bundle_dir, steps: int | None = None, k: int | None = None, threads: int | None = None,
                  seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
                  plausibility: bool = True, providers=None, placement: str | None = None,
                  noise: str | None = None, max_gap_s: float = DEFAULT_MAX_GAP_S,
-                 min_history_s: float = DEFAULT_MIN_HISTORY_S):
+                 min_history_s: float = DEFAULT_MIN_HISTORY_S, adaptive: bool = True):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m.diffusion
@@ -189,6 +190,9 @@ class Predictor:
         self.estimator_one = [Session(graph_path(self.bundle_dir, est["file"], "estimator"), est, 1, self.providers,
                                       spinning=False, dims={"B": 1, "K": self.k}) for _ in range(self.threads)]
         self._workers = Workers(self.threads)
+        # split a call only while that measures faster (parallel.SplitChooser); adaptive=False: always
+        self.adaptive = bool(adaptive)
+        self._chooser = SplitChooser()
         self._local = threading.local()  # per thread: small calls' estimator buffers and bindings
 
     def parts(self, b: int) -> list[tuple[int, int]]:
@@ -295,6 +299,8 @@ class Predictor:
         t0 = time.perf_counter()
         b = hist.shape[0]
         n_parts = len(self.parts(b))
+        split = n_parts > 1 and (not self.adaptive or self._chooser.split(b))
+        n_parts = n_parts if split else 1
         counts = nbrs_mask.sum(axis=1)
         order = np.argsort(counts, kind="stable")
         if n_parts == 1:
@@ -343,6 +349,8 @@ class Predictor:
                 traj[steps == 0] = samples[steps == 0]
         t3 = time.perf_counter()
         wall = (t3 - t0) * 1e3
+        if len(self.parts(b)) > 1 and self.adaptive:
+            self._chooser.record(b, split, wall)
         timing = {"wall_ms": wall, "graphs_ms": (t1 - t0) * 1e3, "samples_ms": (t2 - t1) * 1e3,
                   "steps_ms": (t3 - t2) * 1e3, "target_steps": float(steps.sum()), "parts": float(n_parts),
                   **{f"{k}_cpu_ms": v * 1e3 for k, v in cpu.items()}}

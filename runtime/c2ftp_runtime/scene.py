@@ -250,10 +250,12 @@ class ScenePredictor:
             def budgeted(ids_, xy):
                 plan.append(bud.plan(ids_, xy, ego_xy, priority_ids))
                 return plan[0].steps
+            kw = {"steps": budgeted} if bud is not None else {}
             tracks = self.predictor.predict_resampled(r, with_lanes=lane is not None, with_headings=heading is not None,
-                                                      seed=seed, steps=budgeted if bud is not None else None)
+                                                      seed=seed, **kw)
             pos = {int(v): i for i, v in enumerate(r.present_ids)}
-            steps[[pos[int(v)] for v in tracks.vehicle_ids]] = tracks.prediction.steps
+            got = getattr(tracks.prediction, "steps", None)  # (a predictor without per-target steps: its tau)
+            steps[[pos[int(v)] for v in tracks.vehicle_ids]] = self.predictor.steps if got is None else got
         info = None
         if bud is not None:
             tick_ms = (time.perf_counter() - t0) * 1e3 + update_ms

@@ -35,7 +35,7 @@ def sparse_inputs():
 
 @pytest.fixture(scope="module", params=[1, 2])
 def predictor(request):
-    return Predictor(DEFAULT_BUNDLE, steps=3, k=5, threads=request.param, max_batch=24)
+    return Predictor(DEFAULT_BUNDLE, steps=3, k=5, threads=request.param, max_batch=24, adaptive=False)
 
 
 def padded_reference(p, h, nb, m, seed, first=0):
@@ -73,7 +73,7 @@ def test_each_target_gets_its_own_outputs_whatever_the_batch(predictor, inputs):
 
 
 def test_no_empty_slot_is_encoded(inputs, monkeypatch):
-    p = Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=2)
+    p = Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=2, adaptive=False)
     seen = []
     for ss in p.sessions:
         for s in ss[:2]:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from c2ftp_runtime import DEFAULT_BUNDLE, Predictor
-from c2ftp_runtime.parallel import Workers, runs, split_even, split_weighted
+from c2ftp_runtime.parallel import SplitChooser, Workers, runs, split_even, split_weighted
 from c2ftp_runtime.predictor import MIN_PART_TARGETS, default_threads
 from c2ftp_runtime.synthetic import scene_inputs
 
@@ -24,7 +24,7 @@ def inputs():
 @pytest.fixture(scope="module")
 def pair():
     return (Predictor(DEFAULT_BUNDLE, steps=3, k=6, threads=1, max_batch=40),
-            Predictor(DEFAULT_BUNDLE, steps=3, k=6, threads=2, max_batch=40))
+            Predictor(DEFAULT_BUNDLE, steps=3, k=6, threads=2, max_batch=40, adaptive=False))
 
 
 def same(a, b) -> bool:
@@ -96,3 +96,31 @@ def test_splits_cover_the_range():
     assert split_weighted(np.array([9.0, 1, 1, 1]), 2) == [(0, 1), (1, 4)]
     assert split_weighted(np.ones(1), 2) == [(0, 1)]
     assert runs(np.array([0, 1, 2, 5, 6, 9])) == [(0, 3), (3, 2), (5, 1)]
+
+
+def test_the_chooser_splits_while_splitting_measures_faster():
+    c = SplitChooser(probe=4)
+    assert c.split(40) is True  # each way once first
+    c.record(40, True, 40.0)
+    assert c.split(40) is False
+    c.record(40, False, 20.0)  # 0.5 ms / target whole, 1.0 split
+    picks = [c.split(40) for _ in range(8)]
+    assert picks.count(True) == 2 and picks.count(False) == 6  # the other way every 4th call
+    assert c.split(20) is True  # another size class: measured apart
+    for _ in range(20):
+        c.record(40, True, 8.0)  # split now faster: 0.2 ms / target
+    picks = [c.split(40) for _ in range(8)]
+    assert picks.count(True) == 6 and picks.count(False) == 2
+
+
+def test_an_adaptive_predictor_gives_the_same_bits_either_way(pair, inputs):
+    one, _ = pair
+    p = Predictor(DEFAULT_BUNDLE, steps=3, k=6, threads=2, max_batch=40)
+    a = tuple(x[:33] for x in inputs)
+    want = one.predict(*a, seed=1)
+    parts = set()
+    for _ in range(4):
+        got = p.predict(*a, seed=1)
+        parts.add(got.timing["parts"])
+        assert same(got, want)
+    assert parts == {1.0, 2.0}  # both ways tried
