@@ -25,17 +25,17 @@ def test_size_bins_are_disjoint_with_p50_and_p99_of_their_ticks():
 
 def test_budget_report_by_hand():
     """Budget 4 ms; ticks 1, 2, 3, 4 (exactly the budget: held), 100 ms; p99 96.16 > 4: not
-    held. Steps (tau 10): (10, 10), (10, 0), (4,), (0, 0), (10,) and -1 (no prediction) left out."""
+    held. Steps (tau 10): (10, 10), (10, 0), (4, 9), (0, 0), (10,); 9 is not the full tau."""
     ms = [1.0, 2.0, 3.0, 4.0, 100.0]
-    steps = [[10, 10], [10, 0], [4], [0, 0], [10]]
+    steps = [[10, 10], [10, 0], [4, 9], [0, 0], [10]]
     ticks = [{"ms": m, "steps": np.array(s), "tau": 10} for m, s in zip(ms, steps)]
     rep = _budget_report(ticks, 4.0)
     assert rep["budget_ms"] == 4.0 and rep["tau"] == 10
     assert rep["p99_ms"] == pytest.approx(4 + 0.96 * 96) and rep["held_p99"] is False
     assert rep["ticks_over"] == 1 and rep["share_over"] == pytest.approx(1 / 5)  # 4 ms is not over 4 ms
-    # 8 objects' steps: 10 + 10 + 10 + 0 + 4 + 0 + 0 + 10 = 44
-    assert rep["steps_mean"] == pytest.approx(44 / 8)
-    assert rep["share_full_tau"] == pytest.approx(4 / 8) and rep["share_coarse_only"] == pytest.approx(3 / 8)
+    # 9 objects' steps: 10 + 10 + 10 + 0 + 4 + 9 + 0 + 0 + 10 = 53
+    assert rep["steps_mean"] == pytest.approx(53 / 9)
+    assert rep["share_full_tau"] == pytest.approx(4 / 9) and rep["share_coarse_only"] == pytest.approx(3 / 9)
     # held: the p99 at most the budget (p99 96.16 <= 97 although the max, 100, is over it)
     held = _budget_report(ticks, 97.0)
     assert held["held_p99"] is True and held["ticks_over"] == 1

@@ -38,3 +38,13 @@ def test_standing_speed_is_over_the_last_second_only():
     assert motion_classes(*window(0.25, 0.5, earlier_m=3.0)).tolist() == [STANDING]
     # and the other way round: 0.75 m in the last second after standing
     assert motion_classes(*window(0.75, 0.5, earlier_m=0.0)).tolist() == [STRAIGHT]
+
+
+def test_standing_reach_is_the_farthest_the_future_goes():
+    """A slow car that creeps 1.5 m ahead and back to 0.5 m by 5 s: its future went more than
+    1 m away: not standing (the 5 s position alone would say standing)."""
+    hist, fut = window(0.25, 0.5)
+    fut = fut.copy()
+    fut[0, :, 1] = np.r_[np.linspace(0.1, 1.5, 12), np.linspace(1.4, 0.5, 13)]
+    assert motion_classes(hist, fut).tolist() == [STRAIGHT]
+    assert np.linalg.norm(fut[0, -1]) < 1.0 < np.linalg.norm(fut, axis=-1).max()

@@ -4,6 +4,8 @@ ABSOLUTE error with both values there; on a case where the max, the mean, a rela
 against the other operand or without the floor, and the worst relative index all differ."""
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -38,3 +40,66 @@ def test_compare_of_equal_arrays_is_zero_and_shapes_must_match():
     assert r["max_abs"] == 0.0 and r["max_rel"] == 0.0
     with pytest.raises(InputError, match=r"shape \(3, 2\) != reference \(2, 3\)"):
         compare(a, a.reshape(3, 2))
+
+
+def test_parity_loop_summary_is_the_worst_taus_max_abs(monkeypatch):
+    """Stand-ins for the checkpoint, the bundle's Predictor and the torch loop: the runtime's
+    trajectories are off the closed-form loop by 0.1, 0.5 and 0.2 m at tau 3, 10, 15; each
+    graph matches exactly. max_abs_loop_m = 0.5 (the worst tau; not the last 0.2, the first
+    0.1, the mean 0.267 or the best 0.1)."""
+    import torch
+
+    import c2ftp_export.parity as par
+    n, k, t = 2, 3, 25
+    gauss = torch.zeros(n, 6, t, 5)
+    probs = torch.full((n, 6), 1 / 6)
+    chi = torch.ones(n, 4)
+    off = {3: 0.1, 10: 0.5, 15: 0.2}
+
+    class Coarse:
+        def __call__(self, h, nb, m):
+            return gauss, None, None
+
+        def mode_probs(self, a, b):
+            return probs
+
+    class Denoiser:
+        def context(self, h, nb, m):
+            return chi
+
+        def eps(self, y, c, beta):
+            return torch.zeros_like(y)
+    preset = SimpleNamespace(model=SimpleNamespace(eta=0.0, beta_start=1e-4, beta_end=0.05, num_diffusion_steps=50))
+
+    class Session:
+        def __init__(self, out):
+            self.out = out
+
+        def run(self, feeds):
+            return self.out
+
+    class Pred:
+        placement, noise = "top_mode", "independent"
+
+        def __init__(self, bundle, steps, k, seed):
+            self.steps = steps
+            self.coarse = Session((gauss.numpy(), probs.numpy()))
+            self.context = Session((chi.numpy(),))
+            self.estimator = Session((np.zeros((n, k, t, 2), np.float32),))
+
+        def graph_feeds(self, h, nb, m):
+            return {}, {}
+
+        def predict(self, h, nb, m):
+            return SimpleNamespace(trajectories=np.full((n, k, t, 2), off[self.steps]), mode=np.zeros(n, np.int64))
+    monkeypatch.setattr(par.checkpoint, "load_run", lambda run: (Coarse(), Denoiser(), preset))
+    monkeypatch.setattr(par, "Predictor", Pred)
+    monkeypatch.setattr(par, "draw_samples", lambda *a: np.zeros((n, k, t, 2), np.float32))
+    monkeypatch.setattr(par, "closed_form_refine", lambda d, smp, c, tau, *a: torch.zeros(n, k, t, 2))
+    hist, nbrs, mask = np.zeros((n, 16, 2), np.float32), np.zeros((n, 39, 16, 2), np.float32), np.zeros((n, 39), bool)
+    rep = par.parity("run", "bundle", hist, nbrs, mask, steps=(3, 10, 15), k=k)
+    assert {tau: r["max_abs"] for tau, r in rep["loop"].items()} == {"3": pytest.approx(0.1), "10": pytest.approx(0.5),
+                                                                      "15": pytest.approx(0.2)}
+    assert rep["max_abs_loop_m"] == pytest.approx(0.5)
+    assert all(r["modes_agree"] for r in rep["loop"].values())
+    assert all(g["max_abs"] == 0.0 for g in rep["graphs"].values())
