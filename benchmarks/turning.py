@@ -1,0 +1,205 @@
+"""Turning benchmark: the shipped bundle (through the runtime Predictor) beside constant
+velocity, the kinematic grid and the CTRA grid, by motion class (c2ftp/metrics/motion.py:
+straight / turning / standing) on each prepared test split, and on the synthetic turning
+scenes known by construction (c2ftp/data/turning.py: circles, 90-degree turns, U-turns).
+
+The grid and the CTRA grid are tuned on each split's validation split (choose_grid /
+choose_ctra, the mechanism of `c2ftp evaluate --grid-val`); the synthetic scenes are urban
+and use MONA's. Beside them the issue's fixed CTRA grid (ctra_issue) and one tuned on the
+val split's turning windows only (ctra_turning). The bundle runs at tau = 10, K = 20,
+sampling seeds 0, 1, 2 (their mean; each seed's minFDE at 5 s and miss rate in the JSON).
+The MONA turning windows (the turning class of data/mona/test.npz) are the real turning
+test set. Beside each table: how many windows c2ftp_runtime.domain.domain_flags marks as
+outside the training domain.
+
+    python benchmarks/turning.py            # whole test splits
+    python benchmarks/turning.py --max-samples 2000   # a seeded subset per split (rng 0)
+
+Writes benchmarks/results/turning.json, turning.md and turning.png (a few turning cases:
+history, truth, the bundle's samples (seed 0) and the issue's fixed CTRA grid).
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from c2ftp.data.samples import SampleSet
+from c2ftp.data.turning import turning_set
+from c2ftp.evaluation.cli import predict_bundle
+from c2ftp.metrics.kinematic_grid import CtraSpec, choose_ctra, choose_grid, ctra_grid, kinematic_grid
+from c2ftp.metrics.motion import CLASSES, DEFINITION, class_counts, group_metrics, mean_group_metrics, motion_classes
+from c2ftp.metrics.trajectory import constant_velocity
+from c2ftp_runtime.domain import domain_flags
+from c2ftp_runtime.featurize import DEFAULT_SPEC
+from c2ftp_runtime.io import atomic_write_json
+
+ROOT = Path(__file__).resolve().parents[1]
+BUNDLE = ROOT / "runtime/c2ftp_runtime/bundles/c2ftp-edge"
+SPLITS = {"ngsim_us101": "data/metric", "commonroad": "data/commonroad", "mona": "data/mona"}
+MODELS = ("c2ftp", "cv", "cv_grid", "ctra_grid", "ctra_issue", "ctra_turning")
+DT = DEFAULT_SPEC.dt_s
+
+
+def score(s: SampleSet, groups: dict, specs: dict, seeds, threads) -> tuple[dict, dict]:
+    """Every model's metrics over ``groups``; also the trajectories of seed 0 and the CTRA grid."""
+    nfut = s.fut.shape[1]
+    trajs = {"cv": constant_velocity(s.hist, nfut), "cv_grid": kinematic_grid(s.hist, nfut, DT, specs["cv_grid"]),
+             **{m: ctra_grid(s.hist, nfut, DT, specs[m]) for m in ("ctra_grid", "ctra_issue", "ctra_turning")}}
+    out = {name: group_metrics(t, s.fut, groups) for name, t in trajs.items()}
+    runs, keep = [], {"ctra_issue": trajs["ctra_issue"]}
+    for sd in seeds:
+        refined = predict_bundle(str(BUNDLE), s, steps=10, k=20, seed=sd, show=False, threads=threads)["refined"]
+        runs.append(group_metrics(refined, s.fut, groups))
+        if sd == seeds[0]:
+            keep["c2ftp"] = refined
+    out["c2ftp"] = mean_group_metrics(runs)
+    return {m: out[m] for m in MODELS}, keep
+
+
+def tuned_specs(val: SampleSet) -> dict:
+    """cv_grid and ctra_grid tuned on the whole validation split (as `c2ftp evaluate --grid-val`);
+    ctra_issue: the issue's fixed grid (a in {-2, -1, 0, 1} x omega in {0, +-0.2, +-0.4}, absolute,
+    from the motion); ctra_turning: the CTRA candidates tuned on the split's turning windows
+    only (the ceiling of a turn-specialised grid; the default grid where val has none)."""
+    out = {"cv_grid": choose_grid(val.hist, val.fut, DT)[0], "ctra_grid": choose_ctra(val.hist, val.fut, DT)[0],
+           "ctra_issue": CtraSpec()}
+    turn = motion_classes(val.hist, val.fut, DT) == 1
+    out["ctra_turning"] = choose_ctra(val.hist[turn], val.fut[turn], DT)[0] if turn.sum() >= 10 else CtraSpec()
+    return out
+
+
+def subset(s: SampleSet, n: int | None) -> SampleSet:
+    if n is None or len(s) <= n:
+        return s
+    return s.subset(np.sort(np.random.default_rng(0).choice(len(s), n, replace=False)))
+
+
+def class_groups(s: SampleSet) -> tuple[dict, np.ndarray]:
+    cls = motion_classes(s.hist, s.fut, DT)
+    return {"all": np.ones(len(s), bool), **{c: cls == i for i, c in enumerate(CLASSES)}}, cls
+
+
+def flagged(hist, groups: dict) -> dict:
+    """How many windows of each group domain_flags marks (c2ftp_runtime/domain.py), per flag."""
+    f = domain_flags(hist, DT)
+    return {g: {"n": int(sel.sum()), **{k: int((v & sel).sum()) for k, v in f.items()}}
+            for g, sel in groups.items() if sel.any()}
+
+
+def flag_line(fl: dict) -> str:
+    return ("out of the training domain (c2ftp_runtime.domain.domain_flags): " + "; ".join(
+        f"{g} {v['any']} of {v['n']} (yaw rate {v['yaw_rate']}, speed {v['speed']}, heading vs motion "
+        f"{v['heading_vs_motion']})" for g, v in fl.items() if g in ("all", "straight", "turning", "standing")))
+
+
+def table(title: str, res: dict, groups) -> list[str]:
+    rows = [f"**{title}** (minADE / minFDE at 5 s in m, miss rate = minFDE at 5 s > 2 m)", "",
+            "| windows | n | " + " | ".join(MODELS) + " |", "|---|---|" + "---|" * len(MODELS)]
+    for g in groups:
+        first = res["c2ftp"].get(g)
+        if first is None:
+            continue
+        cells = []
+        for m in MODELS:
+            r = res[m][g]
+            cells.append(f"{r['minADE'][-1]:.2f} / {r['minFDE'][-1]:.2f}, MR {r['miss_rate_2m']:.2f}")
+        rows.append(f"| {g} | {first['n']} | " + " | ".join(cells) + " |")
+    return rows + [""]
+
+
+def plot(path: Path, cases: list) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(2, (len(cases) + 1) // 2, figsize=(4.2 * ((len(cases) + 1) // 2), 8.4))
+    for ax, (title, hist, fut, smp, ctra) in zip(axes.ravel(), cases):
+        for k in range(ctra.shape[0]):
+            ax.plot(ctra[k, :, 0], ctra[k, :, 1], color="tab:orange", lw=0.6, alpha=0.6,
+                    label="CTRA grid (the issue's, fixed)" if k == 0 else None)
+        for k in range(smp.shape[0]):
+            ax.plot(smp[k, :, 0], smp[k, :, 1], color="tab:blue", lw=0.7, alpha=0.6,
+                    label="C2F-TP samples" if k == 0 else None)
+        ax.plot(hist[:, 0], hist[:, 1], "k.-", lw=1.5, ms=3, label="history")
+        ax.plot(fut[:, 0], fut[:, 1], "g.-", lw=1.8, ms=3, label="truth")
+        ax.set_title(title, fontsize=9)
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("x (m, right)")
+        ax.set_ylabel("y (m, forward)")
+    for ax in axes.ravel()[len(cases):]:
+        ax.axis("off")
+    axes.ravel()[0].legend(fontsize=7, loc="best")
+    fig.suptitle("turning cases, target frame (bundle c2ftp-edge, tau 10, K 20, seed 0)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--max-samples", type=int, default=None, help="a seeded subset (rng 0) of each test split")
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--out", default=str(ROOT / "benchmarks/results/turning"))
+    a = ap.parse_args(argv)
+    seeds = [int(x) for x in a.seeds.split(",")]
+    out = Path(a.out)
+    rep = {"bundle": str(BUNDLE.relative_to(ROOT)), "tau": 10, "k": 20, "sampling_seeds": seeds,
+           "motion_classes": DEFINITION, "grids_tuned_on": "each split's val.npz (synthetic: MONA's)",
+           "splits": {}}
+    md = ["# Turning benchmark (benchmarks/turning.py)", "",
+          f"Bundle {rep['bundle']} through the runtime Predictor, tau 10, K 20, mean over sampling seeds {seeds}; "
+          "CV = the last step's velocity kept; cv_grid / ctra_grid = 20 samples each, tuned on the split's val.", ""]
+    specs, cases = {}, []
+    for name, d in SPLITS.items():
+        t0 = time.time()
+        test = SampleSet.load(ROOT / d / "test.npz")
+        full_n = len(test)
+        test = subset(test, a.max_samples)
+        val = SampleSet.load(ROOT / d / "val.npz")
+        sp = specs[name] = tuned_specs(val)
+        groups, cls = class_groups(test)
+        res, keep = score(test, groups, sp, seeds, a.threads)
+        rep["splits"][name] = {"test": f"{d}/test.npz", "windows": len(test), "of": full_n,
+                               "subset": None if len(test) == full_n else f"seeded (rng 0) {len(test)} of {full_n}",
+                               "counts": class_counts(cls), "specs": {m: g.to_dict() for m, g in sp.items()},
+                               "domain_flags": flagged(test.hist, groups), "models": res,
+                               "seconds": time.time() - t0}
+        md += table(f"{name} test ({len(test)}{'' if len(test) == full_n else f' of {full_n}, seeded subset'} windows)",
+                    res, groups)
+        md += [flag_line(rep["splits"][name]["domain_flags"]), ""]
+        if name == "mona":
+            turn = np.flatnonzero(cls == 1)
+            for i in turn[np.linspace(0, turn.size - 1, 3).astype(int)] if turn.size else []:
+                cases.append((f"MONA test #{i} (turning)", test.hist[i], test.fut[i], keep["c2ftp"][i],
+                              keep["ctra_issue"][i]))
+        print(f"{name}: {len(test)} windows in {time.time() - t0:.0f} s", flush=True)
+    syn, meta = turning_set()
+    groups, cls = class_groups(syn)
+    groups.update({f"kind={k}": meta["kind"] == k for k in ("circle", "turn90", "uturn", "straight", "standing")})
+    for off in sorted(set(meta["offset_s"][meta["kind"] == "turn90"])):
+        groups[f"turn90+uturn, turn starts {off:+g} s"] = (np.isin(meta["kind"], ("turn90", "uturn"))
+                                                           & (meta["offset_s"] == off))
+    res, keep = score(syn, groups, specs["mona"], seeds, a.threads)
+    rep["synthetic"] = {"module": "c2ftp/data/turning.py", "windows": len(syn), "counts": class_counts(cls),
+                        "grids": "MONA val's", "domain_flags": flagged(syn.hist, groups), "models": res}
+    md += table(f"synthetic scenes ({len(syn)} windows, c2ftp/data/turning.py)", res, groups)
+    md += [flag_line(rep["synthetic"]["domain_flags"]), ""]
+    for kind, off in (("turn90", 1.0), ("uturn", 0.0), ("circle", 0.0)):
+        i = int(np.flatnonzero((meta["kind"] == kind) & (meta["offset_s"] == off))[0])
+        cases.append((f"synthetic {syn.recording[i].removeprefix('synthetic/')}", syn.hist[i], syn.fut[i],
+                      keep["c2ftp"][i], keep["ctra_issue"][i]))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(out.with_suffix(".json"), rep)
+    out.with_suffix(".md").write_text("\n".join(md))
+    plot(out.with_suffix(".png"), cases)
+    print("\n".join(md))
+    print(f"wrote {out.with_suffix('.json')}, .md, .png")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
