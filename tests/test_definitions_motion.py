@@ -48,3 +48,21 @@ def test_standing_reach_is_the_farthest_the_future_goes():
     fut[0, :, 1] = np.r_[np.linspace(0.1, 1.5, 12), np.linspace(1.4, 0.5, 13)]
     assert motion_classes(hist, fut).tolist() == [STRAIGHT]
     assert np.linalg.norm(fut[0, -1]) < 1.0 < np.linalg.norm(fut, axis=-1).max()
+
+
+def test_mean_group_metrics_over_three_seeds_is_the_mean_with_each_runs_5s_values():
+    """Three runs whose turning minADE / minFDE are (1..5) x 1, 2, 6 (mean x 3, median x 2)
+    and miss rates 0.1, 0.2, 0.6; standing empty (None) in every run."""
+    from c2ftp.metrics.motion import mean_group_metrics
+    h = np.array([1.0, 2, 3, 4, 5])
+    runs = [{"turning": {"n": 4, "minADE": (h * m / 2).tolist(), "minFDE": (h * m).tolist(), "miss_rate_2m": mr},
+             "standing": None} for m, mr in ((1.0, 0.1), (2.0, 0.2), (6.0, 0.6))]
+    got = mean_group_metrics(runs)
+    assert got["standing"] is None
+    t = got["turning"]
+    assert t["n"] == 4
+    np.testing.assert_allclose(t["minFDE"], h * (1 + 2 + 6) / 3)
+    np.testing.assert_allclose(t["minADE"], h * (1 + 2 + 6) / 3 / 2)
+    assert abs(t["miss_rate_2m"] - (0.1 + 0.2 + 0.6) / 3) < 1e-12 and abs(t["miss_rate_2m"] - 0.2) > 0.05
+    assert t["minFDE_5s_per_run"] == [5.0, 10.0, 30.0] and t["miss_rate_2m_per_run"] == [0.1, 0.2, 0.6]
+    assert "minFDE_5s_per_run" not in mean_group_metrics(runs[:1])["turning"]  # one run: no per-run lists

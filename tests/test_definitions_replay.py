@@ -70,7 +70,7 @@ def test_replay_accuracy_5s_later_by_status_by_hand(monkeypatch):
     # tick k lasted (k + 1)^2 ms: p50 21^2; p99 at 0.99 x 40 = 39.6: 40^2 + 0.6 (41^2 - 40^2)
     assert rep["tick_ms"] == {"p50": pytest.approx(441.0), "p99": pytest.approx(1600 + 0.6 * 81), "max": pytest.approx(1681.0)}
     assert 37.0 ** 2 != pytest.approx(1600 + 0.6 * 81) and 41 * 42 * 83 / 6 / 41 != pytest.approx(441.0)  # p90, mean
-    assert rep["tick_ms_by_objects"]["<=8"]["p50"] == pytest.approx(441.0)  # 2 objects each tick
+    assert rep["tick_ms_by_objects"]["<=8"]["p50"] == pytest.approx(441.0)  # 3 objects each tick
     acc = rep["accuracy_5s"]
     assert acc["full"]["n"] == acc["short"]["n"] == 31
     # per prediction at offset scale c: sample 0 mean c, sample 1 mean 3c / 25 -> minADE 0.12 c;

@@ -158,7 +158,8 @@ def test_history_length_rows_are_measured_on_the_cut_histories(monkeypatch, tmp_
     """Cut to 0.4 s (3 positions, 12 m/s): the grid (one sample: constant velocity over the last
     second, here of the filled history, 12 m/s; on the full history it would be 11.6) and
     constant velocity (the last step, 12 m/s) on a truth y = 12 t + 0.2 t^2 both fall 0.2 t^2
-    behind: 5 m at 5 s; refined samples (1, 2.5) and (3, 4) m aside: minFDE 2, MR 1/2."""
+    behind: 5 m at 5 s; refined samples (1, 2.5) and (3, 4) m aside by 5 s, growing linearly
+    (j / 25 at step j): minFDE@h 2 h / 5, minADE@5s 2 x 26 / 50 = 1.04, MR 1/2."""
     from c2ftp.metrics.kinematic_grid import GridSpec
     hl = load("history_length")
     t = 0.2 * np.arange(1, T + 1)
@@ -170,7 +171,7 @@ def test_history_length_rows_are_measured_on_the_cut_histories(monkeypatch, tmp_
     def fake_predict(bundle, c, steps, k, seed, show, threads, plausibility):
         seen["hist"] = c.hist.copy()
         smp = np.repeat(c.fut[:, None], 2, 1).copy()
-        smp[..., 0] += np.array([[1.0, 2.5], [3.0, 4.0]])[:, :, None]
+        smp[..., 0] += np.array([[1.0, 2.5], [3.0, 4.0]])[:, :, None] * (np.arange(1, T + 1) / 25)
         return {"refined": smp}
     written = {}
     monkeypatch.setattr(hl, "predict_bundle", fake_predict)
@@ -187,11 +188,12 @@ def test_history_length_rows_are_measured_on_the_cut_histories(monkeypatch, tmp_
     assert row0["history_s"] == 0.0 and row0["cv_minFDE"][-1] == pytest.approx(65.0, rel=1e-5)
     assert row0["grid_minFDE"][-1] == pytest.approx(65.0, rel=1e-5)
     assert row["history_s"] == 0.4 and row["n"] == 2
-    assert row["minFDE"] == pytest.approx([(1.0 + 3.0) / 2] * 5) and row["mr_2m"] == 0.5
+    assert row["minFDE"] == pytest.approx([(1.0 + 3.0) / 2 * h / 5 for h in (1, 2, 3, 4, 5)]) and row["mr_2m"] == 0.5
+    assert row["minADE"][-1] == pytest.approx((1.0 + 3.0) / 2 * 26 / 50)
     assert row["grid_minFDE"][-1] == pytest.approx(0.2 * 25, rel=1e-5)  # 11.6 m/s would be 5 + 0.4 x 5
     assert row["grid_minFDE"][0] == pytest.approx(0.2 * 1, rel=1e-4)
     assert row["grid_mr_2m"] == 1.0
     assert row["cv_minFDE"] == pytest.approx([0.2 * h * h for h in (1, 2, 3, 4, 5)], rel=1e-4)
     # the printed row: C2F-TP minADE / minFDE / MR, grid minFDE / MR, CV minFDE, C2F-TP over grid
     # at 5 s = 2 / 5 (inverted: 2.50)
-    assert "| d | 0.4 s | 2.000 / 2.000 / 50.0 % | 5.000 / 100.0 % | 5.000 | 0.40 |" in capsys.readouterr().out
+    assert "| d | 0.4 s | 1.040 / 2.000 / 50.0 % | 5.000 / 100.0 % | 5.000 | 0.40 |" in capsys.readouterr().out
