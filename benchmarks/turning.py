@@ -38,6 +38,7 @@ from c2ftp_runtime.io import atomic_write_json
 
 ROOT = Path(__file__).resolve().parents[1]
 BUNDLE = ROOT / "runtime/c2ftp_runtime/bundles/c2ftp-edge"
+DATA_ROOT = ROOT  # the prepared splits below it
 SPLITS = {"ngsim_us101": "data/metric", "commonroad": "data/commonroad", "mona": "data/mona"}
 MODELS = ("c2ftp", "cv", "cv_grid", "ctra_grid", "ctra_issue", "ctra_turning")
 DT = DEFAULT_SPEC.dt_s
@@ -156,10 +157,10 @@ def main(argv=None) -> int:
     specs, cases = {}, []
     for name, d in SPLITS.items():
         t0 = time.time()
-        test = SampleSet.load(ROOT / d / "test.npz")
+        test = SampleSet.load(DATA_ROOT / d / "test.npz")
         full_n = len(test)
         test = subset(test, a.max_samples)
-        val = SampleSet.load(ROOT / d / "val.npz")
+        val = SampleSet.load(DATA_ROOT / d / "val.npz")
         sp = specs[name] = tuned_specs(val)
         groups, cls = class_groups(test)
         res, keep = score(test, groups, sp, seeds, a.threads)
