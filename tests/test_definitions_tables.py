@@ -1,0 +1,84 @@
+"""What the README accuracy table and the memory soak report MEAN (benchmarks/accuracy_table.py
+rows, benchmarks/memory_soak.py main): the table's 5 s figures, their seed range (min-max at
+5 s), miss rates in per cent and the coarse point forecast's RMSE (the mixture mean's where
+the report has it); the soak's median and p99 per call and its RSS growth from after the
+100th call to the end. Stand-ins everywhere; every number known by hand."""
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load(name):
+    spec = importlib.util.spec_from_file_location(f"definitions_{name}", ROOT / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def report():
+    ade = [0.1, 0.2, 0.3, 0.4, 0.5]
+    fde = [1.0, 2.0, 3.0, 4.0, 5.0]
+    return {"n_samples": 1234,
+            "models": {"c2ftp": {"minADE": ade, "minFDE": fde},
+                       "c2ftp_coarse": {"minADE": [2.0] * 5, "minFDE": [2.5, 2.5, 2.5, 2.5, 6.0],
+                                        "rmse": [9.0] * 5, "rmse_mixture": [1.0, 1.5, 2.0, 2.5, 3.0]},
+                       "cv_grid": {"minADE": [3.0] * 5, "minFDE": [7.0] * 5},
+                       "cv": {"minADE": [4.0] * 5, "minFDE": [8.0] * 5, "rmse": [0.5] * 5}},
+            "miss_rate_2m": {"c2ftp": 0.125, "c2ftp_coarse": 0.25, "cv_grid": 0.5},
+            "spread": {"c2ftp": {"minADE": {"min": [0.0, 0, 0, 0, 0.45], "max": [9.0, 9, 9, 9, 0.55]},
+                                 "minFDE": {"min": [0.5, 0, 0, 0, 4.9], "max": [9.0, 9, 9, 9, 5.2]}}}}
+
+
+def test_accuracy_table_rows_by_hand():
+    at = load("accuracy_table")
+    rows = at.rows("NGSIM", [("edge", report())])
+    assert rows[0] == ("| NGSIM (n = 1,234) | **C2F-TP edge** | 0.10 / 0.20 / 0.30 / 0.40 / **0.500** (0.450-0.550) | "
+                       "5.000 (4.900-5.200) | 12.5 % | 1.00 / 1.50 / 2.00 / 2.50 / 3.00 (mixture mean) |")
+    assert rows[1] == "| | edge: coarse samples | 2.00 / 2.00 / 2.00 / 2.00 / **2.000** | 6.000 | 25.0 % | |"
+    assert rows[2] == "| | kinematic grid, 20 samples | 3.00 / 3.00 / 3.00 / 3.00 / **3.000** | 7.000 | 50.0 % | |"
+    assert rows[3] == "| | constant velocity | 4.00 / 4.00 / 4.00 / 4.00 / **4.000** | 8.000 | | 0.50 / 0.50 / 0.50 / 0.50 / 0.50 |"
+    old = report()
+    del old["models"]["c2ftp_coarse"]["rmse_mixture"], old["spread"]
+    assert at.rows("x", [("e", old)])[0].endswith("| 5.000 | 12.5 % | 9.00 / 9.00 / 9.00 / 9.00 / 9.00 (top mode's mean) |")
+
+
+def test_memory_soak_p50_p99_and_growth_after_the_100th_call(monkeypatch, tmp_path):
+    """200 timed calls: 1 ms, every 10th 100 ms (median 1, mean 10.9, p99 100); RSS 100 MB +
+    0.01 MB per call made: 101.00 after the 100th call, 102.00 at the end: growth 1.00 (after
+    the 101st it would be 0.99)."""
+    import c2ftp_runtime
+    from c2ftp import benchmark as bm
+    ms = load("memory_soak")
+    calls, now = [0], [0.0]
+
+    class Fake:
+        def __init__(self, bundle, **kw):
+            pass
+
+        def predict(self, h, nb, m, seed=0):
+            calls[0] += 1
+            now[0] += (100.0 if calls[0] % 10 == 0 else 1.0) / 1e3
+    monkeypatch.setattr(c2ftp_runtime, "Predictor", Fake)
+    monkeypatch.setattr(bm, "machine_info", lambda: {})
+    monkeypatch.setattr(bm, "make_inputs", lambda n, npz=None: tuple(np.zeros((n, 1)) for _ in range(3)))
+    monkeypatch.setattr(bm, "resident_mb", lambda: 100.0 + 0.01 * calls[0])
+    monkeypatch.setattr(ms, "peak", lambda n, chunk, bundle, npz: {"targets": n, "max_batch": chunk, "peak_rss_mb": 1.0})
+    monkeypatch.setattr(ms, "time", SimpleNamespace(perf_counter=lambda: now[0]))
+    out = tmp_path / "m.json"
+    monkeypatch.setattr(sys, "argv", ["memory_soak.py", "--bundle", "b", "--calls", "200", "--json", str(out)])
+    ms.main()
+    s = json.loads(out.read_text())["soak"]
+    assert s["p50_ms"] == pytest.approx(1.0) and s["p99_ms"] == pytest.approx(100.0)
+    assert s["rss_after_100_calls_mb"] == pytest.approx(101.0) and s["rss_at_end_mb"] == pytest.approx(102.0)
+    assert s["rss_growth_mb"] == pytest.approx(1.0)
+    assert np.percentile([1.0] * 180 + [100.0] * 20, 90) != pytest.approx(100.0)  # p90 for p99
+    assert s["calls"] == 200 and s["targets_per_call"] == 8
