@@ -136,3 +136,13 @@ def test_synthetic_turning_set_is_known_by_construction():
     for i in np.flatnonzero(kind == "straight"):
         (cell,) = np.flatnonzero(s.nbrs_mask[i])
         assert s.nbrs[i, cell, -1] == pytest.approx([0.0, -FOLLOW_GAP_M], abs=1e-6) and 13 <= cell < 26
+
+
+def test_turning_windows_of_a_split_are_its_turning_class():
+    from c2ftp.data.samples import SampleSet
+    from c2ftp.data.turning import turning_set, turning_windows
+    s, meta = turning_set()
+    t = turning_windows(s)
+    assert len(t) == int(np.isin(meta["kind"], ("circle", "turn90", "uturn")).sum())
+    assert np.all(motion_classes(t.hist, t.fut) == TURNING) and isinstance(t, SampleSet)
+    assert set(t.recording) == set(s.recording[motion_classes(s.hist, s.fut) == TURNING])

@@ -14,7 +14,8 @@ scene, its prediction time t = 3 s (the first with a full 3 s history):
 - ``straight`` and ``standing`` controls (a straight road at v; a car at rest).
 
 ``turning_set()`` -> (SampleSet, meta {name: [N] array}: kind, radius_m, speed_mps, side
-("left" / "right" / ""), offset_s).
+("left" / "right" / ""), offset_s). ``turning_windows(s)``: the real turning test set, the
+windows of a prepared split (e.g. data/mona/test.npz) whose motion class is turning.
 """
 from __future__ import annotations
 
@@ -86,6 +87,12 @@ def scene_window(name: str, segments, speed: float, s_now: float, follower: bool
     out = build_recording(name, vid.astype(np.int64), ts, x, y, np.ones(vid.size, np.int64), spec, heading_rad=h)
     keep = (out.vehicle_id == 1) & (np.abs(out.t_s - T_NOW_S) < 1e-6)
     return out.subset(np.flatnonzero(keep))
+
+
+def turning_windows(s: SampleSet) -> SampleSet:
+    """The windows of ``s`` whose motion class (c2ftp.metrics.motion) is turning, in order."""
+    from c2ftp.metrics.motion import TURNING, motion_classes
+    return s.subset(np.flatnonzero(motion_classes(s.hist, s.fut, DEFAULT_SPEC.dt_s) == TURNING))
 
 
 def turning_set(follower: bool = True) -> tuple[SampleSet, dict]:
