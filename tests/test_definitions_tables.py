@@ -82,3 +82,39 @@ def test_memory_soak_p50_p99_and_growth_after_the_100th_call(monkeypatch, tmp_pa
     assert s["rss_growth_mb"] == pytest.approx(1.0)
     assert np.percentile([1.0] * 180 + [100.0] * 20, 90) != pytest.approx(100.0)  # p90 for p99
     assert s["calls"] == 200 and s["targets_per_call"] == 8
+
+
+def test_training_seeds_spread_reads_sampling_seed_0_of_the_shipped_model(monkeypatch, tmp_path):
+    """Training seed 0 (the shipped model's 3-sampling-seed JSON): its sampling seed 0's 5 s
+    values (minFDE 1.0, minADE 0.5, MR 0.1), not the sampling seeds' means (3.0, 1.5, 0.5);
+    training seeds 1, 2: their reports' 5 s values (2.0 / 6.0, 1.0 / 3.0, 0.2 / 0.6). The summary:
+    mean, population std, min, max over the three training seeds."""
+    import runpy
+
+    def five(v):
+        return [0.0, 0.0, 0.0, 0.0, v]
+    shipped = {"spread": {"c2ftp": {"minADE": {"per_seed": [five(0.5), five(2.5)]},
+                                    "minFDE": {"per_seed": [five(1.0), five(5.0)]}}},
+               "miss_rate_2m_per_seed": {"c2ftp": [0.1, 0.9]},
+               "models": {"c2ftp": {"minADE": five(1.5), "minFDE": five(3.0)},
+                          "c2ftp_coarse": {"rmse_mixture": [1.0] * 5}, "cv": {"rmse": [2.0] * 5}},
+               "miss_rate_2m": {"c2ftp": 0.5}}
+    for name in ("ngsim_metric", "commonroad", "mona"):
+        (tmp_path / "models/edge").mkdir(parents=True, exist_ok=True)
+        (tmp_path / f"models/edge/eval_{name}.json").write_text(json.dumps(shipped))
+        for sd, (ade, fde, mr) in ((1, (1.0, 2.0, 0.2)), (2, (3.0, 6.0, 0.6))):
+            (tmp_path / f"runs/seed{sd}").mkdir(parents=True, exist_ok=True)
+            (tmp_path / f"runs/seed{sd}/eval_{name}.json").write_text(json.dumps(
+                {"models": {"c2ftp": {"minADE": five(ade), "minFDE": five(fde)},
+                            "c2ftp_coarse": {"rmse_mixture": [1.0] * 5}, "cv": {"rmse": [2.0] * 5}},
+                 "miss_rate_2m": {"c2ftp": mr}}))
+    monkeypatch.chdir(tmp_path)
+    runpy.run_path(str(ROOT / "benchmarks" / "training_seeds.py"))
+    out = json.loads((tmp_path / "models/edge/training_seeds.json").read_text())["domains"]["mona"]
+    assert [r["minFDE5"] for r in out["per_seed"]] == [1.0, 2.0, 6.0]
+    assert [r["minADE5"] for r in out["per_seed"]] == [0.5, 1.0, 3.0] and [r["MR"] for r in out["per_seed"]] == [0.1, 0.2, 0.6]
+    f = out["summary"]["minFDE5"]
+    assert f["mean"] == pytest.approx((1 + 2 + 6) / 3) and f["std"] == pytest.approx((14 / 3) ** 0.5)
+    assert (f["min"], f["max"]) == (1.0, 6.0)
+    assert out["summary"]["MR"]["mean"] == pytest.approx((0.1 + 0.2 + 0.6) / 3)
+    assert (3.0 + 2 + 6) / 3 != pytest.approx(f["mean"])  # the shipped model's mean over sampling seeds
