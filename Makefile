@@ -48,79 +48,37 @@ clean:
 
 # Reproduce the shipped edge model from ../shared (CPU, 2 cores: about 100 minutes; run
 # `make -j2 train-edge` to train the denoiser and the coarse module side by side, one core
-# each): denoiser, vanilla-LSTM baseline, coarse module and joint stage on all three
-# domains (NGSIM US-101, CommonRoad US-101, MONA). Every stage runs its whole schedule
-# (full passes over the training split for coarse and joint) with a cosine learning rate
-# and early stopping on val; `--resume` continues an interrupted stage. The weights, the
-# sample placement and the noise were chosen on the validation splits, and so was one model
-# for all roads over a US-101-only coarse + joint stage (`make train-ablation`; docs/RESULTS.md,
-# "Domains"). The 1.2 release shipped two bundles (highway and urban); this one ships one.
+# each). The recipe -- each stage's data, repeats, epochs and settings -- is code:
+# c2ftp/training/recipes.py (`edge`; `us101-only`, the ablation: coarse + joint on NGSIM +
+# CommonRoad over the shipped denoiser). `--resume` continues an interrupted stage. The 1.2
+# release shipped two bundles (highway and urban); this one ships one.
 SHARED ?= ../shared/data
-MSE_W ?= 0.05
-JOINT_MSE_W ?= 3.0
-JOINT_W ?= 0.0
 PLACEMENT ?= by_probability
 NOISE ?= latin_hypercube
-US101 := data/metric data/commonroad
-ALL := data/metric data/commonroad data/mona
 EDGE ?= models/edge
 ABLATION ?= runs/edge-us101-only
-TRAIN := $(BIN)/c2ftp train --preset edge --resume --quiet
-# augmentation of the C2F-TP stages' training batches (docs/DESIGN.md §4; chosen on val,
-# docs/RESULTS.md, "Recipe pilots"); the baselines (vanilla LSTM, WTA MLP) train without it
-AUG ?= --train-set aug_mirror_p=0.5 --train-set aug_speed_range=0.15 --train-set aug_truncate_p=0.3
-LAT ?=
-JOINT_PLACEMENT ?= by_probability
-# the coarse samples' jerk beside min-of-K in the joint stage (docs/RESULTS.md, "Shipped edge model (bundle 1.6)")
-JOINT_JERK_W ?= 1.0
-# the final run's settings, off by default (1.6's recipe; with all of them on, lab/runs/final-run-1.7
-# lost at 5 s on every test split: docs/RESULTS.md, "The final run"): COARSE_MODEL="--model-set residual_ramp=true"
-# JOINT_NEAR_W=1.0 (docs/RESULTS.md, "Where the first second goes"; the joint and refine stages
-# continue the coarse module's architecture)
-COARSE_MODEL ?=
-JOINT_NEAR_W ?= 0.0
-# REPEAT="--repeat data/commonroad=4": CommonRoad's train samples 4 x in the coarse, joint and refine
-# stages (its loss in the ramp coarse stage is a matter of its share: docs/RESULTS.md, "Where
-# CommonRoad's loss comes from"); REFINE_EXTRA: stage-3 settings after the recipe's (the last
-# --train-set of a key wins), e.g. "--train-set refine_lr=1e-4 --train-set refine_near_weight=3.0
-# --train-set refine_jerk_weight=10.0" (docs/RESULTS.md, "Stage-3 pilots on the candidate's joint module")
-REPEAT ?=
-REFINE_EXTRA ?=
-SCHED := --train-set lr_schedule=cosine
-COARSE := --epochs 12 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=3 --train-set coarse_mse_weight=$(MSE_W) $(AUG) $(LAT) \
-	$(COARSE_MODEL)
-JOINT := --epochs 4 --max-train-samples 0 $(SCHED) --train-set early_stop_patience=2 --train-set joint_mse_weight=$(JOINT_MSE_W) \
-	--train-set joint_noise=$(NOISE) --train-set joint_coarse_weight=$(JOINT_W) --train-set joint_placement=$(JOINT_PLACEMENT) \
-	--train-set joint_jerk_weight=$(JOINT_JERK_W) --train-set joint_near_weight=$(JOINT_NEAR_W) $(AUG) $(LAT)
-# stage 3 (docs/DESIGN.md §9): the denoiser fine-tuned through the unrolled loop from the joint
-# coarse module's samples (frozen), its eps on the 8 lowest DCT components per axis; chosen on
-# val (docs/RESULTS.md, "Fine stage")
-REFINE := --epochs 12 --max-train-samples 30000 $(SCHED) --train-set early_stop_patience=3 --train-set refine_lr=2e-4 \
-	--train-set refine_sample_weight=0.1 --model-set eps_basis=8 --model-set eps_basis_kind=dct $(AUG) $(REFINE_EXTRA)
+TRAIN = $(BIN)/c2ftp train --recipe $(1) --out $(2) --resume --quiet --stage
 .PHONY: data train-edge train-ablation ship-edge train-denoiser train-coarse train-refine
 data: $(STAMP)
 	$(BIN)/c2ftp prepare --source ngsim-metric $(SHARED)/ngsim/chenshimao_us101_partial --out data/metric
 	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/ngsim/commonroad_us101 --out data/commonroad
 	$(BIN)/c2ftp prepare --source commonroad $(SHARED)/mona/east --out data/mona
 
-# the vanilla-LSTM baseline's validation MSE jumps from epoch to epoch (early stopping
-# stopped it at epoch 7 of 30, val 17.0 against 13.6 at the end), so it runs all 30 epochs
 train-denoiser: data
-	$(TRAIN) denoiser --data $(ALL) --out $(EDGE) $(SCHED) --train-set early_stop_patience=10 $(AUG)
-	$(TRAIN) vlstm --data $(ALL) --out $(EDGE) $(SCHED)
+	$(call TRAIN,edge,$(EDGE)) denoiser
+	$(call TRAIN,edge,$(EDGE)) vlstm
 train-coarse: data
-	$(TRAIN) coarse --data $(ALL) $(REPEAT) --out $(EDGE) $(COARSE)
+	$(call TRAIN,edge,$(EDGE)) coarse
 train-edge: train-denoiser train-coarse
-	$(TRAIN) joint --data $(ALL) $(REPEAT) --out $(EDGE) $(JOINT)
-	$(TRAIN) refine --data $(ALL) $(REPEAT) --out $(EDGE) $(REFINE)
+	$(call TRAIN,edge,$(EDGE)) joint
+	$(call TRAIN,edge,$(EDGE)) refine
 train-refine: $(STAMP)
-	$(TRAIN) refine --data $(ALL) $(REPEAT) --out $(EDGE) $(REFINE)
+	$(call TRAIN,edge,$(EDGE)) refine
 
-# the US-101-only ablation (coarse + joint on NGSIM + CommonRoad, the shipped denoiser)
 train-ablation: train-denoiser
 	mkdir -p $(ABLATION) && cp $(EDGE)/denoiser.pt $(ABLATION)/denoiser.pt
-	$(TRAIN) coarse --data $(US101) --out $(ABLATION) $(COARSE)
-	$(TRAIN) joint --data $(US101) --out $(ABLATION) $(JOINT)
+	$(call TRAIN,us101-only,$(ABLATION)) coarse
+	$(call TRAIN,us101-only,$(ABLATION)) joint
 
 WTA := $(EDGE)/wta/seed0/wta.pt,$(EDGE)/wta/seed1/wta.pt,$(EDGE)/wta/seed2/wta.pt
 EVAL = $(BIN)/c2ftp evaluate --seeds 0,1,2 --threads 1 --wta $(WTA)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 
 from c2ftp.extras import MissingExtra, need_torch  # noqa: F401  (MissingExtra: re-exported)
+from c2ftp.training.recipes import RECIPES
 from c2ftp_runtime.cli import (OneLineParser, add_predict_args, int_list, nonneg_int, positive_float, positive_int,
                                positive_int_list, run)
 
@@ -83,8 +84,48 @@ def _bench(a):
     run_bench_cli(a)
 
 
+STAGES = ("coarse", "denoiser", "joint", "refine", "vlstm", "wta")  # c2ftp.training.cli.STAGES
+# what a recipe declares for each of its stages (c2ftp train --recipe takes none of them)
+RECIPE_DECLARES = (("data", "--data"), ("init", "--init"), ("epochs", "--epochs"), ("batch_size", "--batch-size"),
+                   ("max_train_samples", "--max-train-samples"), ("repeat", "--repeat"), ("model_set", "--model-set"),
+                   ("train_set", "--train-set"))
+
+
+def check_train_args(a, error) -> None:
+    """``c2ftp train`` takes a STAGE with --data, or --recipe NAME [--stage STAGE]; ``error``
+    (the subcommand's) names what is missing or does not go with a recipe."""
+    if a.recipe is None:
+        if a.recipe_stage:
+            error(f"--stage {a.recipe_stage} goes with --recipe NAME; without a recipe the stage comes first: "
+                  f"c2ftp train {a.recipe_stage} --data ...")
+        if a.stage is None:
+            error(f"the following arguments are required: stage (one of {', '.join(STAGES)}) or --recipe NAME")
+        if not a.data:
+            error("the following arguments are required: --data (or --recipe NAME)")
+        return
+    if a.stage:
+        error(f"--recipe {a.recipe} with a stage {a.stage!r}; expected --stage {a.stage} for one stage of the recipe")
+    given = [flag for dest, flag in RECIPE_DECLARES if getattr(a, dest) is not None]
+    if a.preset != RECIPES[a.recipe].preset.name:
+        given.append(f"--preset {a.preset}")
+    if given:
+        error(f"--recipe {a.recipe} declares each stage's data and settings (c2ftp/training/recipes.py); "
+              f"expected none of {', '.join(given)}")
+
+
+class _Parser(OneLineParser):
+    """The top-level parser: a subcommand's arguments that argparse cannot relate checked after it."""
+    train_parser = None
+
+    def parse_known_args(self, args=None, namespace=None):
+        a, rest = super().parse_known_args(args, namespace)
+        if getattr(a, "command", None) == "train":
+            check_train_args(a, self.train_parser.error)
+        return a, rest
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="c2ftp", description="C2F-TP Edge: coarse-to-fine diffusion trajectory "
+    p = _Parser(prog="c2ftp", description="C2F-TP Edge: coarse-to-fine diffusion trajectory "
                       "prediction: data, training, evaluation, export (the runtime: c2ftp-runtime).")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
 
@@ -99,9 +140,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.set_defaults(func=_prepare)
 
     s = sub.add_parser("train", help="train a stage (needs the train extra)")
-    s.add_argument("stage", choices=["coarse", "denoiser", "joint", "refine", "vlstm", "wta"],
-                   help="which stage (docs/DESIGN.md: denoiser, coarse, joint, refine; vlstm and wta are baselines)")
-    s.add_argument("--data", required=True, nargs="+", help="prepared directories (train.npz, val.npz)")
+    s.add_argument("stage", nargs="?", choices=STAGES,
+                   help="which stage (docs/DESIGN.md: denoiser, coarse, joint, refine; vlstm and wta are baselines); "
+                        "or --recipe")
+    s.add_argument("--recipe", choices=sorted(RECIPES),
+                   help="train a declared recipe's stages in order (c2ftp/training/recipes.py: edge, the shipped "
+                        "model; us101-only, its ablation) into --out; their data and settings are the recipe's")
+    s.add_argument("--stage", dest="recipe_stage", metavar="STAGE", choices=STAGES,
+                   help="with --recipe: only this stage of it")
+    s.add_argument("--data", nargs="+", help="prepared directories (train.npz, val.npz); required with a STAGE")
     s.add_argument("--preset", default="edge", choices=["edge", "reference"], help="model sizes and recipe (default edge)")
     s.add_argument("--out", required=True, help="run directory")
     s.add_argument("--init", help="for joint / refine: run directory with coarse.pt (joint.pt) and denoiser.pt")
@@ -123,6 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a training setting of the preset, e.g. joint_coarse_weight=0.3 (repeatable; "
                         "saved in the checkpoint)")
     s.set_defaults(func=_train)
+    p.train_parser = s
 
     s = sub.add_parser("evaluate", help="metrics on a test split (checkpoint or bundle)")
     g = s.add_mutually_exclusive_group(required=True)

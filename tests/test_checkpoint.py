@@ -134,7 +134,7 @@ def test_vlstm_checkpoint_rebuilds_with_its_sizes_horizon_and_scale():
 
 def test_wta_checkpoint_rebuilds_with_the_presets_sizes(tmp_path):
     preset = get_preset("edge")
-    preset = replace(preset, train=replace(preset.train, wta_k=4, wta_hidden=16, wta_layers=1),
+    preset = replace(preset, train=preset.train.override(wta_k=4, wta_hidden=16, wta_layers=1),
                      model=replace(preset.model, pos_scale_m=(2.0, 30.0)))
     from c2ftp.modules.wta import WtaMlp
     from c2ftp_runtime.featurize import FeatureSpec

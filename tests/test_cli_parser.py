@@ -19,7 +19,8 @@ def test_prepare_and_train_defaults():
     assert parsed("prepare", "--source", "highd", "a.csv", "--out", "o") == {
         "command": "prepare", "source": "highd", "paths": ["a.csv"], "out": "o", "split": "by-vehicle", "quiet": False}
     assert parsed("train", "coarse", "--data", "d1", "d2", "--out", "r") == {
-        "command": "train", "stage": "coarse", "data": ["d1", "d2"], "preset": "edge", "out": "r", "init": None,
+        "command": "train", "stage": "coarse", "recipe": None, "recipe_stage": None, "data": ["d1", "d2"], "preset": "edge",
+        "out": "r", "init": None,
         "epochs": None, "batch_size": None, "max_train_samples": None, "seed": 0, "resume": False, "device": None,
         "quiet": False, "model_set": None, "train_set": None, "repeat": None}
     a = parsed("train", "wta", "--data", "d", "--out", "r", "--epochs", "3", "--batch-size", "8", "--max-train-samples", "0",

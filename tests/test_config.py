@@ -33,11 +33,11 @@ def test_overrides_are_typed_by_the_defaults():
                                                                                  "lr_schedule": "cosine"}
     assert parse_model_overrides(None) == {} and parse_model_overrides([]) == {}
     assert parse_model_overrides(["eps_basis_kind=a=b"]) == {"eps_basis_kind": "a=b"}  # split at the first "="
-    bools = [f for f, v in TrainConfig().__dict__.items() if isinstance(v, bool)] + \
+    bools = [f for f, v in TrainConfig().to_flat().items() if isinstance(v, bool)] + \
         [f for f, v in ModelConfig().__dict__.items() if isinstance(v, bool)]
     if bools:
         name = bools[0]
-        parse = parse_train_overrides if name in TrainConfig().__dict__ else parse_model_overrides
+        parse = parse_train_overrides if name in TrainConfig().to_flat() else parse_model_overrides
         assert parse([f"{name}=true"]) == {name: True} and parse([f"{name}=false"]) == {name: False}
         with pytest.raises(ConfigError, match=rf"{name}=yes.*'yes' is not a bool"):
             parse([f"{name}=yes"])
@@ -68,9 +68,9 @@ def test_with_overrides_replaces_only_the_given_train_fields():
                                           ("refine_sample_weight", -0.1, 0.0), ("refine_jerk_weight", -1e-9, 0.0),
                                           ("wta_ce_weight", -1.0, 0.0)])
 def test_each_train_check_at_its_bound(field, bad, ok):
-    check_train_config(TrainConfig(**{field: ok}))
+    check_train_config(TrainConfig.from_flat({field: ok}))
     with pytest.raises(ConfigError, match=rf"{field}="):
-        check_train_config(TrainConfig(**{field: bad}))
+        check_train_config(TrainConfig.from_flat({field: bad}))
 
 
 @pytest.mark.parametrize("field,bad,ok", [("social", "mean", "sparse"), ("eps_kind", "cnn", "mlp"),

@@ -22,7 +22,7 @@ from .test_batches import sample_set
 
 def wta_ckpt(path, seed):
     preset = get_preset("edge")
-    preset = replace(preset, train=replace(preset.train, wta_k=3, wta_hidden=8, wta_layers=1))
+    preset = replace(preset, train=preset.train.override(wta_k=3, wta_hidden=8, wta_layers=1))
     torch.manual_seed(seed or 0)
     m = checkpoint.build_wta(preset, DEFAULT_SPEC)
     ck = {"preset": preset.to_dict(), "feature_spec": DEFAULT_SPEC.to_dict(), "model_kind": "wta",

@@ -268,11 +268,11 @@ def test_resume_refuses_a_run_with_other_settings_and_keeps_it(tmp_path):
     stored = {"preset": preset, "data": [{"dir": "a"}], "seed": 3}
     fit(**kw(run, Quadratic(), Recording(8, []), [3.0], payload=stored))
     before = (run / "vlstm.last.pt").read_bytes()
-    other = dict(stored, preset=replace(EDGE, train=replace(EDGE.train, coarse_lr=0.5)).to_dict())
+    other = dict(stored, preset=replace(EDGE, train=EDGE.train.override(coarse_lr=0.5)).to_dict())
     with pytest.raises(ConfigError) as e:
         fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=other, resume=True))
     assert f"--resume: {run / 'vlstm.last.pt'} is a run with other settings (preset.train.coarse_lr: the run's " \
-        f"{EDGE.train.coarse_lr!r}, this command's 0.5);" in str(e.value)
+        f"{EDGE.train.coarse.lr!r}, this command's 0.5);" in str(e.value)
     assert (run / "vlstm.last.pt").read_bytes() == before
     with pytest.raises(ConfigError, match=r"data: the run's \[\{'dir': 'a'\}\], this command's \[\{'dir': 'a', 'repeat': 2\}\]"):
         fit(**kw(run, Quadratic(), Recording(8, []), [9.0, 1.0], payload=dict(stored, data=[{"dir": "a", "repeat": 2}]), resume=True))
@@ -281,7 +281,7 @@ def test_resume_refuses_a_run_with_other_settings_and_keeps_it(tmp_path):
     ck = checkpoint.load(older / "vlstm.last.pt")
     del ck["preset"]["train"]["joint_near_weight"]
     checkpoint.save(older / "vlstm.last.pt", ck)
-    near = dict(stored, preset=replace(EDGE, train=replace(EDGE.train, joint_near_weight=1.0)).to_dict())
+    near = dict(stored, preset=replace(EDGE, train=EDGE.train.override(joint_near_weight=1.0)).to_dict())
     with pytest.raises(ConfigError, match=r"preset.train.joint_near_weight: the run's 0.0, this command's 1.0\)"):
         fit(**kw(older, Quadratic(), Recording(8, []), [9.0, 1.0], payload=near, resume=True))
     rows = fit(**kw(older, Quadratic(), Recording(8, []), [1.0, 9.0], payload=dict(stored, newer=1), resume=True))

@@ -152,7 +152,7 @@ def test_early_stopping_stops_after_patience_epochs_without_improvement(tmp_path
 def test_train_config_checks_name_the_bad_value(field, value, match):
     check_train_config(TrainConfig())
     with pytest.raises(ConfigError, match=match) as e:
-        check_train_config(TrainConfig(**{field: value}))
+        check_train_config(TrainConfig.from_flat({field: value}))
     assert str(value) in str(e.value)
 
 

@@ -176,7 +176,7 @@ def test_one_epoch_training_writes_a_small_rebuildable_checkpoint(wta_ckpts, syn
     assert (wta_ckpts[0].parent / "wta.last.pt").exists() and (wta_ckpts[0].parent / "wta_log.csv").exists()
     assert ck["preset"]["train"]["wta_hidden"] == 64
     model, preset = build_model(ck)
-    assert isinstance(model, WtaMlp) and model.k == preset.train.wta_k == 20
+    assert isinstance(model, WtaMlp) and model.k == preset.train.wta.k == 20
     # the validation metric is minADE + minFDE at 5 s on the val split (here all of it)
     v = SampleSet.load(synth_dir / "val.npz")
     with torch.no_grad():

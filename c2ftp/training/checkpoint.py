@@ -55,9 +55,9 @@ def build_model(ck: dict):
 
 
 def build_wta(preset: Preset, spec: FeatureSpec) -> WtaMlp:
-    """The winner-takes-all MLP peer of a preset (sizes: its TrainConfig wta_* fields)."""
-    tc = preset.train
-    return WtaMlp(k=tc.wta_k, hidden=tc.wta_hidden, layers=tc.wta_layers, spec=spec,
+    """The winner-takes-all MLP peer of a preset (sizes: its TrainConfig.wta settings)."""
+    ws = preset.train.wta
+    return WtaMlp(k=ws.k, hidden=ws.hidden, layers=ws.layers, spec=spec,
                   pos_scale_m=preset.model.pos_scale_m)
 
 
