@@ -4,9 +4,11 @@ A call's work is split into at most N parts; part 0 runs on the calling thread, 
 on N - 1 pool threads owned by the Predictor, each part with its own set of onnxruntime
 sessions (intra-op 1 thread, inter-op 1, spinning off: an idle pool burns no CPU and slows no
 other session in the process). onnxruntime and the native core release the GIL while they
-compute, so the parts run concurrently. This is the fastest way measured on 2 cores
-(docs/RESULTS.md, benchmarks/results/threads_*.json): onnxruntime's own intra-op pool with
-spinning on was 1.9x slower than one thread, 3.4-3.6x with another process running.
+compute, so the parts run concurrently. Measured on 2 cores (benchmarks/scene_levers.py, benchmarks/results/edge_calls*.json):
+onnxruntime's own intra-op pool with spinning on was 1.9x slower than one thread (3.4-3.6x with
+another process running), spinning off 0.80-0.86x, two Python threads over the two halves
+0.51-0.55x on free cores; with the other core taken by another process a split only adds the
+parts' per-call overheads, so SplitChooser splits only while that measures faster.
 """
 from __future__ import annotations
 
@@ -100,13 +102,13 @@ def runs(idx: np.ndarray) -> list[tuple[int, int]]:
 class SplitChooser:
     """Whether to split a call, by measurement: per size class (targets rounded down to a
     power of two) it keeps the recent wall ms per target of split and unsplit calls (an
-    exponential average) and splits when that was the faster, trying the other way every
-    ``probe``-th call of the class (and each way once first). On a machine whose other cores
+    exponential average) and splits when that was faster by ``margin`` (5 %), trying the other
+    way every ``probe``-th call of the class (and each way once first). On a machine whose other cores
     are busy, splitting only adds the parts' per-call overheads and hand-offs; there it stops.
     The outputs are the same either way (bit for bit)."""
 
-    def __init__(self, probe: int = 16, alpha: float = 0.25):
-        self.probe, self.alpha = int(probe), float(alpha)
+    def __init__(self, probe: int = 16, alpha: float = 0.15, margin: float = 0.05):
+        self.probe, self.alpha, self.margin = int(probe), float(alpha), float(margin)
         self._cost: dict = {}  # (class, split) -> ms per target
         self._count: dict = {}  # class -> calls
         self._lock = threading.Lock()
@@ -122,7 +124,7 @@ class SplitChooser:
             on, off = self._cost.get((c, True)), self._cost.get((c, False))
         if on is None or off is None:
             return on is None
-        best = on <= off
+        best = on <= off * (1.0 - self.margin)
         return (not best) if k % self.probe == 0 else best
 
     def record(self, b: int, split: bool, wall_ms: float) -> None:

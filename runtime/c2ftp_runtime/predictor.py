@@ -29,10 +29,11 @@ DEFAULT_MAX_GAP_S = ResampleRule.max_gap_s
 DEFAULT_MIN_HISTORY_S = ResampleRule.min_history_s
 SEED_MAX = 0xFFFF_FFFF_FFFF_FFFF  # Philox4x32 keys are 64 bits (2**64 - 1)
 # threads=None: this many cores for one call (the usable cores, at most 2: measured on 2 cores,
-# benchmarks/results/threads_*.json)
+# benchmarks/results/edge_calls*.json; more were not measured)
 MAX_DEFAULT_THREADS = 2
 # a call is split into parts of at least this many targets (smaller parts repeat the graphs'
-# per-call overhead for little gain; measured, benchmarks/results/threads_*.json)
+# per-call overheads, ~0.45 ms per coarse + context call and ~0.07 ms per estimator call, for
+# parts of ~0.4 ms of graph work per target; parallel.SplitChooser decides above it)
 MIN_PART_TARGETS = 8
 # the coarse graph's work per target ~ 1 + SLOT_WORK * its slots (splits parts of equal work)
 SLOT_WORK = 0.25

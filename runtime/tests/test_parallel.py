@@ -99,7 +99,7 @@ def test_splits_cover_the_range():
 
 
 def test_the_chooser_splits_while_splitting_measures_faster():
-    c = SplitChooser(probe=4)
+    c = SplitChooser(probe=4, alpha=0.25)
     assert c.split(40) is True  # each way once first
     c.record(40, True, 40.0)
     assert c.split(40) is False
