@@ -133,7 +133,10 @@ def _timed_predictor(bundle, tau, threads, providers=None):
     from c2ftp_runtime import Predictor
     p = Predictor(bundle, steps=tau, k=K, threads=threads, seed=0, providers=providers)
     clock = [0.0]
-    p.coarse, p.context, p.estimator = (TimedSession(s, clock) for s in (p.coarse, p.context, p.estimator))
+    # every worker's sessions (Predictor.sessions: coarse, context, estimator; estimator_one: B = 1)
+    p.sessions = [tuple(TimedSession(s, clock) for s in ss) for ss in p.sessions]
+    p.estimator_one = [TimedSession(s, clock) for s in p.estimator_one]
+    p.coarse, p.context, p.estimator = p.sessions[0]
     return p, clock
 
 
