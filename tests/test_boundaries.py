@@ -153,7 +153,7 @@ def test_backend_numpy_fallbacks_equal_the_native_core(monkeypatch):
     scene = random_scene(5)
 
     def run():
-        out = {"sn": bk.standard_normal(9, (5, 7), stream=2), "tn": bk.target_normal(9, 3, 4, 10, stream=1),
+        out = {"tn": bk.target_normal(9, 3, 4, 10, stream=1),
                "sb": bk.sample_bivariate(gauss, z)}
         for name, nz, c in (("rs", None, 0.0), ("rs_noise", noise, 0.3)):
             y = y0.copy()
@@ -172,7 +172,7 @@ def test_backend_numpy_fallbacks_equal_the_native_core(monkeypatch):
         a, b = native[key], numpy_[key]
         for x, y in (zip(a, b) if isinstance(a, tuple) else [(a, b)]):
             assert x.shape == y.shape and np.allclose(x, y, atol=1e-5), key
-    assert np.array_equal(bk.standard_normal(9, (6,)), bk.standard_normal(9, (6,), stream=0))  # default stream 0
+    assert np.array_equal(bk.target_normal(9, 0, 2, 6), bk.target_normal(9, 0, 2, 6, stream=0))  # default stream 0
     # the noise term counts: with it the update differs from the noiseless one
     assert not np.allclose(native["rs"], native["rs_noise"])
 

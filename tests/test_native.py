@@ -219,7 +219,6 @@ def test_every_dispatcher_gives_the_same_arrays_with_the_native_core_and_without
         out = {"modes": bk.sample_modes(probs, 20, "by_probability"), "top": bk.sample_modes(probs, 20, "top_mode")}
         out["lhs"] = bk.latin_hypercube(z, out["modes"])
         out["biv"] = bk.sample_bivariate(gauss, rng_z)
-        out["normal"] = bk.standard_normal(7, (3, 5), stream=2)
         out["target"] = bk.target_normal(7, 4, 3, 10, stream=1)
         s = bk.dense_to_slots(nbrs, mask)
         out.update(slot_nbrs=s.nbrs, slot_cell=s.cell, slot_mask=s.mask)

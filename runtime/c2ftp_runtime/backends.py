@@ -75,12 +75,6 @@ def backend_info() -> dict:
             "sources_sha256": sources_sha256(), "built_sha256": built_sha256()}
 
 
-def standard_normal(seed: int, shape, stream: int = 0) -> np.ndarray:
-    if _native is None:
-        return _np_philox.standard_normal(seed, shape, stream)
-    return _native.standard_normal(int(seed), int(stream), int(np.prod(shape))).reshape(shape)
-
-
 def target_normal(seed: int, first_target: int, n_targets: int, per_target: int, stream: int = 0) -> np.ndarray:
     """[n_targets, per_target] normals of targets first_target.. (philox.target_normal)."""
     if _native is None:
