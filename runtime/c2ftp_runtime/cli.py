@@ -135,7 +135,8 @@ SPLIT = ("coarse", "context", "estimator", "numpy")
 def split_of(timing: dict) -> dict:
     """A call's ms by part (Prediction.timing): each graph's ms over the parts run at once /
     parts (its share of the wall time when the parts are balanced; exact at one thread), and
-    numpy = the rest of the wall time (slot packing, sampling, reverse updates, glue)."""
+    numpy = the rest of the wall time (slot packing, sampling, reverse updates, glue; at threads
+    > 1 also the time a part waits for a core or for the other part)."""
     parts = timing.get("parts", 1.0) or 1.0
     out = {k: timing[f"{k}_cpu_ms"] / parts for k in SPLIT[:3]}
     out["numpy"] = max(0.0, timing["wall_ms"] - sum(out.values()))
