@@ -118,7 +118,9 @@ class TrackPrediction:
 class Predictor:
     """Torch-free C2F-TP inference over the three ONNX graphs of a bundle.
 
-    Thread-safe: a call keeps its buffers and its generator to itself. ``seed`` fixes the
+    Thread-safe: a call keeps its buffers and its generator to itself (small calls reuse
+    their calling thread's own estimator buffers; concurrent calls share the workers and the
+    sessions, which onnxruntime runs concurrently). ``seed`` fixes the
     noise of every call (override per call with ``predict(..., seed=...)``); target i of a
     call draws its noise from (seed, i) alone. ``max_batch`` bounds the targets per internal
     chunk of a call. ``placement`` says which modes the K samples come from
@@ -132,7 +134,9 @@ class Predictor:
     to 2): a call of at least 2 * MIN_PART_TARGETS targets is split into up to ``threads``
     contiguous parts run at once, each on its own onnxruntime sessions (one intra-op thread,
     spinning off; parallel.py), while splitting measures faster than not (``adaptive``;
-    False: always split). The outputs do not depend on ``threads`` or the split (bit for bit).
+    False: always split). The coarse and context graphs run per occupied-cell count, so no
+    empty neighbour slot is encoded and each target's outputs are those it gets alone (bit
+    for bit); they do not depend on ``threads``, the split or the batch.
     """
 
     def __init__(self, bundle_dir, steps: int | None = None, k: int | None = None, threads: int | None = None,
