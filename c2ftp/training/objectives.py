@@ -208,9 +208,8 @@ class JointObjective(nn.Module):
         if self.coarse_weight:
             loss = loss + self.coarse_weight * bivariate_nll(pick_mode(out.gauss, mode), fut)
         if self.mse_weight:
-            probs = CoarseModule.mode_probs(p_lat, p_lon)
             loss = loss + self.mse_weight * mean_error_vs_cv(
-                out.gauss, probs, fut, self.coarse.constant_velocity(hist), steps=self.horizon_steps)
+                out.gauss, out.probs, fut, self.coarse.constant_velocity(hist), steps=self.horizon_steps)
         if self.jerk_weight:
             loss = loss + self.jerk_weight * jerk(out.samples).mean()
         if self.near_weight:
