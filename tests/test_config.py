@@ -94,7 +94,7 @@ def test_a_missing_torch_names_the_extra_to_install(hide_import):
 
 
 def test_the_last_override_of_a_key_wins():
-    """The Makefile appends REFINE_EXTRA after the recipe's settings and relies on this."""
+    """A later --train-set of the same key wins (an experiment appends its settings after a recipe line)."""
     from c2ftp.config import parse_train_overrides
     assert parse_train_overrides(["refine_lr=2e-4", "refine_sample_weight=0.1", "refine_lr=1e-4"]) == {
         "refine_lr": 1e-4, "refine_sample_weight": 0.1}
