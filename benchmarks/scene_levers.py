@@ -23,7 +23,7 @@ recorded before and after (other processes share it).
 from __future__ import annotations
 
 import argparse
-import importlib
+import importlib.util
 import os
 import statistics
 import subprocess
@@ -53,9 +53,14 @@ def machine() -> dict:
 
 
 def baseline_module(folder: str):
-    """1.6's runtime package (c2ftp_runtime16) from ``folder``."""
-    sys.path.insert(0, str(Path(folder).resolve()))
-    return importlib.import_module("c2ftp_runtime16")
+    """1.6's runtime package (``folder``/c2ftp_runtime16), loaded from its path by name (the
+    import system's path untouched)."""
+    init = Path(folder).resolve() / "c2ftp_runtime16" / "__init__.py"
+    spec = importlib.util.spec_from_file_location("c2ftp_runtime16", init, submodule_search_locations=[str(init.parent)])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["c2ftp_runtime16"] = mod  # its relative imports resolve through this entry
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @contextmanager

@@ -12,10 +12,9 @@ import torch
 from c2ftp.io import atomic_dir, atomic_write_json
 from c2ftp.training import checkpoint
 from c2ftp_runtime.featurize import FeatureSpec
-from c2ftp_runtime.errors import InputError
 from c2ftp_runtime.manifest import (FORMAT_VERSION, GRAPH_FILES, MANIFEST_FILE, Diffusion, Manifest, schedule_from,
                                     sha256_file)
-from c2ftp_runtime.sampling import NOISES, PLACEMENTS
+from c2ftp_runtime.sampling import check_sampling
 
 from .graphs import CoarseGraph, ContextGraph, EstimatorGraph
 from .model_card import model_card
@@ -94,16 +93,15 @@ def _export_one(module, args, path: Path, io: dict) -> None:
 
 
 def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
-                  placement: str = "top_mode", roads: str = "highway", noise: str = "independent") -> Manifest:
-    """Export the run's coarse (joint.pt when present) and denoiser to ``out``."""
+                  placement: str = "top_mode", roads: str = "highway", noise: str = "independent",
+                  refine_blend=None) -> Manifest:
+    """Export the run's coarse (joint.pt when present) and denoiser to ``out``; ``refine_blend``:
+    the refinement's weight per future step (c2ftp/evaluation/blend.py), None for the plain loop."""
     run_dir = Path(run_dir)
     coarse, denoiser, preset = checkpoint.load_run(run_dir)
     dck = checkpoint.load(checkpoint.denoiser_file(run_dir))
     cfile = "joint.pt" if (run_dir / "joint.pt").exists() else "coarse.pt"
-    if placement not in PLACEMENTS:
-        raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
-    if noise not in NOISES:
-        raise InputError(f"noise={noise!r}; expected one of {list(NOISES)}")
+    check_sampling(placement, noise)
     cck = checkpoint.load(run_dir / cfile)
     spec = FeatureSpec.from_dict(cck["feature_spec"])
     mc = preset.model
@@ -125,7 +123,8 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
         diffusion = Diffusion(betas=tuple(sched.betas.tolist()), eta=sched.eta, k=mc.k, default_steps=DEFAULT_TAU,
                               schedules={t: schedule_from(sched, t) for t in TAUS}, schedule="linear",
                               beta_start=mc.beta_start, beta_end=mc.beta_end, eps_basis=mc.eps_basis,
-                              refined=dfile.name == "refine.pt")
+                              refined=dfile.name == "refine.pt",
+                              refine_blend=None if refine_blend is None else tuple(float(v) for v in refine_blend))
         manifest = Manifest(
             format_version=FORMAT_VERSION,
             created_utc=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

@@ -47,7 +47,7 @@ def test_evaluate_export_bench_replay_demo_inspect_defaults():
     assert parsed("replay", "--source", "ngsim", "t.txt") == {
         "command": "replay", "source": "ngsim", "paths": ["t.txt"], "recording": None, "bundle": None, "steps": None,
         "threads": 1, "rate_hz": 10.0, "jitter_ms": 0.0, "dropout": 0.0, "cadence_hz": 10.0, "duration_s": 60.0,
-        "seed": 0, "json": None, "video": None, "quiet": False}
+        "seed": 0, "json": None, "video": None, "quiet": False, "budget_ms": None, "ego_id": None}
     assert parsed("demo") == {"command": "demo", "bundle": None, "out": "demo_out", "repeats": 20}
     assert parsed("inspect") == {"command": "inspect", "bundle": None, "json": False}
 
@@ -79,8 +79,8 @@ def test_replay_hands_every_option_to_replay_and_writes_its_report(monkeypatch, 
     import c2ftp.data.prepare as prep
     import c2ftp.replay as rp
     got = {}
-    rep = {"recording": "r", "ticks": 3, "tick_ms": {"p50": 1.0}, "tick_ms_by_objects": {}, "objects_per_tick": {},
-           "rss_mb": {}, "status_counts": {}, "accuracy_5s": {}, "extra": 7}
+    rep = {"recording": "r", "ticks": 3, "tick_ms": {"p50": 1.0}, "tick_ms_by_objects": {}, "tick_ms_by_size": {"1-8": {}},
+           "objects_per_tick": {}, "rss_mb": {}, "status_counts": {}, "accuracy_5s": {}, "budget": {"held": 1.0}, "extra": 7}
 
     def fake_replay(tracks, predictor, **kw):
         got.update(tracks=tracks, steps=predictor.steps, **kw)
@@ -90,15 +90,16 @@ def test_replay_hands_every_option_to_replay_and_writes_its_report(monkeypatch, 
     out = tmp_path / "r.json"
     assert main(["replay", "--source", "commonroad", "s.xml", "--recording", "r", "--steps", "3", "--rate-hz", "20",
                  "--jitter-ms", "5", "--dropout", "0.1", "--cadence-hz", "5", "--duration-s", "9", "--seed", "2",
-                 "--json", str(out), "--video", str(tmp_path / "v.gif"), "--quiet"]) == 0
+                 "--json", str(out), "--video", str(tmp_path / "v.gif"), "--quiet", "--budget-ms", "30", "--ego-id", "4"]) == 0
     assert got["tracks"] == ("tracks", "commonroad", ["s.xml"], False) and got["steps"] == 3
     assert {k: got[k] for k in ("recording", "rate_hz", "jitter_ms", "dropout", "cadence_hz", "duration_s", "seed",
-                                "video", "show")} == {
+                                "video", "show", "budget_ms", "ego_id")} == {
         "recording": "r", "rate_hz": 20.0, "jitter_ms": 5.0, "dropout": 0.1, "cadence_hz": 5.0, "duration_s": 9.0,
-        "seed": 2, "video": str(tmp_path / "v.gif"), "show": False}
+        "seed": 2, "video": str(tmp_path / "v.gif"), "show": False, "budget_ms": 30.0, "ego_id": 4}
     assert callable(got["road"])  # a CommonRoad scene with a video: its map
     printed = json.loads(capsys.readouterr().out)
-    assert "extra" not in printed and printed["ticks"] == 3
+    assert "extra" not in printed and printed["ticks"] == 3 and printed["tick_ms_by_size"] == {"1-8": {}}
+    assert printed["budget"] == {"held": 1.0}
     assert json.loads(out.read_text()) == rep
     got.clear()
     assert main(["replay", "--source", "ngsim", "t.txt", "--video", str(tmp_path / "v.gif")]) == 0
@@ -166,7 +167,8 @@ def test_every_option_of_every_command_has_a_help_line():
     command's options are the runtime's, whose own test asks the same of them)."""
     import argparse
     (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
-    assert sorted(sub.choices) == ["bench", "demo", "evaluate", "export", "inspect", "predict", "prepare", "replay", "train"]
+    assert sorted(sub.choices) == ["bench", "calibrate", "demo", "evaluate", "export", "inspect", "predict", "prepare",
+                                   "replay", "train"]
     for name, sp in sub.choices.items():
         undocumented = [a.dest for a in sp._actions if not a.help and a.dest != "help"]
         assert undocumented == [], name

@@ -162,3 +162,18 @@ def test_add_wta_mean_and_population_std_over_three_checkpoints():
     assert sd["minADE_std"] == pytest.approx([std] * 5) and sd["minFDE_std"] == pytest.approx([std] * 5)
     assert sd["miss_rate_2m_std"] == pytest.approx(math.sqrt(((0 - 2 / 3) ** 2 + 2 * (1 - 2 / 3) ** 2) / 3))
     assert sd["checkpoints"] == ["seed0", "seed1", "seed2"]
+
+
+def test_the_wta_peers_motion_classes_use_the_reports_sample_interval():
+    """A window standing at dt 0.3 s (still over its last 3 steps, the 0.9 s window) but not at
+    0.2 s (its last 5 steps cover 1 m of motion): the peer's by-class figures follow the dt the report was given."""
+    from c2ftp.evaluation.report import add_wta
+    hist = np.zeros((1, 16, 2))
+    hist[0, :-4, 1] = -1.0  # moved 1 m up to 4 steps ago, still since
+    fut = np.zeros((1, 25, 2))
+    samples = np.zeros((1, 2, 25, 2))
+    for dt, cls in ((0.3, "standing"), (0.2, "straight")):
+        rep = {"models": {}, "miss_rate_2m": {}, "by_motion_class": {"models": {}}}
+        add_wta(rep, samples, fut, hist=hist, dt_s=dt)
+        got = rep["by_motion_class"]["models"]["wta_mlp"]
+        assert got[cls] is not None and got[cls]["n"] == 1, (dt, got)

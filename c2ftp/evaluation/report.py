@@ -64,7 +64,7 @@ def build_report(fut, refined, coarse_samples, coarse_mean, hist, steps: int, k:
     if coarse is not None and labels is not None:
         out["maneuver_accuracy"] = maneuver_accuracy(coarse[1], labels[0], labels[1])
     if wta is not None:
-        add_wta(out, wta, fut, hist=hist)
+        add_wta(out, wta, fut, hist=hist, dt_s=dt_s)
     if vlstm_note:
         out["notes"] = {"vlstm": vlstm_note}
     return out
@@ -79,14 +79,14 @@ def motion_class_report(trajs: dict, hist, fut, dt_s: float = DEFAULT_SPEC.dt_s)
             "models": {name: class_metrics(t, fut, cls) for name, t in trajs.items()}}
 
 
-def add_wta(report: dict, wta, fut, hist=None) -> None:
+def add_wta(report: dict, wta, fut, hist=None, dt_s: float = DEFAULT_SPEC.dt_s) -> None:
     """The WTA MLP peer's minADE / minFDE per horizon and miss rate into ``report`` (in place);
     by motion class too where the report has "by_motion_class" and ``hist`` is given."""
     from c2ftp.metrics.kinematic_grid import miss_rate
     runs = wta if isinstance(wta, dict) else {None: wta}
     if hist is not None and "by_motion_class" in report:
         from c2ftp.metrics.motion import class_metrics, mean_group_metrics, motion_classes
-        cls = motion_classes(hist, fut)
+        cls = motion_classes(hist, fut, dt_s)  # the report's own classes (its dt)
         per_cls = {label: class_metrics(smp, fut, cls) for label, smp in runs.items()}
         bm = report["by_motion_class"]["models"]
         bm["wta_mlp"] = mean_group_metrics(list(per_cls.values()))

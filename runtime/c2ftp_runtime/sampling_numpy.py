@@ -21,10 +21,11 @@ def check_choice(name: str, value, allowed, error=InputError):
     return value
 
 
-def check_sampling(placement: str, noise: str, error=InputError) -> None:
-    """The rule for a sample placement and noise (the runtime's, the bundle's, training's)."""
-    check_choice("placement", placement, PLACEMENTS, error)
-    check_choice("noise", noise, NOISES, error)
+def check_sampling(placement: str, noise: str, error=InputError, where: str = "") -> None:
+    """The rule for a sample placement and noise (the runtime's, the bundle's, training's);
+    ``where`` prefixes the names in the message (e.g. the manifest's "sampling.")."""
+    check_choice(f"{where}placement", placement, PLACEMENTS, error)
+    check_choice(f"{where}noise", noise, NOISES, error)
 
 
 def sample_bivariate(gauss: np.ndarray, z: np.ndarray) -> np.ndarray:

@@ -215,8 +215,8 @@ def _set(path, value):
 
 @pytest.mark.parametrize("edit, message", [
     (_set(["sampling", "placement"], "everywhere"),
-     "sampling.placement 'everywhere'; expected one of ['top_mode', 'by_probability']"),
-    (_set(["sampling", "noise"], "pink"), "sampling.noise 'pink'; expected one of ['independent', 'latin_hypercube']"),
+     "sampling.placement='everywhere'; expected one of ['top_mode', 'by_probability']"),
+    (_set(["sampling", "noise"], "pink"), "sampling.noise='pink'; expected one of ['independent', 'latin_hypercube']"),
     (_set(["neighbour_encoding", "kind"], "sparse"),
      "neighbour_encoding 'sparse'; this runtime reads 'dense' (format 1.0) or 'slots' (1.1)"),
     (_set(["scale"], [1.0]), "scale [1.0]; expected two positive metres per unit"),
