@@ -34,6 +34,12 @@ def _evaluate(a):
     run_evaluate(a)
 
 
+def _calibrate(a):
+    need_torch("calibrate")
+    from c2ftp.evaluation.calibrate import run_calibrate
+    run_calibrate(a)
+
+
 def _export(a):
     need_torch("export")
     from c2ftp_export.cli import run_export
@@ -216,6 +222,20 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--roads", default="highway",
                    help="the road types the model is meant for, recorded in the manifest and model card")
     s.set_defaults(func=_export)
+
+    s = sub.add_parser("calibrate", help="a bundle's sampling settings (steps, the refinement's weight per step, "
+                       "kinematic samples for turning histories) chosen on val splits -> a new bundle (needs the train extra)")
+    s.add_argument("--bundle", required=True, help="the bundle to calibrate (its graphs are copied unchanged)")
+    s.add_argument("--val", action="append", required=True, metavar="NAME=SPLIT.npz",
+                   help="a validation split per domain (repeat): the weights are chosen across them")
+    s.add_argument("--test", action="append", metavar="NAME=SPLIT.npz",
+                   help="test splits scored with the chosen weights beside the plain loop (report only)")
+    s.add_argument("--steps", type=positive_int, default=5, help="reverse steps (tau) of the calibrated bundle")
+    s.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="sampling seeds the ratios are averaged over")
+    s.add_argument("--json", required=True, help="write the calibration report here")
+    s.add_argument("--out", help="write the calibrated bundle here (format 1.7)")
+    s.add_argument("--quiet", action="store_true", help="no progress bars")
+    s.set_defaults(func=_calibrate)
 
     s = sub.add_parser("predict", help="predict from a prepared .npz or a raw track CSV (c2ftp-runtime predict)")
     add_predict_args(s)

@@ -38,7 +38,8 @@ def test_manifest_contents(tiny_bundle):
     _, bundle = tiny_bundle
     m = load_manifest(bundle)
     raw = json.loads((bundle / "manifest.json").read_text())
-    assert m.format_version == raw["format_version"] == "1.6"
+    assert m.format_version == raw["format_version"] == "1.7"
+    assert raw["diffusion"]["refine_blend"] is None and m.diffusion.refine_blend is None  # exported without one
     assert m.noise in ("independent", "latin_hypercube")
     for key in ("lane_width_m", "heading_window_s", "min_motion_m", "max_heading_diff_deg"):
         assert key in raw["feature_spec"]  # the frame rule travels with the bundle

@@ -15,7 +15,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from c2ftp_runtime.domain import MIN_DIRECTION_M, motion_now, window_steps
+from c2ftp_runtime.domain import motion_now
+from c2ftp_runtime.kinematics import ctra_rollout, ctra_state
 
 from .trajectory import min_ade_fde
 
@@ -118,54 +119,6 @@ _SHAPES = ([((-2.0, -1.0, 0.0, 1.0), w) for w in ((0.0, -0.2, 0.2, -0.4, 0.4), (
                                                                                   (-0.02, 0.02))])
 CTRA_CANDIDATES = [CtraSpec(a, w, ra, rw, hd) for a, w in _SHAPES for hd in ("motion", "frame")
                    for ra, rw in ((False, False), (False, True), (True, True))]
-
-
-def ctra_rollout(speed, heading, accel, omega, num_fut_steps: int, dt_s: float) -> np.ndarray:
-    """Constant turn rate and acceleration from the present state: speed [N] (m/s), heading [N]
-    (radians, atan2 convention of the target frame: pi/2 straight ahead), accel / omega [N, K]
-    -> positions [N, K, T, 2] relative to the position now.
-
-    Per step: the arc length travelled (the speed max(v + a t, 0): a braking car stops, it
-    does not reverse) along a chord at the step's mid heading, L * sinc(omega dt / 2): exact
-    on a circle (a = 0) and on a straight line (omega = 0) for any dt."""
-    v0 = np.asarray(speed, np.float64)[:, None, None]
-    th0 = np.asarray(heading, np.float64)[:, None, None]
-    a = np.asarray(accel, np.float64)[..., None]
-    w = np.asarray(omega, np.float64)[..., None]
-    t = dt_s * np.arange(num_fut_steps + 1)  # knots 0 .. T
-    with np.errstate(divide="ignore"):
-        t_stop = np.where(a < 0, v0 / np.where(a < 0, -a, 1.0), np.inf)
-    te = np.minimum(t, t_stop)
-    dist = v0 * te + 0.5 * a * te * te  # [N, K, T + 1]
-    step = np.diff(dist, axis=-1)
-    chord = step * np.sinc(w * dt_s / (2 * np.pi))  # np.sinc(x) = sin(pi x) / (pi x)
-    mid = th0 + w * (t[:-1] + 0.5 * dt_s)
-    out = np.stack([np.cumsum(chord * np.cos(mid), -1), np.cumsum(chord * np.sin(mid), -1)], axis=-1)
-    return out
-
-
-def ctra_state(hist: np.ndarray, dt_s: float, accel, omega, heading: str = "motion") -> tuple[np.ndarray, np.ndarray]:
-    """The present (speed [N, K], heading [N, K]) of each (accel, omega) [N, K] sample.
-
-    The last second's chord p(0) - p(-1 s) is the motion at its midpoint (-0.5 s): its
-    direction is the heading then and chord / sinc(omega w / 2) / w the speed then (the arc
-    length of a turn at omega); both are advanced half a window by the sample's omega and
-    accel. With omega = 0, a = 0 the rollout is the last second's velocity kept (the CV of
-    ``kinematic_grid``). The direction of a chord shorter than MIN_DIRECTION_M (1 m) is
-    the frame's +y (the heading the frame was built from). ``heading="frame"``: every
-    rollout starts along the frame's +y (the heading now, no half-window advance)."""
-    n = window_steps(dt_s)
-    w = n * dt_s
-    d = np.asarray(hist[:, -1] - hist[:, -1 - n], np.float64)  # [N, 2]
-    length = np.hypot(d[:, 0], d[:, 1])
-    th = np.where(length >= MIN_DIRECTION_M, np.arctan2(d[:, 1], d[:, 0]), np.pi / 2)[:, None]
-    v_mid = length[:, None] / w / np.sinc(omega * w / (2 * np.pi))
-    speed = np.maximum(v_mid + accel * w / 2, 0.0)
-    if heading == "frame":
-        return speed, np.full(np.shape(omega), np.pi / 2)
-    if heading != "motion":
-        raise ValueError(f"heading={heading!r}; expected 'motion' or 'frame'")
-    return speed, th + omega * w / 2
 
 
 def ctra_grid(hist: np.ndarray, num_fut_steps: int, dt_s: float, g: CtraSpec = CtraSpec()) -> np.ndarray:

@@ -16,8 +16,9 @@ import numpy as np
 
 from .errors import BundleError
 from .featurize import FeatureSpec
-from .sampling import NOISES, PLACEMENTS
+from .sampling import check_sampling
 from .scheduler import Scheduler
+from .turns import TurnMix
 
 # 1.1: neighbours enter the coarse and context graphs as slots (slot_nbrs, slot_cell,
 # slot_mask) and the manifest names the estimator kind; 1.0 bundles (dense 39-cell inputs)
@@ -31,7 +32,12 @@ from .scheduler import Scheduler
 # through the reverse loop from the coarse samples; older bundles: false). Informational: the
 # graphs' inputs and the update are unchanged, so a 1.3 runtime loop runs a 1.4 bundle alike.
 # 1.5: provenance.training_recipe (informational). 1.6: the recipe records joint_jerk_weight.
-FORMAT_VERSION = "1.6"
+# 1.7: diffusion.refine_blend, the refinement's weight per future step (the output is
+# coarse_t + w_t (refined_t - coarse_t); chosen across domains, c2ftp/evaluation/blend.py);
+# older bundles and null: the plain loop (w = 1 everywhere); and sampling.turns, the rule that
+# swaps some samples of a turning history for CTRA rollouts (turns.py; older bundles and null:
+# none).
+FORMAT_VERSION = "1.7"
 MANIFEST_FILE = "manifest.json"
 GRAPH_FILES = {"coarse": "coarse.onnx", "context": "context.onnx", "estimator": "estimator.onnx"}
 REQUIRED_KEYS = ("format_version", "preset", "graphs", "feature_spec", "diffusion", "scale", "units")
@@ -102,6 +108,7 @@ class Diffusion:
     beta_end: float | None = None
     eps_basis: int = 0  # 1.4
     refined: bool = False  # 1.4
+    refine_blend: tuple | None = None  # 1.7: [num_fut_steps] weights in [0, 1]; None: the plain loop
     update: str = "y <- a*y - b*eps + c*z per tabulated step (t = tau-1 .. 0)"
 
     @property
@@ -129,6 +136,7 @@ class Manifest:
     placement_rule: str = ""
     noise: str = "independent"  # 1.3 (older: independent pairs)
     noise_rule: str = ""
+    turns: TurnMix | None = None  # 1.7: kinematic samples for turning histories (turns.py)
     roads: str = "highway"
     grid: dict = field(default_factory=dict)
     modes: dict = field(default_factory=dict)
@@ -159,19 +167,26 @@ class Manifest:
                              default_steps=int(d.get("default_steps", 10)), schedules=schedules,
                              schedule=d.get("schedule", "linear"), beta_start=d.get("beta_start"),
                              beta_end=d.get("beta_end"), eps_basis=int(d.get("eps_basis", 0)),
-                             refined=bool(d.get("refined", False)), update=d.get("update", Diffusion.update))
+                             refined=bool(d.get("refined", False)), update=d.get("update", Diffusion.update),
+                             refine_blend=None if d.get("refine_blend") is None
+                             else tuple(float(v) for v in d["refine_blend"]))
         except (KeyError, TypeError, ValueError) as e:
             raise BundleError(f"{where}: diffusion: {type(e).__name__} {e}; expected betas, eta and "
                               f"schedules of {list(SCHEDULE_KEYS)}") from None
         check_schedules(diff, where)
         samp = m.get("sampling", {})
+        try:
+            turns = None if samp.get("turns") is None else TurnMix.from_json(samp["turns"])
+        except (KeyError, TypeError, ValueError) as e:
+            raise BundleError(f"{where}: sampling.turns: {type(e).__name__} {e}; expected min_yaw_rate_rad_s, "
+                              "share, accels and omega_scales, or null") from None
         ne = m.get("neighbour_encoding", {"kind": "dense"})
         out = cls(format_version=m["format_version"], preset=m["preset"], feature_spec=spec,
                   scale=tuple(float(v) for v in m["scale"]), diffusion=diff, graphs=m["graphs"], units=m["units"],
                   estimator_kind=m.get("estimator_kind", "transformer"), social_pooling=m.get("social_pooling", "dense"),
                   neighbour_encoding=ne.get("kind", "dense"), neighbour_rule=ne.get("rule", ""),
                   placement=samp.get("placement", "top_mode"), placement_rule=samp.get("rule", ""),
-                  noise=samp.get("noise", "independent"), noise_rule=samp.get("noise_rule", ""),
+                  noise=samp.get("noise", "independent"), noise_rule=samp.get("noise_rule", ""), turns=turns,
                   roads=m.get("domain", {}).get("roads", "highway"), grid=m.get("grid", {}), modes=m.get("modes", {}),
                   opset=m.get("opset"), created_utc=m.get("created_utc", ""), provenance=m.get("provenance", {}),
                   metrics=m.get("metrics", {}))
@@ -179,10 +194,7 @@ class Manifest:
         return out
 
     def check(self, where: str = "manifest") -> None:
-        if self.placement not in PLACEMENTS:
-            raise BundleError(f"{where}: sampling.placement {self.placement!r}; expected one of {list(PLACEMENTS)}")
-        if self.noise not in NOISES:
-            raise BundleError(f"{where}: sampling.noise {self.noise!r}; expected one of {list(NOISES)}")
+        check_sampling(self.placement, self.noise, BundleError, where=f"{where}: sampling.")
         if self.neighbour_encoding not in ("dense", "slots"):
             raise BundleError(f"{where}: neighbour_encoding {self.neighbour_encoding!r}; this runtime reads "
                               "'dense' (format 1.0) or 'slots' (1.1)")
@@ -192,6 +204,10 @@ class Manifest:
         if not 1 <= d.default_steps <= d.num_steps or d.k < 1:
             raise BundleError(f"{where}: diffusion default_steps {d.default_steps} / k {d.k}; expected "
                               f"1..{d.num_steps} and >= 1")
+        w, n = d.refine_blend, self.feature_spec.num_fut_steps
+        if w is not None and (len(w) != n or not all(0.0 <= v <= 1.0 for v in w)):
+            raise BundleError(f"{where}: diffusion.refine_blend {list(w)[:4]}... ({len(w)} values); expected "
+                              f"{n} weights in [0, 1], one per future step, or null")
         for role in ROLES:
             if role not in self.graphs:
                 raise BundleError(f"{where}: no graph entry {role!r}; expected {list(ROLES)}")
@@ -206,10 +222,12 @@ class Manifest:
             "units": self.units, "feature_spec": self.feature_spec.to_dict(), "grid": self.grid,
             "modes": self.modes, "scale": list(self.scale), "domain": {"roads": self.roads},
             "sampling": {"placement": self.placement, "rule": self.placement_rule, "noise": self.noise,
-                         "noise_rule": self.noise_rule},
+                         "noise_rule": self.noise_rule,
+                         "turns": None if self.turns is None else self.turns.to_json()},
             "diffusion": {"num_steps": d.num_steps, "schedule": d.schedule, "beta_start": d.beta_start,
                           "beta_end": d.beta_end, "betas": list(d.betas), "eta": d.eta, "k": d.k,
                           "default_steps": d.default_steps, "eps_basis": d.eps_basis, "refined": d.refined,
+                          "refine_blend": None if d.refine_blend is None else list(d.refine_blend),
                           "schedules": {str(t): s.to_json() for t, s in sorted(d.schedules.items())},
                           "update": d.update},
             "graphs": self.graphs, "opset": self.opset, "provenance": self.provenance, "metrics": self.metrics,

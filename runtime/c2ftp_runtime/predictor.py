@@ -12,13 +12,14 @@ import numpy as np
 from .errors import InputError
 from . import backends as bk
 from .manifest import graph_path, load_manifest, schedule_from
-from .sampling import NOISES, PLACEMENTS, draw_samples, mixture_mean
+from .sampling import NOISES, PLACEMENTS, check_choice, draw_samples, mixture_mean
 from .featurize import check_track_arrays
 from .frames import from_frame
 from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
 from .parallel import SplitChooser, Workers, runs, split_even, split_weighted, usable_cores
 from .session import Session, check_providers
+from .turns import mix_in
 
 
 # targets per internal chunk of a call: bounds the memory of big calls (docs/RESULTS.md, "Memory")
@@ -39,7 +40,7 @@ MIN_PART_TARGETS = 8
 SLOT_WORK = 0.25
 # calls of up to this many targets keep their estimator buffers and bindings (per thread)
 KEEP_BUFFERS_UP_TO = 8
-CONCAT_FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples", "steps")
+CONCAT_FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples", "steps", "kinematic")
 
 
 def default_threads() -> int:
@@ -64,6 +65,9 @@ class Prediction:
     mode: np.ndarray  # [B] int64, the most probable mode
     coarse_samples: np.ndarray  # [B, K, 25, 2] float32, the K samples before refinement
     steps: np.ndarray | None = None  # [B] int64, the reverse steps each target got (0: coarse samples)
+    # [B] int64: how many of each target's K trajectories (its last ones) are kinematic rollouts
+    # of its turning history rather than the model's (turns.py; 0 for bundles without the rule)
+    kinematic: np.ndarray | None = None
     # the call's wall ms (wall_ms; by phase: graphs_ms, samples_ms, steps_ms), the ms spent in
     # each graph summed over the parts run at once (coarse_cpu_ms, context_cpu_ms,
     # estimator_cpu_ms), parts, target_steps = sum(steps)
@@ -148,12 +152,10 @@ class Predictor:
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m.diffusion
         placement = m.placement if placement is None else placement
-        if placement not in PLACEMENTS:
-            raise InputError(f"placement={placement!r}; expected one of {list(PLACEMENTS)}")
+        check_choice("placement", placement, PLACEMENTS)
         self.placement = placement
         noise = m.noise if noise is None else noise
-        if noise not in NOISES:
-            raise InputError(f"noise={noise!r}; expected one of {list(NOISES)}")
+        check_choice("noise", noise, NOISES)
         self.noise = noise
         self.scheduler = d.scheduler()
         steps = d.default_steps if steps is None else steps
@@ -177,6 +179,8 @@ class Predictor:
         self.max_gap_s, self.min_history_s = float(max_gap_s), float(min_history_s)
         self.resample_rule()  # refuses bad limits now, naming them
         self.scale = np.asarray(m.scale, dtype=np.float32)
+        w = m.diffusion.refine_blend
+        self.refine_blend = None if w is None else np.asarray(w, dtype=np.float32)  # [T_f] or None
         self._schedules: dict = {}
         self._t, self._beta, self._a, self._b, self._c = self.schedule(self.steps)
         # 1.0 bundles take the dense 39-cell grid; 1.1 bundles the packed slots (slots.py)
@@ -352,6 +356,9 @@ class Predictor:
                     traj[idx] = y
                     cpu["estimator"] += te
                 traj[steps == 0] = samples[steps == 0]
+            if self.refine_blend is not None:  # the refinement's weight per step (manifest, 1.7)
+                traj[live] = samples[live] + self.refine_blend[:, None] * (traj[live] - samples[live])
+        traj, kinematic = mix_in(traj, hist, self.manifest.turns, self.spec.dt_s)
         t3 = time.perf_counter()
         wall = (t3 - t0) * 1e3
         if len(self.parts(b)) > 1 and self.adaptive:
@@ -360,7 +367,7 @@ class Predictor:
                   "steps_ms": (t3 - t2) * 1e3, "target_steps": float(steps.sum()), "parts": float(n_parts),
                   **{f"{k}_cpu_ms": v * 1e3 for k, v in cpu.items()}}
         return Prediction(trajectories=traj, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),
-                          coarse_samples=samples, steps=steps.copy(), timing=timing)
+                          coarse_samples=samples, steps=steps.copy(), kinematic=kinematic, timing=timing)
 
     def _graphs(self, w: int, idx: np.ndarray, counts: np.ndarray, hist, nbrs, nbrs_mask):
         """Worker w's coarse and context graphs over targets ``idx`` (ascending ``counts``), one

@@ -80,6 +80,8 @@ class ScenePrediction:
         if self.tracks is not None and self.status[i] != TOO_SHORT:
             j = int(np.flatnonzero(self.tracks.vehicle_ids == obj_id)[0])
             out["trajectories_xy"] = self.tracks.trajectories_xy[j]
+            kin = self.tracks.prediction.kinematic
+            out["kinematic"] = 0 if kin is None else int(kin[j])  # its last ones: turning-history rollouts
         return out
 
 
