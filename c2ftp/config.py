@@ -39,6 +39,10 @@ class ModelConfig:
     # history step (not in the paper: with our small data the LSTM otherwise spends its
     # capacity re-learning kinematics and loses to constant velocity at every horizon)
     cv_residual: bool = True
+    # the base of those residuals: "cv" (the last displacement repeated) or "ctra" (a constant
+    # turn rate and acceleration rollout estimated from the history, computed in the graph:
+    # c2ftp_runtime.kinematics.ctra_base; on a straight road at constant speed it is "cv")
+    kinematic_base: str = "cv"
     # the residual at future step t (1 .. T_f) multiplied by t / T_f, so that the first steps'
     # residuals are small numbers by construction (as the WTA peer's integrated steps are)
     # instead of a fraction of pos_scale_m the decoder has to hit (issue 22: the near horizon)
@@ -113,7 +117,12 @@ SOCIAL_KINDS = ("dense", "sparse")
 ESTIMATOR_KINDS = ("transformer", "mlp")
 
 
+KINEMATIC_BASES = ("cv", "ctra")
+
+
 def check_model_config(mc: ModelConfig) -> None:
+    if mc.kinematic_base not in KINEMATIC_BASES:
+        raise ConfigError(f"kinematic_base={mc.kinematic_base!r}; expected one of {KINEMATIC_BASES}")
     if mc.social not in SOCIAL_KINDS:
         raise ConfigError(f"social={mc.social!r}; expected one of {SOCIAL_KINDS}")
     if mc.eps_kind not in ESTIMATOR_KINDS:

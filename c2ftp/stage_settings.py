@@ -32,13 +32,15 @@ class AugmentSettings:
     """Augmentation of the C2F-TP stages' training batches (c2ftp/data/augment.py): the share
     of samples mirrored (x -> -x, lanes and lateral labels left <-> right), the half-range r of
     the speed factor (y x U[1 - r, 1 + r]) and the share of histories (targets and each
-    neighbour) cut to 0.4 .. 2.8 s and filled by the runtime's short-history rule."""
+    neighbour) cut to 0.4 .. 2.8 s and filled by the runtime's short-history rule, and the
+    share of samples laid onto a bent road (augment.bend: straight, an arc, straight)."""
     mirror_p: float = 0.0
     speed_range: float = 0.0
     truncate_p: float = 0.0
+    bend_p: float = 0.0
 
     def check(self) -> None:
-        for name in ("mirror_p", "truncate_p"):
+        for name in ("mirror_p", "truncate_p", "bend_p"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"aug_{name}={getattr(self, name)}; expected a probability in [0, 1]")
         if not 0.0 <= self.speed_range < 1.0:

@@ -19,8 +19,9 @@ def test_replay_hands_its_settings_to_the_predictor_the_map_and_the_report(tmp_p
     monkeypatch.setattr(prep, "read_tracks", lambda source, paths, show_progress: seen.update(
         read=(source, list(paths), show_progress)) or "tracks")
     monkeypatch.setattr(cr, "lane_bounds", lambda paths, rec: seen.update(bounds=(list(paths), rec)) or ["line"])
-    report = {"recording": "r", "ticks": 3, "tick_ms": {"p50": 1.0}, "tick_ms_by_objects": {}, "objects_per_tick": {},
-              "rss_mb": {}, "status_counts": {}, "accuracy_5s": {}, "threads": 1, "video": "v"}
+    report = {"recording": "r", "ticks": 3, "tick_ms": {"p50": 1.0}, "tick_ms_by_objects": {}, "tick_ms_by_size": {},
+              "objects_per_tick": {}, "rss_mb": {}, "status_counts": {}, "accuracy_5s": {}, "budget": None, "threads": 1,
+              "video": "v"}
 
     def fake(tracks, p, **kw):
         seen.update(tracks=tracks, predictor=p, **kw)
@@ -38,8 +39,8 @@ def test_replay_hands_its_settings_to_the_predictor_the_map_and_the_report(tmp_p
     assert seen["road"]("r") == ["line"] and seen["bounds"] == (["a.xml", "b.xml"], "r")
     printed = capsys.readouterr().out
     assert printed == json.dumps({k: report[k] for k in ("recording", "ticks", "tick_ms", "tick_ms_by_objects",
-                                                         "objects_per_tick", "rss_mb", "status_counts", "accuracy_5s")},
-                                 indent=1) + "\n"
+                                                         "tick_ms_by_size", "objects_per_tick", "rss_mb", "status_counts",
+                                                         "accuracy_5s", "budget")}, indent=1) + "\n"
     assert json.loads(out.read_text()) == report  # the whole report, threads and video included
     seen.clear()
     assert main(["replay", "--source", "ngsim-metric", "x.csv", "--quiet"]) == 0

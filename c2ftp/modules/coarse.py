@@ -17,6 +17,7 @@ from torch import nn
 from c2ftp.config import ModelConfig, check_model_config
 from c2ftp.layers.attention import MultiHeadSelfAttention
 from c2ftp.layers.wave_mlp import WaveBlock
+from c2ftp.modules.kinematic_base import ctra_base
 from c2ftp.modules.slots import dense_to_slots, slots_to_dense
 from c2ftp_runtime.featurize import DEFAULT_SPEC, FeatureSpec
 
@@ -133,13 +134,19 @@ class CoarseModule(nn.Module):
         if self.cfg.residual_ramp:
             mu = mu * self.ramp[:, None]
         if self.cfg.cv_residual:
-            mu = mu + self.constant_velocity(hist)[:, None]
+            mu = mu + self.kinematic_base(hist)[:, None]
         gauss = torch.cat([mu, torch.exp(out[..., 2:4]) * sc, torch.tanh(out[..., 4:5])], dim=-1)
         return gauss, p_lat, p_lon
 
     def constant_velocity(self, hist):
         """[B, T_h, 2] -> [B, T_f, 2]: the last history displacement repeated (target frame)."""
         return constant_velocity(hist, self.spec.num_fut_steps)
+
+    def kinematic_base(self, hist):
+        """[B, T_h, 2] -> [B, T_f, 2]: the means' base (ModelConfig.kinematic_base)."""
+        if self.cfg.kinematic_base == "ctra":
+            return ctra_base(hist, self.spec.num_fut_steps, self.spec.dt_s)
+        return self.constant_velocity(hist)
 
     @staticmethod
     def mode_probs(p_lat, p_lon):

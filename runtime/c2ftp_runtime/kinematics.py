@@ -55,3 +55,33 @@ def ctra_state(hist: np.ndarray, dt_s: float, accel, omega, heading: str = "moti
     if heading != "motion":
         raise ValueError(f"heading={heading!r}; expected 'motion' or 'frame'")
     return speed, th + omega * w / 2
+
+
+# the kinematic base's turn rate and acceleration are kept within what drivers do (rule (3))
+BASE_MAX_YAW_RATE_RAD_S = 0.6
+BASE_ACCEL_RANGE_MPS2 = (-4.0, 2.0)
+
+
+def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float) -> np.ndarray:
+    """hist [B, T_h, 2] (target frame) -> [B, T_f, 2]: the CTRA rollout the coarse decoder's
+    means are residuals on (ModelConfig.kinematic_base = "ctra"; the torch twin computes it
+    inside the graph, c2ftp.modules.kinematic_base).
+
+    (1) Speed and heading from the last history displacement (what constant velocity repeats),
+        the chord of an arc at the yaw rate of (2): its direction advanced half a step to now,
+        its length / sinc(omega dt / 2) the arc's speed (both unchanged at omega = 0).
+    (2) Yaw rate and acceleration from domain.motion_now (the last second's chord against the
+        one before it; no yaw rate where either chord is shorter than MIN_DIRECTION_M).
+    (3) Both clipped to |yaw rate| <= BASE_MAX_YAW_RATE_RAD_S, acceleration within
+        BASE_ACCEL_RANGE_MPS2.
+    (4) ``ctra_rollout`` from that state: with a = omega = 0 exactly constant velocity.
+    """
+    from .domain import motion_now
+    h = np.asarray(hist, np.float64)
+    m = motion_now(h, dt_s)
+    om = np.clip(m["yaw_rate"], -BASE_MAX_YAW_RATE_RAD_S, BASE_MAX_YAW_RATE_RAD_S)
+    acc = np.clip(m["accel"], *BASE_ACCEL_RANGE_MPS2)
+    d = h[:, -1] - h[:, -2]
+    speed = np.hypot(d[:, 0], d[:, 1]) / dt_s / np.sinc(om * dt_s / (2 * np.pi))
+    heading = np.arctan2(d[:, 1], d[:, 0]) + om * dt_s / 2
+    return h[:, -1:, :] + ctra_rollout(speed, heading, acc[:, None], om[:, None], num_fut_steps, dt_s)[:, 0]
