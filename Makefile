@@ -93,10 +93,20 @@ define evaluate
 		--json $(2)/eval_mona.json --plot $(2)/cases_mona.png
 endef
 METRICS = --metrics ngsim_metric=$(EDGE)/eval_ngsim_metric.json,commonroad=$(EDGE)/eval_commonroad.json,mona=$(EDGE)/eval_mona.json
+# the shipped bundle: the run exported with parity (the plain loop, runs/edge-plain), its sampling
+# settings chosen on every domain's val split (c2ftp calibrate: tau, the refinement's weight per
+# step, kinematic samples for turning histories; docs/RESULTS.md, "Calibration"), evaluated, and
+# written again with the evaluations in its manifest
+SHIPPED := runtime/c2ftp_runtime/bundles/c2ftp-edge
+VAL := --val ngsim=data/metric/val.npz --val commonroad=data/commonroad/val.npz --val mona=data/mona/val.npz
+TEST := --test ngsim=data/metric/test.npz --test commonroad=data/commonroad/test.npz --test mona=data/mona/test.npz
+CALIB_STEPS ?= 5
 ship-edge: $(STAMP)
-	$(EXPORT) --checkpoint $(EDGE) --out runtime/c2ftp_runtime/bundles/c2ftp-edge --roads "highway and urban"
-	$(call evaluate,runtime/c2ftp_runtime/bundles/c2ftp-edge,$(EDGE))
-	$(EXPORT) --checkpoint $(EDGE) --out runtime/c2ftp_runtime/bundles/c2ftp-edge --roads "highway and urban" $(METRICS)
+	$(EXPORT) --checkpoint $(EDGE) --out runs/edge-plain --roads "highway and urban"
+	$(BIN)/c2ftp calibrate --bundle runs/edge-plain --steps $(CALIB_STEPS) $(VAL) $(TEST) \
+		--json $(EDGE)/calibration.json --out $(SHIPPED)
+	$(call evaluate,$(SHIPPED),$(EDGE))
+	$(BIN)/c2ftp calibrate --bundle runs/edge-plain --settings-from $(EDGE)/calibration.json --out $(SHIPPED) $(METRICS)
 	$(EXPORT) --checkpoint $(ABLATION) --out runs/ablation-bundle --roads highway
 	$(call evaluate,runs/ablation-bundle,$(ABLATION))
 

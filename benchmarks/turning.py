@@ -29,6 +29,7 @@ import numpy as np
 from c2ftp.data.samples import SampleSet
 from c2ftp.data.turning import turning_set
 from c2ftp.evaluation.cli import predict_bundle
+from c2ftp.evaluation.turn_mix import bent_copy
 from c2ftp.metrics.kinematic_grid import CtraSpec, choose_ctra, choose_grid, ctra_grid, kinematic_grid
 from c2ftp.metrics.motion import CLASSES, DEFINITION, class_counts, group_metrics, mean_group_metrics, motion_classes
 from c2ftp.metrics.trajectory import constant_velocity
@@ -40,24 +41,30 @@ ROOT = Path(__file__).resolve().parents[1]
 BUNDLE = ROOT / "runtime/c2ftp_runtime/bundles/c2ftp-edge"
 DATA_ROOT = ROOT  # the prepared splits below it
 SPLITS = {"ngsim_us101": "data/metric", "commonroad": "data/commonroad", "mona": "data/mona"}
-MODELS = ("c2ftp", "cv", "cv_grid", "ctra_grid", "ctra_issue", "ctra_turning")
+GRIDS = ("cv", "cv_grid", "ctra_grid", "ctra_issue", "ctra_turning")
+MODELS = ("c2ftp",) + GRIDS  # with --baseline: "c2ftp_baseline" after "c2ftp"
 DT = DEFAULT_SPEC.dt_s
 
 
-def score(s: SampleSet, groups: dict, specs: dict, seeds, threads) -> tuple[dict, dict]:
-    """Every model's metrics over ``groups``; also the trajectories of seed 0 and the CTRA grid."""
+def score(s: SampleSet, groups: dict, specs: dict, seeds, threads, bundles=None) -> tuple[dict, dict]:
+    """Every model's metrics over ``groups`` (``bundles`` {label: bundle dir}, each at its own
+    default tau; default the shipped one as "c2ftp"); also seed 0's trajectories and the CTRA grid's."""
+    bundles = bundles or {"c2ftp": BUNDLE}
     nfut = s.fut.shape[1]
     trajs = {"cv": constant_velocity(s.hist, nfut), "cv_grid": kinematic_grid(s.hist, nfut, DT, specs["cv_grid"]),
              **{m: ctra_grid(s.hist, nfut, DT, specs[m]) for m in ("ctra_grid", "ctra_issue", "ctra_turning")}}
     out = {name: group_metrics(t, s.fut, groups) for name, t in trajs.items()}
-    runs, keep = [], {"ctra_issue": trajs["ctra_issue"]}
-    for sd in seeds:
-        refined = predict_bundle(str(BUNDLE), s, steps=10, k=20, seed=sd, show=False, threads=threads)["refined"]
-        runs.append(group_metrics(refined, s.fut, groups))
-        if sd == seeds[0]:
-            keep["c2ftp"] = refined
-    out["c2ftp"] = mean_group_metrics(runs)
-    return {m: out[m] for m in MODELS}, keep
+    keep = {"ctra_issue": trajs["ctra_issue"]}
+    for label, bundle in bundles.items():
+        runs = []
+        for sd in seeds:
+            refined = predict_bundle(str(bundle), s, steps=None, k=20, seed=sd, show=False, threads=threads,
+                                     plausibility=False)["refined"]  # bent scenes: neighbours off their cells
+            runs.append(group_metrics(refined, s.fut, groups))
+            if sd == seeds[0]:
+                keep[label] = refined
+        out[label] = mean_group_metrics(runs)
+    return {m: out[m] for m in tuple(bundles) + GRIDS}, keep
 
 
 def tuned_specs(val: SampleSet) -> dict:
@@ -97,14 +104,15 @@ def flag_line(fl: dict) -> str:
 
 
 def table(title: str, res: dict, groups) -> list[str]:
+    models = list(res)
     rows = [f"**{title}** (minADE / minFDE at 5 s in m, miss rate = minFDE at 5 s > 2 m)", "",
-            "| windows | n | " + " | ".join(MODELS) + " |", "|---|---|" + "---|" * len(MODELS)]
+            "| windows | n | " + " | ".join(models) + " |", "|---|---|" + "---|" * len(models)]
     for g in groups:
         first = res["c2ftp"].get(g)
         if first is None:
             continue
         cells = []
-        for m in MODELS:
+        for m in models:
             r = res[m][g]
             cells.append(f"{r['minADE'][-1]:.2f} / {r['minFDE'][-1]:.2f}, MR {r['miss_rate_2m']:.2f}")
         rows.append(f"| {g} | {first['n']} | " + " | ".join(cells) + " |")
@@ -133,7 +141,7 @@ def plot(path: Path, cases: list) -> None:
     for ax in axes.ravel()[len(cases):]:
         ax.axis("off")
     axes.ravel()[0].legend(fontsize=7, loc="best")
-    fig.suptitle("turning cases, target frame (bundle c2ftp-edge, tau 10, K 20, seed 0)")
+    fig.suptitle("turning cases, target frame (the bundle's samples at its default tau, K 20, seed 0)")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -145,14 +153,22 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "benchmarks/results/turning"))
+    ap.add_argument("--bundle", default=str(BUNDLE), help="the bundle scored as c2ftp (default: the shipped one)")
+    ap.add_argument("--baseline", default=None, help="another bundle scored beside it (c2ftp_baseline)")
+    ap.add_argument("--bent", action="store_true", help="also each test split bent (every sample laid onto a "
+                    "bent road: c2ftp.evaluation.turn_mix.bent_copy), scored with the first seed only")
     a = ap.parse_args(argv)
     seeds = [int(x) for x in a.seeds.split(",")]
     out = Path(a.out)
-    rep = {"bundle": str(BUNDLE.relative_to(ROOT)), "tau": 10, "k": 20, "sampling_seeds": seeds,
+    bundles = {"c2ftp": Path(a.bundle), **({"c2ftp_baseline": Path(a.baseline)} if a.baseline else {})}
+    from c2ftp_runtime import load_manifest
+    taus = {k: load_manifest(b).diffusion.default_steps for k, b in bundles.items()}
+    rep = {"bundle": a.bundle, "baseline": a.baseline, "tau": taus, "k": 20, "sampling_seeds": seeds,
            "motion_classes": DEFINITION, "grids_tuned_on": "each split's val.npz (synthetic: MONA's)",
            "splits": {}}
     md = ["# Turning benchmark (benchmarks/turning.py)", "",
-          f"Bundle {rep['bundle']} through the runtime Predictor, tau 10, K 20, mean over sampling seeds {seeds}; "
+          f"Bundle {rep['bundle']} (c2ftp; baseline: {a.baseline}) through the runtime Predictor, its default tau "
+          f"({taus}), K 20, mean over sampling seeds {seeds}; "
           "CV = the last step's velocity kept; cv_grid / ctra_grid = 20 samples each, tuned on the split's val.", ""]
     specs, cases = {}, []
     for name, d in SPLITS.items():
@@ -163,7 +179,7 @@ def main(argv=None) -> int:
         val = SampleSet.load(DATA_ROOT / d / "val.npz")
         sp = specs[name] = tuned_specs(val)
         groups, cls = class_groups(test)
-        res, keep = score(test, groups, sp, seeds, a.threads)
+        res, keep = score(test, groups, sp, seeds, a.threads, bundles)
         rep["splits"][name] = {"test": f"{d}/test.npz", "windows": len(test), "of": full_n,
                                "subset": None if len(test) == full_n else f"seeded (rng 0) {len(test)} of {full_n}",
                                "counts": class_counts(cls), "specs": {m: g.to_dict() for m, g in sp.items()},
@@ -178,13 +194,20 @@ def main(argv=None) -> int:
                 cases.append((f"MONA test #{i} (turning)", test.hist[i], test.fut[i], keep["c2ftp"][i],
                               keep["ctra_issue"][i]))
         print(f"{name}: {len(test)} windows in {time.time() - t0:.0f} s", flush=True)
+        if a.bent:
+            bent = bent_copy(test)
+            bgroups, bcls = class_groups(bent)
+            bres, _ = score(bent, bgroups, sp, seeds[:1], a.threads, bundles)
+            rep["splits"][f"{name} bent"] = {"windows": len(bent), "counts": class_counts(bcls), "models": bres,
+                                             "sampling_seeds": seeds[:1], "bend": "turn_mix.bent_copy (seed 7)"}
+            md += table(f"{name} test bent ({len(bent)} windows, seed {seeds[0]})", bres, bgroups)
     syn, meta = turning_set()
     groups, cls = class_groups(syn)
     groups.update({f"kind={k}": meta["kind"] == k for k in ("circle", "turn90", "uturn", "straight", "standing")})
     for off in sorted(set(meta["offset_s"][meta["kind"] == "turn90"])):
         groups[f"turn90+uturn, turn starts {off:+g} s"] = (np.isin(meta["kind"], ("turn90", "uturn"))
                                                            & (meta["offset_s"] == off))
-    res, keep = score(syn, groups, specs["mona"], seeds, a.threads)
+    res, keep = score(syn, groups, specs["mona"], seeds, a.threads, bundles)
     rep["synthetic"] = {"module": "c2ftp/data/turning.py", "windows": len(syn), "counts": class_counts(cls),
                         "grids": "MONA val's", "domain_flags": flagged(syn.hist, groups), "models": res}
     md += table(f"synthetic scenes ({len(syn)} windows, c2ftp/data/turning.py)", res, groups)

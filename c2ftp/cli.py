@@ -226,14 +226,18 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("calibrate", help="a bundle's sampling settings (steps, the refinement's weight per step, "
                        "kinematic samples for turning histories) chosen on val splits -> a new bundle (needs the train extra)")
     s.add_argument("--bundle", required=True, help="the bundle to calibrate (its graphs are copied unchanged)")
-    s.add_argument("--val", action="append", required=True, metavar="NAME=SPLIT.npz",
+    s.add_argument("--val", action="append", metavar="NAME=SPLIT.npz",
                    help="a validation split per domain (repeat): the weights are chosen across them")
     s.add_argument("--test", action="append", metavar="NAME=SPLIT.npz",
                    help="test splits scored with the chosen weights beside the plain loop (report only)")
     s.add_argument("--steps", type=positive_int, default=5, help="reverse steps (tau) of the calibrated bundle")
     s.add_argument("--seeds", type=int_list, default=[0, 1, 2], help="sampling seeds the ratios are averaged over")
-    s.add_argument("--json", required=True, help="write the calibration report here")
+    s.add_argument("--json", help="write the calibration report here (required unless --settings-from)")
     s.add_argument("--out", help="write the calibrated bundle here (format 1.7)")
+    s.add_argument("--settings-from", help="a calibration report written before: write --out with its settings "
+                   "(no study run; e.g. again with --metrics once the bundle is evaluated)")
+    s.add_argument("--metrics", help="evaluation JSONs of the calibrated bundle to record in its manifest "
+                   "(NAME=FILE,...; as c2ftp export --metrics)")
     s.add_argument("--quiet", action="store_true", help="no progress bars")
     s.set_defaults(func=_calibrate)
 

@@ -21,6 +21,25 @@ def _refinement(m: dict) -> str:
     return (", " + "; ".join(parts)) if parts else ""
 
 
+def _sampling_after_loop(m: dict) -> list[str]:
+    """1.7: the refinement's weight per step and the kinematic samples, in words."""
+    d, t = m.get("diffusion", {}), m.get("sampling", {}).get("turns")
+    w = d.get("refine_blend")
+    out = []
+    if w is not None:
+        first = next((i for i, v in enumerate(w) if v > 0), len(w))
+        out.append(f"The refinement's weight per future step (coarse + w (refined - coarse)): 0 for steps 1-{first} "
+                   f"({first / 5:g} s: the coarse samples), {w[-1]:g} at step {len(w)}.")
+    if t:
+        out.append(f"Where a moving target's yaw rate now reaches {t['min_yaw_rate_rad_s']:g} rad/s, "
+                   f"{t['share']:.0%} of its samples are constant-turn-rate rollouts of its present state.")
+    cal = m.get("provenance", {}).get("calibration")
+    if cal:
+        out.append(f"Chosen by `c2ftp calibrate` on the validation splits of {', '.join(cal.get('val', []))} "
+                   f"at tau = {cal.get('steps')} (sampling seeds {cal.get('seeds')}).")
+    return ["## After the loop", "", " ".join(out), ""] if out else []
+
+
 def model_card(m: dict) -> str:
     p = m["preset"]
     met = m.get("metrics") or {}
@@ -40,8 +59,10 @@ def model_card(m: dict) -> str:
              "direction or motion; docs/FRAMES.md). "
              "A coarse module predicts a Gaussian per maneuver mode (3 lateral x 2 longitudinal); "
              f"{samples} are refined by a conditional denoiser in tau reverse "
-             "steps (3, 10 or 15 tabulated)" + _refinement(m) + ". Outputs are metres in the target's frame; "
+             f"steps ({', '.join(sorted(m.get('diffusion', {}).get('schedules', {}) or {'3': 0, '10': 0, '15': 0}, key=int))} tabulated, "
+             f"{m.get('diffusion', {}).get('default_steps', 10)} by default)" + _refinement(m) + ". Outputs are metres in the target's frame; "
              "`predict_tracks` also maps them back to the caller's frame.", "",
+             *_sampling_after_loop(m),
              "## Training data", "",
              "```", str(m["provenance"].get("data")), "```", "",
              *(["Denoiser:", "", "```", str(m["provenance"]["denoiser_data"]), "```", ""]

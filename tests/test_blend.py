@@ -10,7 +10,8 @@ import pytest
 
 from c2ftp.evaluation import blend as bl
 from c2ftp.evaluation.calibrate import write_bundle
-from c2ftp_runtime import DEFAULT_BUNDLE, Predictor, load_manifest
+from bundle_edits import PLAIN
+from c2ftp_runtime import Predictor, load_manifest
 from c2ftp_runtime.synthetic import scene_inputs
 
 T = 25
@@ -76,17 +77,17 @@ def test_a_calibrated_bundle_keeps_the_graphs_and_blends_as_chosen(tmp_path):
     w = bl.ramp(10, 25, 1.0).tolist()
     turns = {"min_yaw_rate_rad_s": 0.08, "share": 0.2, "accels": [-1.0, 0.0], "omega_scales": [1.0, 0.5, 1.5]}
     out = tmp_path / "cal"
-    write_bundle(DEFAULT_BUNDLE, out, {"default_steps": 5, "refine_blend": w, "turns": turns}, {"note": 1})
-    m, src = load_manifest(out), load_manifest(DEFAULT_BUNDLE)
+    write_bundle(PLAIN, out, {"default_steps": 5, "refine_blend": w, "turns": turns}, {"note": 1})
+    m, src = load_manifest(out), load_manifest(PLAIN)
     assert m.format_version == "1.7" and m.diffusion.default_steps == 5 and 5 in m.diffusion.schedules
     assert m.diffusion.refine_blend == tuple(w) and m.turns.share == 0.2
     assert m.provenance["calibration"] == {"note": 1} and m.graphs == src.graphs
     for f in ("coarse.onnx", "context.onnx", "estimator.onnx"):
-        assert (out / f).read_bytes() == (DEFAULT_BUNDLE / f).read_bytes()
+        assert (out / f).read_bytes() == (PLAIN / f).read_bytes()
     assert "1.7" in (out / "MODEL_CARD.md").read_text()
     x = scene_inputs(4, seed=5)
     x[0][:] = np.stack([np.zeros(16), np.arange(-15, 1) * 1.6], -1)  # straight: no kinematic samples
-    plain = Predictor(DEFAULT_BUNDLE, steps=5).predict(*x)
+    plain = Predictor(PLAIN, steps=5).predict(*x)
     got = Predictor(out).predict(*x)  # its default tau: 5
     assert got.steps.tolist() == [5] * 4 and got.kinematic.tolist() == [0] * 4
     want = plain.coarse_samples + np.float32(w)[None, None, :, None] * (plain.trajectories - plain.coarse_samples)

@@ -250,7 +250,7 @@ def test_predictor_accepts_every_boundary_value_and_refuses_the_next():
     from .conftest import scene_inputs
     assert SEED_MAX == 2 ** 64 - 1
     p = Predictor(SHIPPED)
-    assert (p.steps, p.k, p.seed, p.max_batch) == (10, 20, 0, 128)  # the documented defaults
+    assert (p.steps, p.k, p.seed, p.max_batch) == (5, 20, 0, 128)  # the documented defaults (the bundle's tau: 5)
     h, nb, m = scene_inputs(2)
     lo = Predictor(SHIPPED, steps=1, k=1, threads=1, max_batch=1, seed=SEED_MAX)
     assert lo.predict(h, nb, m).trajectories.shape == (2, 1, 25, 2)
@@ -259,7 +259,7 @@ def test_predictor_accepts_every_boundary_value_and_refuses_the_next():
                {"threads": 1.0}, {"seed": SEED_MAX + 1}, {"seed": -1}, {"seed": True}, {"steps": 2.0}):
         with pytest.raises(InputError, match=f"{next(iter(kw))}="):
             Predictor(SHIPPED, **kw)
-    with pytest.raises(InputError, match=r"tabulated in the bundle: \[3, 10, 15\]"):
+    with pytest.raises(InputError, match=r"tabulated in the bundle: \[3, 5, 10, 15\], default 5"):
         Predictor(SHIPPED, steps=0)
     with pytest.raises(InputError, match="seed="):
         p.predict(h, nb, m, seed=SEED_MAX + 1)

@@ -21,7 +21,8 @@ def test_card_header_parameters_and_defaults():
     assert "on highway roads" in card and "K samples of the most probable mode are refined" in card
     assert "No metrics were recorded for this bundle." in card
     assert "MONA" not in card and "stage 3" not in card and "Latin hypercube" not in card
-    assert "steps (3, 10 or 15 tabulated). Outputs are metres" in card  # no refinement clause
+    assert "steps (3, 10, 15 tabulated, 10 by default). Outputs are metres" in card  # no refinement clause
+    assert "## After the loop" not in card  # a bundle without 1.7's settings
     assert "[{'dir': 'data/metric'}]" in card and "Denoiser:" not in card
     # a denoiser trained on other data (e.g. another --repeat) is listed on its own
     same = model_card(manifest(provenance={"data": [{"dir": "d"}], "denoiser_data": [{"dir": "d"}]}))
@@ -36,11 +37,11 @@ def test_card_sampling_refinement_and_roads():
                                domain={"roads": "highway and urban"}))
     assert ("K samples spread over the modes by their probabilities (their noise stratified within each mode, "
             "a Latin hypercube) are refined") in card
-    assert ("steps (3, 10 or 15 tabulated), fine-tuned through the reverse loop from the coarse samples it starts "
+    assert ("steps (3, 10, 15 tabulated, 10 by default), fine-tuned through the reverse loop from the coarse samples it starts "
             "from (stage 3); each step's correction restricted to 8 smooth dct components per axis.") in card
     assert "on highway and urban roads" in card and "plus 8 minutes of MONA urban traffic" in card
     poly = manifest(diffusion={"eps_basis": 6}, preset=dict(manifest()["preset"], model={"eps_basis_kind": "poly"}))
-    assert "tabulated), each step's correction restricted to 6 smooth poly components per axis." in model_card(poly)
+    assert "by default), each step's correction restricted to 6 smooth poly components per axis." in model_card(poly)
     assert "K samples of the most probable mode are refined" in model_card(manifest(sampling={"noise": "independent"}))
 
 
@@ -52,3 +53,16 @@ def test_card_metric_tables_per_source():
     assert "| c2ftp | minADE | 0.10 | 0.20 | 0.30 | 0.40 | 0.67 |" in card
     assert "| c2ftp | minFDE | 1.00 | 2.00 | 3.00 | 4.00 | 5.00 |" in card
     assert "No metrics were recorded" not in card
+
+
+def test_card_says_what_happens_after_the_loop_in_words():
+    w = [0.0] * 10 + [(i + 1) / 15 for i in range(15)]
+    card = model_card(manifest(format_version="1.7", diffusion={"refine_blend": w, "default_steps": 5,
+                                                                "schedules": {"3": {}, "5": {}, "10": {}}},
+                               sampling={"turns": {"min_yaw_rate_rad_s": 0.08, "share": 0.2}},
+                               provenance={"data": [], "calibration": {"val": ["ngsim", "mona"], "steps": 5,
+                                                                       "seeds": [0, 1, 2]}}))
+    assert "steps (3, 5, 10 tabulated, 5 by default)" in card
+    assert "0 for steps 1-10 (2 s: the coarse samples), 1 at step 25." in card
+    assert "yaw rate now reaches 0.08 rad/s, 20% of its samples are constant-turn-rate rollouts" in card
+    assert "validation splits of ngsim, mona at tau = 5 (sampling seeds [0, 1, 2])" in card

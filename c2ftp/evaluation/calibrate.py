@@ -45,9 +45,10 @@ def calibrate(bundle: Path, val: dict, steps: int, seeds=(0, 1, 2), test: dict |
             "blend": b, "turns": t, "settings": {"default_steps": steps, "refine_blend": w, "turns": t["chosen"]}}
 
 
-def write_bundle(src: Path, out: Path, settings: dict, note: dict) -> None:
+def write_bundle(src: Path, out: Path, settings: dict, note: dict, metrics: dict | None = None) -> None:
     """``src``'s graphs and files with its manifest's sampling settings replaced (format 1.7),
-    atomically; the graphs' hashes are checked on the way in."""
+    atomically; the graphs' hashes are checked on the way in. ``metrics``: the evaluations of
+    the calibrated bundle to record (``src``'s are never carried over: they ran other settings)."""
     from c2ftp_runtime.turns import TurnMix
     m = load_manifest(src)
     d = m.diffusion
@@ -58,7 +59,7 @@ def write_bundle(src: Path, out: Path, settings: dict, note: dict) -> None:
                                refine_blend=tuple(settings["refine_blend"]))
     turns = None if settings.get("turns") is None else TurnMix.from_json(settings["turns"])
     new = dataclasses.replace(m, format_version=FORMAT_VERSION, diffusion=diff, turns=turns,
-                              provenance={**m.provenance, "calibration": note})
+                              provenance={**m.provenance, "calibration": note}, metrics=metrics or {})
     new.check()
     with atomic_dir(Path(out)) as tmp:
         for f in Path(src).iterdir():
@@ -72,7 +73,10 @@ def write_bundle(src: Path, out: Path, settings: dict, note: dict) -> None:
 
 
 def run_calibrate(a) -> None:
+    from c2ftp.config import ConfigError
     from c2ftp.io import atomic_write_json as write_json
+    if not a.settings_from and not (a.val and a.json):
+        raise ConfigError("c2ftp calibrate: --val (one per domain) and --json are needed, or --settings-from REPORT")
 
     def named(items):
         out = {}
@@ -82,12 +86,18 @@ def run_calibrate(a) -> None:
                 name, path = Path(item).parent.name, item
             out[name] = SampleSet.load(path)
         return out
-    rep = calibrate(Path(a.bundle), named(a.val), a.steps, tuple(a.seeds), named(a.test), show=not a.quiet)
+    if a.settings_from:  # a report written before: its settings, no study run again
+        import json
+        rep = json.loads(Path(a.settings_from).read_text())
+    else:
+        rep = calibrate(Path(a.bundle), named(a.val), a.steps, tuple(a.seeds), named(a.test), show=not a.quiet)
+        write_json(Path(a.json), rep)
     print(blend.markdown(rep["blend"]))
     print(f"kinematic samples for turning histories: {rep['turns']['chosen']}")
-    write_json(Path(a.json), rep)
     if a.out:
-        note = {"steps": a.steps, "seeds": list(a.seeds), "val": sorted(rep["blend"]["n"]),
-                "blend_ramp": rep["blend"]["chosen"]["ramp"], "report": Path(a.json).name}
-        write_bundle(Path(a.bundle), Path(a.out), rep["settings"], note)
+        from c2ftp_export.cli import _metrics
+        a.steps = rep["steps"]
+        note = {"steps": rep["steps"], "seeds": rep["seeds"], "val": sorted(rep["blend"]["n"]),
+                "blend_ramp": rep["blend"]["chosen"]["ramp"], "report": Path(a.settings_from or a.json).name}
+        write_bundle(Path(a.bundle), Path(a.out), rep["settings"], note, _metrics(a.metrics))
         print(f"wrote {a.out} (format {FORMAT_VERSION}, default tau {a.steps})")

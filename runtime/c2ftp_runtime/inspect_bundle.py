@@ -37,7 +37,9 @@ def inspect_bundle(bundle_dir) -> dict:
                          "neighbour_encoding": m.neighbour_encoding}
         out["diffusion"] = {"num_steps": d.num_steps, "tau_tabulated": sorted(d.schedules),
                             "default_steps": d.default_steps, "k": d.k, "eta": d.eta,
-                            "eps_basis": d.eps_basis, "refined": d.refined}
+                            "eps_basis": d.eps_basis, "refined": d.refined,
+                            "refine_blend": None if d.refine_blend is None else list(d.refine_blend)}
+        out["turns"] = None if m.turns is None else m.turns.to_json()
         out["scale"] = list(m.scale)
         out["placement"], out["noise"], out["roads"], out["metrics"] = m.placement, m.noise, m.roads, m.metrics
         out["graphs"] = {}
@@ -77,7 +79,17 @@ def format_inspection(r: dict) -> str:
                      f"(default {d.get('default_steps')}), K = {d.get('k')}, eta = {d.get('eta')}; scale {r.get('scale')}")
         lines.append(f"estimator: eps on {d.get('eps_basis') or 'all'} DCT components per axis; "
                      f"{'fine-tuned through the reverse loop' if d.get('refined') else 'denoising-trained only'}")
+        w = d.get("refine_blend")
+        if w is not None:
+            first = next((i for i, v in enumerate(w) if v > 0), len(w))
+            lines.append(f"refinement weight per step: 0 for steps 1-{first}, {w[-1]:g} at step {len(w)} "
+                         "(coarse + w (refined - coarse))" if first else
+                         f"refinement weight per step: {w[0]:g} .. {w[-1]:g}")
         lines.append(f"samples placed: {r.get('placement')}, noise {r.get('noise')}; meant for {r.get('roads')} roads")
+        t = r.get("turns")
+        if t:
+            lines.append(f"turning histories (|yaw rate| >= {t['min_yaw_rate_rad_s']:g} rad/s): "
+                         f"{t['share']:.0%} of the samples are CTRA rollouts")
         for role, g in r.get("graphs", {}).items():
             sha = "sha256 ok" if g.get("sha256_ok") else "sha256 MISMATCH"
             lines.append(f"  {role}: {g['file']} ({g.get('bytes') or 0:,} bytes, {sha})")

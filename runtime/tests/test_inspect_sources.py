@@ -15,7 +15,7 @@ from c2ftp_runtime.inspect_bundle import format_inspection, inspect_bundle
 from c2ftp_runtime.plausibility import check_inputs
 from c2ftp_runtime.synthetic import scene_inputs
 
-from bundle_edits import bundle_copy, edit_manifest  # noqa: E402
+from bundle_edits import SHIPPED, bundle_copy, edit_manifest  # noqa: E402
 
 RAW = json.loads((DEFAULT_BUNDLE / "manifest.json").read_text())
 
@@ -27,7 +27,11 @@ def test_the_shipped_bundle_inspects_ok_with_the_manifests_facts():
     assert r["format_version"] == RAW["format_version"]
     assert r["diffusion"] == {"num_steps": d["num_steps"], "tau_tabulated": sorted(int(t) for t in d["schedules"]),
                               "default_steps": d["default_steps"], "k": d["k"], "eta": d["eta"],
-                              "eps_basis": d["eps_basis"], "refined": d["refined"]}
+                              "eps_basis": d["eps_basis"], "refined": d["refined"], "refine_blend": d["refine_blend"]}
+    assert r["turns"] == RAW["sampling"]["turns"] and r["turns"]["share"] > 0  # the shipped bundle has the rule
+    text = format_inspection(r)
+    assert "refinement weight per step: 0 for steps 1-10, 1 at step 25" in text
+    assert f"turning histories (|yaw rate| >= {r['turns']['min_yaw_rate_rad_s']:g} rad/s)" in text
     assert r["preset"]["name"] == RAW["preset"]["name"] and r["preset"]["parameters"] == RAW["preset"]["parameters"]
     assert r["placement"] == RAW["sampling"]["placement"] and r["noise"] == RAW["sampling"]["noise"]
     assert set(r["graphs"]) == set(RAW["graphs"]) and all(g["sha256_ok"] for g in r["graphs"].values())
@@ -50,11 +54,12 @@ def test_the_shipped_bundle_inspects_ok_with_the_manifests_facts():
                        f"neighbours as {RAW['neighbour_encoding']['kind']}")
     assert text[3] == (f"diffusion: T = {d['num_steps']}, tau tabulated {sorted(int(t) for t in d['schedules'])} "
                        f"(default {d['default_steps']}), K = {d['k']}, eta = {d['eta']}; scale {RAW['scale']}")
-    assert text[5] == (f"samples placed: {RAW['sampling']['placement']}, noise {RAW['sampling']['noise']}; "
+    assert text[5].startswith("refinement weight per step: ") and text[7].startswith("turning histories")
+    assert text[6] == (f"samples placed: {RAW['sampling']['placement']}, noise {RAW['sampling']['noise']}; "
                        f"meant for {RAW['domain']['roads']} roads")
     role, g = next(iter(RAW["graphs"].items()))
-    assert text[6] == f"  {role}: {g['file']} ({g['bytes']:,} bytes, sha256 ok)"
-    assert text[7] == "    in:  " + ", ".join(f"{t['name']} {t['dtype']} {t['shape']}" for t in g["inputs"])
+    assert text[8] == f"  {role}: {g['file']} ({g['bytes']:,} bytes, sha256 ok)"
+    assert text[9] == "    in:  " + ", ".join(f"{t['name']} {t['dtype']} {t['shape']}" for t in g["inputs"])
 
 
 def test_a_missing_or_unreadable_manifest_is_a_problem_not_an_exception(tmp_path):
@@ -67,7 +72,7 @@ def test_a_missing_or_unreadable_manifest_is_a_problem_not_an_exception(tmp_path
 
 
 def test_a_tampered_graph_shows_its_mismatch_and_the_loading_error(tmp_path):
-    b = bundle_copy(tmp_path)
+    b = bundle_copy(tmp_path, src=SHIPPED)
     role, g = next(iter(RAW["graphs"].items()))
     with open(b / g["file"], "ab") as f:
         f.write(b"x")
@@ -79,14 +84,14 @@ def test_a_tampered_graph_shows_its_mismatch_and_the_loading_error(tmp_path):
 
 
 def test_a_manifest_error_is_reported_once(tmp_path):
-    b = bundle_copy(tmp_path)
+    b = bundle_copy(tmp_path, src=SHIPPED)
     edit_manifest(b, lambda m: m.update(format_version="9.0"))
     r = inspect_bundle(b)
     assert not r["ok"] and len(r["problems"]) == 1 and "9.0" in r["problems"][0] and "format_version" not in r
     edit_manifest(b, lambda m: m.update(format_version=RAW["format_version"], scale=[1.0]))
     r = inspect_bundle(b)
     assert r["problems"] == [f"{b / 'manifest.json'}: scale [1.0]; expected two positive metres per unit"]
-    b2 = bundle_copy(tmp_path, "b2")
+    b2 = bundle_copy(tmp_path, "b2", src=SHIPPED)
     edit_manifest(b2, lambda m: m["diffusion"]["schedules"].pop(str(m["diffusion"]["default_steps"])))
     r = inspect_bundle(b2)  # loads for inspection; what the graphs' check adds is reported too
     assert r["ok"] == (r["problems"] == []) and r["diffusion"]["tau_tabulated"] == sorted(

@@ -223,11 +223,11 @@ def _set(path, value):
     (_set(["scale"], [1.0, 0.0]), "scale [1.0, 0.0]; expected two positive metres per unit"),
     (_set(["scale"], [float("nan"), 1.0]), "scale [nan, 1.0]; expected two positive metres per unit"),
     (_set(["diffusion", "default_steps"], 101), "diffusion default_steps 101 / k 20; expected 1..100 and >= 1"),
-    (_set(["diffusion", "k"], 0), "diffusion default_steps 10 / k 0; expected 1..100 and >= 1"),
+    (_set(["diffusion", "k"], 0), "diffusion default_steps 5 / k 0; expected 1..100 and >= 1"),
     (_set(["graphs", "estimator"], None), "no graph entry 'estimator'; expected ['coarse', 'context', 'estimator']"),
 ])
 def test_a_bad_descriptive_entry_is_refused_naming_the_manifest_the_value_and_the_allowed(edit, message):
-    assert (SHIPPED["diffusion"]["num_steps"], SHIPPED["diffusion"]["k"], SHIPPED["diffusion"]["default_steps"]) == (100, 20, 10)
+    assert (SHIPPED["diffusion"]["num_steps"], SHIPPED["diffusion"]["k"], SHIPPED["diffusion"]["default_steps"]) == (100, 20, 5)
     m = copy.deepcopy(SHIPPED)
     edit(m)
     with pytest.raises(BundleError, match="^" + re.escape(f"test-manifest: {message}") + "$"):

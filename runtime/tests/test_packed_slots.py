@@ -11,7 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from c2ftp_runtime import DEFAULT_BUNDLE, InputError, Predictor
+from bundle_edits import PLAIN
+from c2ftp_runtime import InputError, Predictor
 from c2ftp_runtime import backends as bk
 from c2ftp_runtime.sampling import draw_samples
 from c2ftp_runtime.synthetic import scene_inputs
@@ -35,7 +36,7 @@ def sparse_inputs():
 
 @pytest.fixture(scope="module", params=[1, 2])
 def predictor(request):
-    return Predictor(DEFAULT_BUNDLE, steps=3, k=5, threads=request.param, max_batch=24, adaptive=False)
+    return Predictor(PLAIN, steps=3, k=5, threads=request.param, max_batch=24, adaptive=False)
 
 
 def padded_reference(p, h, nb, m, seed, first=0):
@@ -73,7 +74,7 @@ def test_each_target_gets_its_own_outputs_whatever_the_batch(predictor, inputs):
 
 
 def test_no_empty_slot_is_encoded(inputs, monkeypatch):
-    p = Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=2, adaptive=False)
+    p = Predictor(PLAIN, steps=1, k=2, threads=2, adaptive=False)
     seen = []
     for ss in p.sessions:
         for s in ss[:2]:

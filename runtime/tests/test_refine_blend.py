@@ -22,8 +22,8 @@ def with_blend(tmp_path, w, version="1.7", name="b"):
 
 
 def test_a_1_6_bundle_has_no_blend_and_a_1_7_one_reads_it(tmp_path):
-    from c2ftp_runtime import DEFAULT_BUNDLE
-    assert load_manifest(DEFAULT_BUNDLE).diffusion.refine_blend is None  # 1.6: the plain loop
+    from bundle_edits import PLAIN
+    assert load_manifest(PLAIN).diffusion.refine_blend is None  # 1.6: the plain loop
     w = [0.0] * 10 + [0.5] * 15
     m = load_manifest(with_blend(tmp_path, w))
     assert m.diffusion.refine_blend == tuple(w) and m.to_json()["diffusion"]["refine_blend"] == w

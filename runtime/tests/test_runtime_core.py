@@ -21,7 +21,7 @@ from c2ftp_runtime.synthetic import scene_inputs
 
 ROOT = Path(__file__).resolve().parents[2]
 
-from bundle_edits import SHIPPED, bundle_copy, edit_manifest  # noqa: E402
+from bundle_edits import PLAIN, SHIPPED, bundle_copy, edit_manifest  # noqa: E402
 
 
 def independent_loop(bundle, pred, start_m, chi, tau, eta, seed):
@@ -52,9 +52,9 @@ def context_of(pred, h, nb, m):
 @pytest.mark.parametrize("tau", [3, 10])
 def test_deterministic_loop_equals_independent_reimplementation(tau):
     h, nb, m = scene_inputs(3, seed=1)
-    p = Predictor(SHIPPED, steps=tau, seed=4)
+    p = Predictor(PLAIN, steps=tau, seed=4)
     out = p.predict(h, nb, m)
-    ref = independent_loop(SHIPPED, p, out.coarse_samples, context_of(p, h, nb, m), tau, 0.0, 4)
+    ref = independent_loop(PLAIN, p, out.coarse_samples, context_of(p, h, nb, m), tau, 0.0, 4)
     assert np.max(np.abs(out.trajectories - ref)) < 1e-4
 
 
