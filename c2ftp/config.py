@@ -41,7 +41,8 @@ class ModelConfig:
     cv_residual: bool = True
     # the base of those residuals: "cv" (the last displacement repeated) or "ctra" (a constant
     # turn rate and acceleration rollout estimated from the history, computed in the graph:
-    # c2ftp_runtime.kinematics.ctra_base; on a straight road at constant speed it is "cv")
+    # c2ftp_runtime.kinematics.ctra_base; on a straight road at constant speed it is "cv"), or
+    # "ctrv" (the same with the acceleration taken as 0)
     kinematic_base: str = "cv"
     # the residual at future step t (1 .. T_f) multiplied by t / T_f, so that the first steps'
     # residuals are small numbers by construction (as the WTA peer's integrated steps are)
@@ -117,7 +118,7 @@ SOCIAL_KINDS = ("dense", "sparse")
 ESTIMATOR_KINDS = ("transformer", "mlp")
 
 
-KINEMATIC_BASES = ("cv", "ctra")
+KINEMATIC_BASES = ("cv", "ctra", "ctrv")
 
 
 def check_model_config(mc: ModelConfig) -> None:

@@ -33,16 +33,21 @@ class AugmentSettings:
     of samples mirrored (x -> -x, lanes and lateral labels left <-> right), the half-range r of
     the speed factor (y x U[1 - r, 1 + r]) and the share of histories (targets and each
     neighbour) cut to 0.4 .. 2.8 s and filled by the runtime's short-history rule, and the
-    share of samples laid onto a bent road (augment.bend: straight, an arc, straight)."""
+    share of samples laid onto a bent road (augment.bend: straight, an arc, straight) with the
+    bend beginning up to ``bend_ahead_s`` seconds ahead (from 3 s in the past; <= 0: turns the
+    history already shows)."""
     mirror_p: float = 0.0
     speed_range: float = 0.0
     truncate_p: float = 0.0
     bend_p: float = 0.0
+    bend_ahead_s: float = 4.0
 
     def check(self) -> None:
         for name in ("mirror_p", "truncate_p", "bend_p"):
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ConfigError(f"aug_{name}={getattr(self, name)}; expected a probability in [0, 1]")
+        if not -3.0 <= self.bend_ahead_s <= 5.0:
+            raise ConfigError(f"aug_bend_ahead_s={self.bend_ahead_s}; expected -3 .. 5 s (where a bend may begin)")
         if not 0.0 <= self.speed_range < 1.0:
             raise ConfigError(f"aug_speed_range={self.speed_range}; expected 0 <= r < 1")
 

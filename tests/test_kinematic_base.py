@@ -52,6 +52,10 @@ def test_the_twins_agree_on_real_like_histories_and_the_clips_hold():
     a = ctra_base(h, 25, DT)
     b = ctra_torch(torch.from_numpy(h), 25, DT).numpy()
     assert np.all(np.isfinite(a)) and np.allclose(a, b, atol=1e-6)
+    a0 = ctra_base(h, 25, DT, accel=False)  # ctrv: the same turn, no acceleration
+    assert np.allclose(a0, ctra_torch(torch.from_numpy(h), 25, DT, accel=False).numpy(), atol=1e-6)
+    spacing = np.linalg.norm(np.diff(a0, axis=1), axis=-1)
+    assert np.allclose(spacing, spacing[:, :1], atol=1e-9) and not np.allclose(a, a0)  # constant speed
     standing = np.zeros((1, 16, 2))
     assert np.array_equal(ctra_base(standing, 25, DT), np.zeros((1, 25, 2)))
     assert np.array_equal(ctra_torch(torch.zeros(1, 16, 2), 25, DT).numpy(), np.zeros((1, 25, 2)))

@@ -18,8 +18,8 @@ def _sinc(x):
     return torch.where(small, 1.0 - x * x / 6.0, torch.sin(safe) / safe)
 
 
-def ctra_base(hist, num_fut_steps: int, dt_s: float):
-    """[B, T_h, 2] -> [B, T_f, 2] (target frame, metres)."""
+def ctra_base(hist, num_fut_steps: int, dt_s: float, accel: bool = True):
+    """[B, T_h, 2] -> [B, T_f, 2] (target frame, metres); ``accel=False``: a = 0 ("ctrv")."""
     n = window_steps(dt_s)
     w = n * dt_s
     d1 = hist[:, -1] - hist[:, -1 - n]  # (2): domain.motion_now
@@ -30,7 +30,7 @@ def ctra_base(hist, num_fut_steps: int, dt_s: float):
     ok = (l1 >= MIN_DIRECTION_M) & (l0 >= MIN_DIRECTION_M)
     om = torch.where(ok, turn, torch.zeros_like(turn)) / w
     om = om.clamp(-BASE_MAX_YAW_RATE_RAD_S, BASE_MAX_YAW_RATE_RAD_S)  # (3)
-    acc = ((l1 - l0) / w / w).clamp(*BASE_ACCEL_RANGE_MPS2)
+    acc = ((l1 - l0) / w / w).clamp(*BASE_ACCEL_RANGE_MPS2) if accel else torch.zeros_like(om)
     d = hist[:, -1] - hist[:, -2]  # (1): the last chord, advanced half a step
     speed = torch.linalg.vector_norm(d, dim=-1) / dt_s / _sinc(om * dt_s / 2)
     heading = torch.atan2(d[:, 1], d[:, 0]) + om * dt_s / 2

@@ -62,7 +62,7 @@ BASE_MAX_YAW_RATE_RAD_S = 0.6
 BASE_ACCEL_RANGE_MPS2 = (-4.0, 2.0)
 
 
-def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float) -> np.ndarray:
+def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float, accel: bool = True) -> np.ndarray:
     """hist [B, T_h, 2] (target frame) -> [B, T_f, 2]: the CTRA rollout the coarse decoder's
     means are residuals on (ModelConfig.kinematic_base = "ctra"; the torch twin computes it
     inside the graph, c2ftp.modules.kinematic_base).
@@ -75,12 +75,13 @@ def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float) -> np.ndarray:
     (3) Both clipped to |yaw rate| <= BASE_MAX_YAW_RATE_RAD_S, acceleration within
         BASE_ACCEL_RANGE_MPS2.
     (4) ``ctra_rollout`` from that state: with a = omega = 0 exactly constant velocity.
+    ``accel=False``: the acceleration taken as 0 (constant turn rate and velocity, "ctrv").
     """
     from .domain import motion_now
     h = np.asarray(hist, np.float64)
     m = motion_now(h, dt_s)
     om = np.clip(m["yaw_rate"], -BASE_MAX_YAW_RATE_RAD_S, BASE_MAX_YAW_RATE_RAD_S)
-    acc = np.clip(m["accel"], *BASE_ACCEL_RANGE_MPS2)
+    acc = np.clip(m["accel"], *BASE_ACCEL_RANGE_MPS2) if accel else np.zeros_like(om)
     d = h[:, -1] - h[:, -2]
     speed = np.hypot(d[:, 0], d[:, 1]) / dt_s / np.sinc(om * dt_s / (2 * np.pi))
     heading = np.arctan2(d[:, 1], d[:, 0]) + om * dt_s / 2
