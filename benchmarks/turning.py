@@ -163,11 +163,13 @@ def main(argv=None) -> int:
     bundles = {"c2ftp": Path(a.bundle), **({"c2ftp_baseline": Path(a.baseline)} if a.baseline else {})}
     from c2ftp_runtime import load_manifest
     taus = {k: load_manifest(b).diffusion.default_steps for k, b in bundles.items()}
-    rep = {"bundle": a.bundle, "baseline": a.baseline, "tau": taus, "k": 20, "sampling_seeds": seeds,
+    def shown(b):  # a path inside the checkout is reported relative to it
+        return None if b is None else (str(Path(b).resolve().relative_to(ROOT)) if Path(b).resolve().is_relative_to(ROOT) else b)
+    rep = {"bundle": shown(a.bundle), "baseline": shown(a.baseline), "tau": taus, "k": 20, "sampling_seeds": seeds,
            "motion_classes": DEFINITION, "grids_tuned_on": "each split's val.npz (synthetic: MONA's)",
            "splits": {}}
     md = ["# Turning benchmark (benchmarks/turning.py)", "",
-          f"Bundle {rep['bundle']} (c2ftp; baseline: {a.baseline}) through the runtime Predictor, its default tau "
+          f"Bundle {rep['bundle']} (c2ftp; baseline: {rep['baseline']}) through the runtime Predictor, its default tau "
           f"({taus}), K 20, mean over sampling seeds {seeds}; "
           "CV = the last step's velocity kept; cv_grid / ctra_grid = 20 samples each, tuned on the split's val.", ""]
     specs, cases = {}, []

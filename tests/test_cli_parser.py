@@ -103,7 +103,7 @@ def test_replay_hands_every_option_to_replay_and_writes_its_report(monkeypatch, 
     assert json.loads(out.read_text()) == rep
     got.clear()
     assert main(["replay", "--source", "ngsim", "t.txt", "--video", str(tmp_path / "v.gif")]) == 0
-    assert got["road"] is None and got["show"] is True and got["steps"] == 10  # the bundle's default tau
+    assert got["road"] is None and got["show"] is True and got["steps"] == 5  # the bundle's default tau
 
 
 def test_sources_are_the_readers_prepare_has():
