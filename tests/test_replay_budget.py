@@ -37,6 +37,6 @@ def test_replay_with_a_budget_reports_it_and_degrades_the_far_objects():
                  near_m=5.0)
     b = rep["budget"]
     assert b["budget_ms"] == 0.01 and b["held_p99"] is False and b["ticks_over"] == rep["ticks"]
-    assert b["tau"] == 10 and 0 < b["share_coarse_only"] < 1 and 0 < b["share_full_tau"] < 1  # ego + 1 neighbour full
+    assert b["tau"] == 5 and 0 < b["share_coarse_only"] < 1 and 0 < b["share_full_tau"] < 1  # the bundle's tau; ego + 1 neighbour full
     assert "1-8" in rep["tick_ms_by_size"]
     assert replay(scene(), None, rate_hz=10, cadence_hz=5, duration_s=None, show=False)["budget"] is None
