@@ -94,3 +94,20 @@ def test_a_calibrated_bundle_keeps_the_graphs_and_blends_as_chosen(tmp_path):
     assert np.allclose(got.trajectories, want, atol=1e-6)
     assert np.array_equal(got.trajectories[:, :, :10], plain.coarse_samples[:, :, :10])  # the first 2 s: coarse
     json.dumps(m.to_json())
+
+
+def test_calibrate_refuses_a_call_without_val_splits_or_a_report(capsys, tmp_path):
+    from c2ftp.cli import main
+    assert main(["calibrate", "--bundle", str(PLAIN)]) == 2
+    assert "--val (one per domain) and --json are needed, or --settings-from REPORT" in capsys.readouterr().err
+    rep = tmp_path / "r.json"
+    rep.write_text(json.dumps({"steps": 5, "seeds": [0], "settings": {"default_steps": 5, "refine_blend": [1.0] * 25,
+                                                                       "turns": None},
+                               "blend": {"n": {"a": 1}, "seeds": 1, "chosen": {"ramp": [0, 1, 1.0], "val": {
+                                   "a": {"minADE": [1.0] * 5, "minFDE": [1.0] * 5}}},
+                                         "lodo": {}}, "turns": {"chosen": None}}))
+    out = tmp_path / "b"
+    assert main(["calibrate", "--bundle", str(PLAIN), "--settings-from", str(rep), "--out", str(out)]) == 0
+    m = load_manifest(out)
+    assert m.diffusion.default_steps == 5 and m.turns is None and m.metrics == {}  # the source's metrics not carried
+    assert load_manifest(PLAIN).metrics  # (which it has)
