@@ -4,6 +4,8 @@ Run a study from the repository root as a module, e.g. ``python -m lab.recipe.st
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from c2ftp.data.samples import SampleSet
@@ -21,3 +23,20 @@ def val_subsets(n: int) -> dict:
         keep = np.sort(np.random.default_rng(0).choice(len(s), n, replace=False)) if n < len(s) else np.arange(len(s))
         sets[name] = s.subset(keep)
     return sets
+
+
+def run_with_denoiser(run: Path, fallback: Path, tmp: Path) -> Path:
+    """A directory holding the run's coarse checkpoint and a denoiser (the run's own or the
+    fallback's), so that load_run finds both."""
+    if (run / "denoiser.pt").exists() or (run / "refine.pt").exists():
+        return run
+    d = tmp / run.name
+    d.mkdir()
+    for f in ("joint.pt", "coarse.pt"):
+        if (run / f).exists():
+            (d / f).symlink_to((run / f).resolve())
+            break
+    for f in ("refine.pt", "denoiser.pt"):
+        if (fallback / f).exists():
+            (d / f).symlink_to((fallback / f).resolve())
+    return d

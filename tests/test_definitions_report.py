@@ -11,8 +11,9 @@ import pytest
 
 from c2ftp.evaluation.report import add_wta, aggregate_seeds, build_report
 
+from .test_definitions_metrics import at_distance as along, profile  # minADE (1.4, 2, 2, 2, 1.9), minFDE (0, 2, 2, 2, 0.5)
+
 T = 25
-UNIT = np.array([0.6, 0.8])
 
 
 def scene():
@@ -26,22 +27,6 @@ def scene():
     return hist, fut
 
 
-def profile():
-    """The distance profile of tests/test_definitions_metrics.py: minADE (1.4, 2, 2, 2, 1.9),
-    minFDE (0, 2, 2, 2, 0.5)."""
-    d = np.zeros((2, 2, T))
-    d[0, 0] = 1.0
-    d[0, 1, 5:] = 2.0
-    d[1, 0] = 3.0
-    d[1, 1] = 3.5
-    d[1, 1, 4] = 0.0
-    d[1, 1, 20:23] = 0.0
-    d[1, 1, 24] = 0.0
-    return d
-
-
-def along(fut, dist, direction=UNIT):
-    return fut[:, None] + np.asarray(dist, np.float64)[..., None] * np.asarray(direction, np.float64)
 
 
 def coarse_mixture(fut):

@@ -96,7 +96,6 @@ def run_calibrate(a) -> None:
     print(f"kinematic samples for turning histories: {rep['turns']['chosen']}")
     if a.out:
         from c2ftp_export.cli import _metrics
-        a.steps = rep["steps"]
         note = {"steps": rep["steps"], "seeds": rep["seeds"], "val": sorted(rep["blend"]["n"]),
                 "blend_ramp": rep["blend"]["chosen"]["ramp"], "report": Path(a.settings_from or a.json).name}
         write_bundle(Path(a.bundle), Path(a.out), rep["settings"], note, _metrics(a.metrics))

@@ -26,24 +26,7 @@ from c2ftp.evaluation.cli import predict_checkpoint
 from c2ftp.metrics.kinematic_grid import miss_rate
 from c2ftp.metrics.trajectory import calibration_error, jerk, maneuver_accuracy, min_ade_fde
 from c2ftp_runtime.io import atomic_write_json
-from lab.common import DOMAINS, val_subsets
-
-def run_with_denoiser(run: Path, fallback: Path, tmp: Path) -> Path:
-    """A directory holding the run's coarse checkpoint and a denoiser (the run's own or the
-    fallback's), so that load_run finds both."""
-    if (run / "denoiser.pt").exists() or (run / "refine.pt").exists():
-        return run
-    d = tmp / run.name
-    d.mkdir()
-    for f in ("joint.pt", "coarse.pt"):
-        if (run / f).exists():
-            (d / f).symlink_to((run / f).resolve())
-            break
-    for f in ("refine.pt", "denoiser.pt"):
-        if (fallback / f).exists():
-            (d / f).symlink_to((fallback / f).resolve())
-    return d
-
+from lab.common import DOMAINS, run_with_denoiser, val_subsets
 
 def score(out: dict, s: SampleSet) -> dict:
     ade, fde = min_ade_fde(out["refined"], s.fut)

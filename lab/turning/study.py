@@ -23,15 +23,7 @@ from c2ftp.evaluation.turn_mix import bent_copy
 from c2ftp.metrics.kinematic_grid import CtraSpec, ctra_grid, miss_rate
 from c2ftp.metrics.motion import CLASSES, motion_classes
 from c2ftp.metrics.trajectory import jerk, min_ade_fde
-from lab.common import DOMAINS
-
-
-def with_denoiser(run: Path, tmp: Path) -> Path:
-    d = tmp / run.name
-    d.mkdir()
-    (d / "coarse.pt").symlink_to((run / "coarse.pt").resolve())
-    (d / "denoiser.pt").symlink_to(Path("models/edge/denoiser.pt").resolve())
-    return d
+from lab.common import DOMAINS, run_with_denoiser
 
 
 def score(samples, s: SampleSet) -> dict:
@@ -62,7 +54,7 @@ def main(argv=None) -> int:
     rep = {"ctra_issue": {n: score(ctra_grid(s.hist, 25, 0.2, CtraSpec()), s) for n, s in sets.items()}}
     with tempfile.TemporaryDirectory() as tmp:
         for run in a.runs:
-            d = with_denoiser(Path(run), Path(tmp))
+            d = run_with_denoiser(Path(run), Path("models/edge"), Path(tmp))
             rep[Path(run).name] = {}
             for n, s in sets.items():
                 out = predict_checkpoint(d, s, steps=1, k=20, seed=0, show=False, placement="by_probability",

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .domain import MIN_DIRECTION_M, window_steps
+from .domain import MIN_DIRECTION_M, motion_now, window_steps
 
 
 def ctra_rollout(speed, heading, accel, omega, num_fut_steps: int, dt_s: float) -> np.ndarray:
@@ -77,7 +77,6 @@ def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float, accel: bool = T
     (4) ``ctra_rollout`` from that state: with a = omega = 0 exactly constant velocity.
     ``accel=False``: the acceleration taken as 0 (constant turn rate and velocity, "ctrv").
     """
-    from .domain import motion_now
     h = np.asarray(hist, np.float64)
     m = motion_now(h, dt_s)
     om = np.clip(m["yaw_rate"], -BASE_MAX_YAW_RATE_RAD_S, BASE_MAX_YAW_RATE_RAD_S)
