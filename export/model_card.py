@@ -21,6 +21,11 @@ def _refinement(m: dict) -> str:
     return (", " + "; ".join(parts)) if parts else ""
 
 
+def _taus(m: dict) -> list[int]:
+    """The manifest's tabulated taus (export's 3, 10, 15 where a test manifest has none)."""
+    return sorted(int(t) for t in m.get("diffusion", {}).get("schedules", {})) or [3, 10, 15]
+
+
 def _sampling_after_loop(m: dict) -> list[str]:
     """1.7: the refinement's weight per step and the kinematic samples, in words."""
     d, t = m.get("diffusion", {}), m.get("sampling", {}).get("turns")
@@ -59,7 +64,7 @@ def model_card(m: dict) -> str:
              "direction or motion; docs/FRAMES.md). "
              "A coarse module predicts a Gaussian per maneuver mode (3 lateral x 2 longitudinal); "
              f"{samples} are refined by a conditional denoiser in tau reverse "
-             f"steps ({', '.join(sorted(m.get('diffusion', {}).get('schedules', {}) or {'3': 0, '10': 0, '15': 0}, key=int))} tabulated, "
+             f"steps ({', '.join(str(t) for t in _taus(m))} tabulated, "
              f"{m.get('diffusion', {}).get('default_steps', 10)} by default)" + _refinement(m) + ". Outputs are metres in the target's frame; "
              "`predict_tracks` also maps them back to the caller's frame.", "",
              *_sampling_after_loop(m),
