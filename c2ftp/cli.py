@@ -157,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--data", nargs="+", help="prepared directories (train.npz, val.npz); required with a STAGE")
     s.add_argument("--preset", default="edge", choices=["edge", "reference"], help="model sizes and recipe (default edge)")
     s.add_argument("--out", required=True, help="run directory")
-    s.add_argument("--init", help="for joint / refine: run directory with coarse.pt (joint.pt) and denoiser.pt")
+    s.add_argument("--init", help="for joint / refine: run directory with coarse.pt (joint.pt) and denoiser.pt; for coarse: a warm start from its coarse.pt (same sizes; e.g. a new kinematic_base)")
     s.add_argument("--epochs", type=positive_int, help="override the preset's epoch count")
     s.add_argument("--batch-size", type=positive_int, help="targets per optimiser step (default: the preset's)")
     s.add_argument("--max-train-samples", type=nonneg_int, help="training samples per epoch (a new random subset each epoch; 0: the whole split; default: the preset's)")

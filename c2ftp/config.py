@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields, replace
 
+from c2ftp_runtime.kinematics import BASE_MAX_YAW_RATE_RAD_S
 from c2ftp.stage_settings import (JOINT_PLACEMENTS, LR_SCHEDULES, SECTIONS, ConfigError,  # noqa: F401  (re-exported)
                                   CoarseSettings, DenoiserSettings, JointSettings, TrainConfig, VlstmSettings,
                                   check_train_config)
@@ -44,6 +45,9 @@ class ModelConfig:
     # c2ftp_runtime.kinematics.ctra_base; on a straight road at constant speed it is "cv"), or
     # "ctrv" (the same with the acceleration taken as 0)
     kinematic_base: str = "cv"
+    # with "ctra" / "ctrv": the base's yaw rate shrunk toward 0 by this much (rad/s; rule (3b)
+    # of c2ftp_runtime.kinematics.ctra_base), so that heading noise leaves straight roads straight
+    base_yaw_deadzone_rad_s: float = 0.0
     # the residual at future step t (1 .. T_f) multiplied by t / T_f, so that the first steps'
     # residuals are small numbers by construction (as the WTA peer's integrated steps are)
     # instead of a fraction of pos_scale_m the decoder has to hit (issue 22: the near horizon)
@@ -124,6 +128,9 @@ KINEMATIC_BASES = ("cv", "ctra", "ctrv")
 def check_model_config(mc: ModelConfig) -> None:
     if mc.kinematic_base not in KINEMATIC_BASES:
         raise ConfigError(f"kinematic_base={mc.kinematic_base!r}; expected one of {KINEMATIC_BASES}")
+    if not 0.0 <= mc.base_yaw_deadzone_rad_s <= BASE_MAX_YAW_RATE_RAD_S:
+        raise ConfigError(f"base_yaw_deadzone_rad_s={mc.base_yaw_deadzone_rad_s}; expected 0 .. "
+                          f"{BASE_MAX_YAW_RATE_RAD_S} rad/s (the base's yaw-rate limit)")
     if mc.social not in SOCIAL_KINDS:
         raise ConfigError(f"social={mc.social!r}; expected one of {SOCIAL_KINDS}")
     if mc.eps_kind not in ESTIMATOR_KINDS:

@@ -78,3 +78,27 @@ def test_the_exported_graph_computes_the_base(tmp_path):
                       dynamo=False, dynamic_axes={"hist": {0: "B"}, "base": {0: "B"}})
     got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"hist": h.numpy()})[0]
     assert np.allclose(got, Base()(h).numpy(), atol=1e-4)
+
+
+def test_the_yaw_dead_zone_keeps_heading_noise_straight_and_shrinks_a_turn_continuously():
+    """Rule (3b): a circle at omega = v / R keeps turning at omega - deadzone per second (the
+    base's own chord turn, measured), a yaw rate inside the zone gives constant velocity
+    exactly, and the base moves continuously as the yaw rate crosses the zone's edge; the torch
+    twin agrees."""
+    v, R, dz = 10.0, 50.0, 0.08  # omega 0.2 rad/s
+    h = circle(v, R)[None]
+    base = ctra_base(h, 25, DT, accel=False, yaw_deadzone_rad_s=dz)[0]
+    chords = np.diff(np.concatenate([h[0, -1:], base]), axis=0)
+    turn = np.diff(np.unwrap(np.arctan2(chords[:, 1], chords[:, 0])))
+    assert np.allclose(turn, (v / R - dz) * DT, atol=1e-9)
+    assert np.allclose(ctra_torch(torch.from_numpy(h), 25, DT, accel=False, yaw_deadzone_rad_s=dz).numpy()[0], base,
+                       atol=1e-6)
+    gentle = circle(v, v / 0.05)[None]  # 0.05 rad/s, inside the zone
+    cv = constant_velocity(torch.from_numpy(gentle), 25).numpy()
+    assert np.allclose(ctra_base(gentle, 25, DT, accel=False, yaw_deadzone_rad_s=dz), cv, atol=1e-9)
+    assert not np.allclose(ctra_base(gentle, 25, DT, accel=False), cv, atol=1e-3)
+    ends = [ctra_base(circle(v, v / w)[None], 25, DT, accel=False, yaw_deadzone_rad_s=dz)[0, -1]
+            for w in (dz - 1e-4, dz + 1e-4)]
+    # no jump at the zone's edge: centimetres for 2e-4 rad/s of yaw rate (a hard gate would move the
+    # 5 s endpoint v dz t^2 / 2 = 10 m)
+    assert np.linalg.norm(ends[0] - ends[1]) < 0.05

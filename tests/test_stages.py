@@ -353,3 +353,31 @@ def test_resume_with_another_repeat_is_refused_through_the_cli(tmp_path, capsys)
     assert len(checkpoint.load(tmp_path / "r" / "vlstm.last.pt")["history"]) == 1
     assert main([*base, "--repeat", f"{b}=2", "--epochs", "2"]) == 0  # the same run goes on
     assert len(checkpoint.load(tmp_path / "r" / "vlstm.last.pt")["history"]) == 2
+
+
+def test_coarse_warm_start_begins_from_inits_weights_under_the_jobs_base(data, tmp_path, fit_calls, capsys):
+    """``train coarse --init RUN``: the module handed to the loop holds RUN's coarse.pt weights
+    exactly, built with this job's model config (a new kinematic base changes no weight shape);
+    the checkpoint's payload names the file. A coarse.pt of other sizes is refused, naming it."""
+    from dataclasses import replace
+    p = get_preset("edge")
+    init = checkpoint.save_untrained_run(tmp_path / "init", p)
+    ck = checkpoint.load(init / "coarse.pt")  # weights no fresh module of any seed has
+    ck["state_dict"] = {k: v + 0.25 if v.is_floating_point() else v for k, v in ck["state_dict"].items()}
+    torch.save(ck, init / "coarse.pt")
+    want = weights(init / "coarse.pt")
+    args = ["train", "coarse", "--data", str(data), "--out", str(tmp_path / "out"), "--quiet", "--init", str(init),
+            "--model-set", "kinematic_base=ctrv", "--model-set", "base_yaw_deadzone_rad_s=0.08"]
+    assert main(args) == 0
+    kw = fit_calls[-1]
+    got = kw["model"].state_dict()
+    assert set(got) == set(want) and all(torch.equal(got[k], want[k]) for k in want)
+    assert kw["model"].cfg.kinematic_base == "ctrv" and kw["model"].cfg.base_yaw_deadzone_rad_s == 0.08
+    assert kw["payload"]["init_file"] == str(init / "coarse.pt")
+    assert main(["train", "coarse", "--data", str(data), "--out", str(tmp_path / "cold"), "--quiet"]) == 0
+    cold = fit_calls[-1]["model"].state_dict()
+    assert not all(torch.equal(cold[k], want[k]) for k in want) and "init_file" not in fit_calls[-1]["payload"]
+    other = checkpoint.save_untrained_run(tmp_path / "other", replace(p, model=replace(p.model, enc_dim=p.model.enc_dim + 8)))
+    assert main([*args[:-5], str(other)]) == 2
+    err = capsys.readouterr().err
+    assert f"--init {other}" in err and "expected the same sizes" in err

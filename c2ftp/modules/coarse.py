@@ -145,7 +145,8 @@ class CoarseModule(nn.Module):
     def kinematic_base(self, hist):
         """[B, T_h, 2] -> [B, T_f, 2]: the means' base (ModelConfig.kinematic_base)."""
         if self.cfg.kinematic_base in ("ctra", "ctrv"):
-            return ctra_base(hist, self.spec.num_fut_steps, self.spec.dt_s, accel=self.cfg.kinematic_base == "ctra")
+            return ctra_base(hist, self.spec.num_fut_steps, self.spec.dt_s, accel=self.cfg.kinematic_base == "ctra",
+                             yaw_deadzone_rad_s=self.cfg.base_yaw_deadzone_rad_s)
         return self.constant_velocity(hist)
 
     @staticmethod

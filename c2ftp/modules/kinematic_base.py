@@ -18,8 +18,9 @@ def _sinc(x):
     return torch.where(small, 1.0 - x * x / 6.0, torch.sin(safe) / safe)
 
 
-def ctra_base(hist, num_fut_steps: int, dt_s: float, accel: bool = True):
-    """[B, T_h, 2] -> [B, T_f, 2] (target frame, metres); ``accel=False``: a = 0 ("ctrv")."""
+def ctra_base(hist, num_fut_steps: int, dt_s: float, accel: bool = True, yaw_deadzone_rad_s: float = 0.0):
+    """[B, T_h, 2] -> [B, T_f, 2] (target frame, metres); ``accel=False``: a = 0 ("ctrv");
+    ``yaw_deadzone_rad_s``: rule (3b)."""
     n = window_steps(dt_s)
     w = n * dt_s
     d1 = hist[:, -1] - hist[:, -1 - n]  # (2): domain.motion_now
@@ -30,6 +31,8 @@ def ctra_base(hist, num_fut_steps: int, dt_s: float, accel: bool = True):
     ok = (l1 >= MIN_DIRECTION_M) & (l0 >= MIN_DIRECTION_M)
     om = torch.where(ok, turn, torch.zeros_like(turn)) / w
     om = om.clamp(-BASE_MAX_YAW_RATE_RAD_S, BASE_MAX_YAW_RATE_RAD_S)  # (3)
+    if yaw_deadzone_rad_s > 0:  # (3b)
+        om = torch.sign(om) * torch.clamp(om.abs() - yaw_deadzone_rad_s, min=0.0)
     acc = ((l1 - l0) / w / w).clamp(*BASE_ACCEL_RANGE_MPS2) if accel else torch.zeros_like(om)
     d = hist[:, -1] - hist[:, -2]  # (1): the last chord, advanced half a step
     speed = torch.linalg.vector_norm(d, dim=-1) / dt_s / _sinc(om * dt_s / 2)

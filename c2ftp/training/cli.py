@@ -124,7 +124,7 @@ def jobs_from_recipe(a) -> list[Job]:
         preset = replace(recipe.preset, train=s.train, model=replace(recipe.preset.model, **model))
         check_model_config(preset.model)
         jobs.append(Job(stage=s.stage, preset=preset, data=s.data, run_dir=Path(a.out), repeats=dict(s.repeats),
-                        model_overrides=model, seed=a.seed, resume=a.resume, quiet=a.quiet, device=a.device))
+                        model_overrides=model, init=Path(s.init) if s.init else None, seed=a.seed, resume=a.resume, quiet=a.quiet, device=a.device))
     return jobs
 
 
@@ -183,6 +183,16 @@ def train_job(job: Job) -> None:
 def train_coarse(st: Stage) -> None:
     mc, tc, val, device = st.mc, st.tc, st.val, st.device
     model = CoarseModule(mc, DEFAULT_SPEC)
+    payload = st.payload
+    if st.job.init is not None:  # a warm start: --init's coarse.pt weights under this job's model config
+        src = st.job.init / "coarse.pt"
+        warm, _ = checkpoint.build_model(checkpoint.load(src))
+        try:
+            model.load_state_dict(warm.state_dict())
+        except RuntimeError as e:
+            raise ConfigError(f"--init {st.job.init}: {src}'s weights do not fit the coarse module of this "
+                              f"job's model config (expected the same sizes): {str(e).splitlines()[0]}") from None
+        payload = dict(payload, init_file=str(src))
     obj = CoarseObjective(model, tc.coarse.mse_weight, st.lat_w)
 
     def validate(m):
@@ -196,7 +206,7 @@ def train_coarse(st: Stage) -> None:
     def warmup(epoch):
         obj.use_mse = epoch < tc.coarse.mse_epochs
     fit(stage="coarse", objective=obj, model=model, model_kind="coarse", validate=validate,
-        epochs=st.epochs(tc.coarse), lr=tc.coarse.lr, payload=st.payload,
+        epochs=st.epochs(tc.coarse), lr=tc.coarse.lr, payload=payload,
         on_epoch_start=warmup, select_from_epoch=tc.coarse.mse_epochs, **st.common)
 
 

@@ -62,7 +62,13 @@ BASE_MAX_YAW_RATE_RAD_S = 0.6
 BASE_ACCEL_RANGE_MPS2 = (-4.0, 2.0)
 
 
-def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float, accel: bool = True) -> np.ndarray:
+def yaw_deadzone(omega, deadzone_rad_s: float):
+    """Rule (3b) of ``ctra_base``: sign(omega) * max(|omega| - deadzone, 0), continuous in omega."""
+    return np.sign(omega) * np.maximum(np.abs(omega) - deadzone_rad_s, 0.0)
+
+
+def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float, accel: bool = True,
+              yaw_deadzone_rad_s: float = 0.0) -> np.ndarray:
     """hist [B, T_h, 2] (target frame) -> [B, T_f, 2]: the CTRA rollout the coarse decoder's
     means are residuals on (ModelConfig.kinematic_base = "ctra"; the torch twin computes it
     inside the graph, c2ftp.modules.kinematic_base).
@@ -74,12 +80,16 @@ def ctra_base(hist: np.ndarray, num_fut_steps: int, dt_s: float, accel: bool = T
         one before it; no yaw rate where either chord is shorter than MIN_DIRECTION_M).
     (3) Both clipped to |yaw rate| <= BASE_MAX_YAW_RATE_RAD_S, acceleration within
         BASE_ACCEL_RANGE_MPS2.
+    (3b) Then the yaw rate shrunk by ``yaw_deadzone_rad_s`` toward 0 (``yaw_deadzone``): a
+        history's heading noise (a yaw rate of a few hundredths, extrapolated over 5 s, moves
+        the endpoint metres sideways) leaves the base straight, and the base stays continuous
+        where a real turn begins.
     (4) ``ctra_rollout`` from that state: with a = omega = 0 exactly constant velocity.
     ``accel=False``: the acceleration taken as 0 (constant turn rate and velocity, "ctrv").
     """
     h = np.asarray(hist, np.float64)
     m = motion_now(h, dt_s)
-    om = np.clip(m["yaw_rate"], -BASE_MAX_YAW_RATE_RAD_S, BASE_MAX_YAW_RATE_RAD_S)
+    om = yaw_deadzone(np.clip(m["yaw_rate"], -BASE_MAX_YAW_RATE_RAD_S, BASE_MAX_YAW_RATE_RAD_S), yaw_deadzone_rad_s)
     acc = np.clip(m["accel"], *BASE_ACCEL_RANGE_MPS2) if accel else np.zeros_like(om)
     d = h[:, -1] - h[:, -2]
     speed = np.hypot(d[:, 0], d[:, 1]) / dt_s / np.sinc(om * dt_s / (2 * np.pi))
