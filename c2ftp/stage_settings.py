@@ -35,12 +35,14 @@ class AugmentSettings:
     neighbour) cut to 0.4 .. 2.8 s and filled by the runtime's short-history rule, and the
     share of samples laid onto a bent road (augment.bend: straight, an arc, straight) with the
     bend beginning up to ``bend_ahead_s`` seconds ahead (from 3 s in the past; <= 0: turns the
-    history already shows)."""
+    history already shows), and at a yaw rate of at least ``bend_min_yaw_rate_rad_s`` where the
+    lateral-acceleration range allows (Augment.bend_min_yaw_rate_rad_s)."""
     mirror_p: float = 0.0
     speed_range: float = 0.0
     truncate_p: float = 0.0
     bend_p: float = 0.0
     bend_ahead_s: float = 4.0
+    bend_min_yaw_rate_rad_s: float = 0.0
 
     def check(self) -> None:
         for name in ("mirror_p", "truncate_p", "bend_p"):
@@ -48,6 +50,8 @@ class AugmentSettings:
                 raise ConfigError(f"aug_{name}={getattr(self, name)}; expected a probability in [0, 1]")
         if not -3.0 <= self.bend_ahead_s <= 5.0:
             raise ConfigError(f"aug_bend_ahead_s={self.bend_ahead_s}; expected -3 .. 5 s (where a bend may begin)")
+        if not 0.0 <= self.bend_min_yaw_rate_rad_s <= 1.0:
+            raise ConfigError(f"aug_bend_min_yaw_rate_rad_s={self.bend_min_yaw_rate_rad_s}; expected 0 .. 1 rad/s")
         if not 0.0 <= self.speed_range < 1.0:
             raise ConfigError(f"aug_speed_range={self.speed_range}; expected 0 <= r < 1")
 

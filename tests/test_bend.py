@@ -116,3 +116,27 @@ def test_a_bend_begun_in_the_past_is_seen_in_the_targets_frame():
     # the history: 10 m straight then 20 m of arc, all on the circle through the origin with centre (-R, 0)
     assert np.allclose(np.linalg.norm(bh[0, -11:] - [-R, 0], axis=-1), R, atol=1e-3)
     assert np.allclose(np.linalg.norm(bf[0] - [-R, 0], axis=-1), R, atol=1e-3)
+
+
+@pytest.mark.parametrize("v", [10.0, 20.0])
+def test_a_minimum_yaw_rate_makes_every_bend_turn_visibly(v):
+    """bend_min_yaw_rate_rad_s: every bent target's future turns at >= that yaw rate (the lateral
+    acceleration raised to v x rate, within the range's top: 0.1 rad/s needs 1 / 2 m/s^2 at
+    10 / 20 m/s); without it, low draws turn at a / v (0.5 m/s^2 at 20 m/s: 0.025 rad/s)."""
+    import torch
+    from c2ftp.data.batches import Batch
+    h, f, nb, m = scene(v=v)
+    n = 300
+    batch = Batch(*(torch.from_numpy(np.repeat(a, n, 0)) for a in (h, f, nb, m)),
+                  torch.zeros(n, dtype=torch.int64), torch.zeros(n, dtype=torch.int64))
+
+    def yaw_rates(aug):
+        fut = aug(batch, np.random.default_rng(1)).fut.numpy().astype(np.float64)
+        d = np.diff(fut[:, :6], axis=1)  # the first second of future: on the arc (the bend began 2-3 s ago)
+        turn = np.diff(np.unwrap(np.arctan2(d[..., 1], d[..., 0]), axis=1), axis=1)
+        return np.abs(turn).mean(1) / SPEC.dt_s
+
+    kw = dict(bend_p=1.0, bend_start_s=(-3.0, -2.0), bend_angle_rad=(ALL, ALL))
+    with_min = yaw_rates(Augment(**kw, bend_min_yaw_rate_rad_s=0.1))
+    assert with_min.min() >= 0.1 - 1e-3 and with_min.max() <= 3.0 / v + 1e-3
+    assert yaw_rates(Augment(**kw)).min() < 0.6 / v

@@ -165,19 +165,18 @@ def test_the_recipe_refuses_an_unknown_name():
 
 
 # the final run's command lines (the turns recipe was trained through them, stage by stage)
-_TURNS_AUG = ["--train-set", "aug_mirror_p=0.5", "--train-set", "aug_speed_range=0.15", "--train-set", "aug_truncate_p=0.3",
-              "--train-set", "aug_bend_p=0.15", "--train-set", "aug_bend_ahead_s=0"]
+_TURNS_AUG = ["--train-set", "aug_mirror_p=0.5", "--train-set", "aug_speed_range=0.15", "--train-set", "aug_truncate_p=0.3"]
 _TURNS_MODEL = ["--model-set", "kinematic_base=ctrv", "--model-set", "base_yaw_deadzone_rad_s=0.08"]
 _S = lambda *kv: [x for k in kv for x in ("--train-set", k)]  # noqa: E731
 FINAL_RUN = {
-    "coarse": ["--init", "models/edge", "--epochs", "4", "--max-train-samples", "0",
+    "coarse": ["--init", "models/edge", "--epochs", "3", "--max-train-samples", "0",
                *_S("lr_schedule=cosine", "early_stop_patience=3", "coarse_mse_weight=0.05", "coarse_mse_epochs=0",
                    "coarse_lr=3e-4")],
     "joint": ["--epochs", "4", "--max-train-samples", "0",
               *_S("lr_schedule=cosine", "early_stop_patience=2", "joint_mse_weight=3.0", "joint_noise=latin_hypercube",
                   "joint_coarse_weight=0.0", "joint_placement=by_probability", "joint_jerk_weight=1.0",
                   "joint_near_weight=0.0")],
-    "refine": ["--epochs", "8", "--max-train-samples", "30000",
+    "refine": ["--epochs", "7", "--max-train-samples", "30000",
                *_S("lr_schedule=cosine", "early_stop_patience=3", "refine_lr=2e-4", "refine_sample_weight=0.1"),
                "--model-set", "eps_basis=8", "--model-set", "eps_basis_kind=dct"],
 }
@@ -204,4 +203,4 @@ def test_the_turns_recipe_is_the_final_runs_command_lines(stage):
     recipe = p.parse_args(["train", "--recipe", "edge-turns", "--stage", stage, "--out", "r"])
     want, got = _effective(job_from_args(flags)), _effective(jobs_from_recipe(recipe)[0])
     assert got[1:] == want[1:] and got[0] == want[0]
-    assert got[1].kinematic_base == "ctrv" and got[0]["aug_bend_p"] == 0.15 and (got[2] is not None) == (stage == "coarse")
+    assert got[1].kinematic_base == "ctrv" and got[0]["aug_bend_p"] == 0.0 and (got[2] is not None) == (stage == "coarse")

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_flat_keys_are_the_sections_fields_with_their_prefix():
     flat = TrainConfig().to_flat()
     assert flat["coarse_mse_weight"] == 0.0 and flat["refine_taus"] == (3, 10, 15) and flat["lr_schedule"] == "step"
-    assert len(flat) == 8 + sum(len(cls.__dataclass_fields__) for cls in SECTIONS.values()) == 51  # as before the sections + aug_bend_p, aug_bend_ahead_s
+    assert len(flat) == 8 + sum(len(cls.__dataclass_fields__) for cls in SECTIONS.values()) == 52  # as before the sections + aug_bend_p, aug_bend_ahead_s, aug_bend_min_yaw_rate_rad_s
     assert flat["aug_bend_p"] == 0.0
     assert TrainConfig.from_flat(EDGE.train.to_flat()) == EDGE.train
     assert TrainConfig.from_flat({"refine_taus": [2, 4]}).refine.taus == (2, 4)  # a checkpoint's lists read as tuples
@@ -40,7 +40,8 @@ def test_the_shipped_checkpoints_record_reads_back_key_for_key():
     assert {k: back[k] for k in stored["train"]} == {k: tuple(v) if isinstance(v, list) else v for k, v in stored["train"].items()}
     # the settings the run predates read as their defaults
     assert {k: v for k, v in back.items() if k not in stored["train"]} == {"joint_near_weight": 0.0, "refine_near_weight": 0.0,
-                                                                     "aug_bend_p": 0.0, "aug_bend_ahead_s": 4.0}
+                                                                     "aug_bend_p": 0.0, "aug_bend_ahead_s": 4.0,
+                                                                     "aug_bend_min_yaw_rate_rad_s": 0.0}
 
 
 @pytest.mark.parametrize("key,bad", [("joint_placement", "top_mode"), ("refine_noise", "sobol"), ("wta_layers", 0),

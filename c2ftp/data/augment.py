@@ -169,7 +169,9 @@ class Augment:
     """Probabilities / ranges of the four transforms (TrainConfig.aug_*); all 0: identity.
     ``bend_p``: the share of samples bent, left or right alike, with a lateral acceleration
     uniform on ``bend_lat_acc`` (m/s^2), the bend beginning uniform on ``bend_start_s`` (s from
-    now at the present speed; < 0: in the history) and turning through ``bend_angle_rad``."""
+    now at the present speed; < 0: in the history) and turning through ``bend_angle_rad``;
+    ``bend_min_yaw_rate_rad_s``: the lateral acceleration raised to at least speed x this (capped
+    at the range's top), so that a bend the history shows turns it visibly (0: as drawn)."""
     mirror_p: float = 0.0
     speed_range: float = 0.0
     truncate_p: float = 0.0
@@ -177,6 +179,7 @@ class Augment:
     bend_lat_acc: tuple = (0.5, 3.0)
     bend_start_s: tuple = (-3.0, 4.0)
     bend_angle_rad: tuple = (np.pi / 4, np.pi)
+    bend_min_yaw_rate_rad_s: float = 0.0
     spec: FeatureSpec = DEFAULT_SPEC
 
     @property
@@ -212,7 +215,11 @@ class Augment:
         if self.bend_p:
             sel = rng.random(b) < self.bend_p
             lo, hi = self.bend_lat_acc
-            kappa = bend_curvature(h, rng.uniform(lo, hi, size=b), rng.choice([-1.0, 1.0], size=b), self.spec.dt_s)
+            acc = rng.uniform(lo, hi, size=b)
+            if self.bend_min_yaw_rate_rad_s:
+                v_now = np.linalg.norm(h[:, -1] - h[:, -2], axis=-1) / self.spec.dt_s
+                acc = np.maximum(acc, np.minimum(v_now * self.bend_min_yaw_rate_rad_s, hi))
+            kappa = bend_curvature(h, acc, rng.choice([-1.0, 1.0], size=b), self.spec.dt_s)
             sel &= kappa != 0.0
             if sel.any():
                 h, f, nb, m = (a.copy() for a in (h, f, nb, m))

@@ -172,7 +172,8 @@ def train_job(job: Job) -> None:
                   resume=job.resume, quiet=job.quiet, lr_schedule=tc.lr_schedule,
                   patience=tc.early_stop_patience,
                   augment=Augment(tc.aug.mirror_p, tc.aug.speed_range, tc.aug.truncate_p, tc.aug.bend_p,
-                                  bend_start_s=(-3.0, tc.aug.bend_ahead_s)))
+                                  bend_start_s=(-3.0, tc.aug.bend_ahead_s),
+                                  bend_min_yaw_rate_rad_s=tc.aug.bend_min_yaw_rate_rad_s))
     lat_w = LateralWeighting.from_frequencies(tc.lat.focal_gamma, train_set.lat, mc.num_lat, tc.lat.balance)
     STAGES[job.stage](Stage(job, tc, mc, train_set, val, device, payload, common, lat_w))
     rank, world = dist_info()

@@ -91,14 +91,14 @@ US101_ONLY = Recipe("us101-only", EDGE_PRESET, (
     Step("joint", US101, JOINT),
 ))
 # turns (docs/DESIGN.md §4): the coarse module warm-started from edge's coarse.pt on a CTRV base
-# whose yaw rate has a 0.08 rad/s dead zone (heading noise leaves straight roads straight),
-# scenes bent onto arcs that begin in the history (15 %), then the joint stage and stage 3 on
-# the same batches; stage 3 at two seeds (--seed), the bundle chosen by `c2ftp calibrate`
-TURNS_AUG = replace(_AUG, bend_p=0.15, bend_ahead_s=0.0)
+# whose yaw rate has a 0.08 rad/s dead zone (heading noise leaves straight roads straight), then
+# the joint stage and stage 3 (two seeds: --seed), the bundle chosen by `c2ftp calibrate`. Bent
+# scenes (aug_bend_p) are left out: on val they cost straight roads 10-16 % (docs/HISTORY.md)
+TURNS_AUG = _AUG
 TURNS_MODEL = (("kinematic_base", "ctrv"), ("base_yaw_deadzone_rad_s", 0.08))
-COARSE_TURNS = replace(COARSE, aug=TURNS_AUG, coarse=replace(COARSE.coarse, epochs=4, mse_epochs=0, lr=3e-4))
+COARSE_TURNS = replace(COARSE, aug=TURNS_AUG, coarse=replace(COARSE.coarse, epochs=3, mse_epochs=0, lr=3e-4))
 JOINT_TURNS = replace(JOINT, aug=TURNS_AUG)
-REFINE_TURNS = replace(REFINE, aug=TURNS_AUG, refine=replace(REFINE.refine, epochs=8))
+REFINE_TURNS = replace(REFINE, aug=TURNS_AUG, refine=replace(REFINE.refine, epochs=7))
 EDGE_TURNS = Recipe("edge-turns", EDGE_PRESET, (
     Step("coarse", ALL, COARSE_TURNS, model=TURNS_MODEL, init="models/edge"),
     Step("joint", ALL, JOINT_TURNS, model=TURNS_MODEL),
