@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -53,7 +54,11 @@ def run_export(a) -> None:
         rep = parity(Path(a.checkpoint), Path(a.out), *inputs)
         print(format_report(rep))
         atomic_write_json(Path(a.out) / "parity.json", rep)
-        if rep["max_abs_loop_m"] > PARITY_TOL_M:
+        nonfinite = [n for n, r in rep.get("graphs", {}).items() if not math.isfinite(r["max_abs"])]
+        if nonfinite:
+            raise SystemExit(f"parity failed: {', '.join(nonfinite)} not finite (nan or inf in torch's or "
+                             f"onnxruntime's outputs; expected finite numbers)")
+        if not rep["max_abs_loop_m"] <= PARITY_TOL_M:  # nan fails too
             raise SystemExit(f"parity failed: max abs error over the loop {rep['max_abs_loop_m']:.3e} m "
                              f"> {PARITY_TOL_M} m")
         print(f"parity ok: loop max abs {rep['max_abs_loop_m']:.3e} m <= {PARITY_TOL_M} m")

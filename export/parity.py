@@ -83,7 +83,7 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
                                      mc.beta_end, mc.num_diffusion_steps).numpy()
             rep["loop"][str(tau)] = compare(ref, out.trajectories)
             rep["loop"][str(tau)]["modes_agree"] = bool(np.all(mode.numpy() == out.mode))
-    rep["max_abs_loop_m"] = max(v["max_abs"] for v in rep["loop"].values())
+    rep["max_abs_loop_m"] = float(np.max([v["max_abs"] for v in rep["loop"].values()]))  # nan if any is
     return rep
 
 

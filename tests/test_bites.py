@@ -113,12 +113,13 @@ def test_parity_loop_summary_is_the_worst_tau(tiny_bundle, monkeypatch):
 
 # --- d. export's parity tolerance ------------------------------------------------------
 
-def _export_with_loop_error(monkeypatch, tmp_path, err_m):
+def _export_with_loop_error(monkeypatch, tmp_path, err_m, graphs=None):
     import c2ftp_export.cli as cli
     man = SimpleNamespace(graphs={"coarse": {"bytes": 1}}, preset={"name": "edge"}, format_version="1.4")
     monkeypatch.setattr(cli, "export_bundle", lambda *a, **k: man)
     monkeypatch.setattr(cli, "parity_inputs", lambda data: (None, None, None))
-    monkeypatch.setattr(cli, "parity", lambda *a, **k: {"max_abs_loop_m": err_m, "loop": {"10": {"max_abs": err_m}}})
+    monkeypatch.setattr(cli, "parity", lambda *a, **k: {"max_abs_loop_m": err_m, "loop": {"10": {"max_abs": err_m}},
+                                                        "graphs": graphs or {}})
     monkeypatch.setattr(cli, "format_report", lambda rep: "report")
     a = SimpleNamespace(checkpoint=str(tmp_path / "run"), out=str(tmp_path), metrics=None, check=True, data=None)
     cli.run_export(a)
@@ -127,6 +128,16 @@ def _export_with_loop_error(monkeypatch, tmp_path, err_m):
 def test_export_refuses_loop_error_just_above_1e4(monkeypatch, tmp_path):
     with pytest.raises(SystemExit, match="parity failed"):
         _export_with_loop_error(monkeypatch, tmp_path, 2e-4)
+
+
+def test_export_refuses_a_nan_loop_error(monkeypatch, tmp_path):
+    """A nan anywhere in the outputs makes the error nan, which no comparison with the tolerance
+    catches unless it is written to fail on nan."""
+    with pytest.raises(SystemExit, match="parity failed"):
+        _export_with_loop_error(monkeypatch, tmp_path, float("nan"))
+    with pytest.raises(SystemExit, match="parity failed: coarse.gauss not finite"):
+        _export_with_loop_error(monkeypatch, tmp_path, 1e-6, graphs={"coarse.gauss": {"max_abs": float("nan")},
+                                                                     "context": {"max_abs": 0.0}})
 
 
 def test_export_accepts_loop_error_below_1e4(monkeypatch, tmp_path, capsys):

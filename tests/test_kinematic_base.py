@@ -70,14 +70,18 @@ def test_the_exported_graph_computes_the_base(tmp_path):
 
     class Base(torch.nn.Module):
         def forward(self, hist):
-            return ctra_torch(hist, 25, DT)
+            return ctra_torch(hist, 25, DT, accel=False, yaw_deadzone_rad_s=0.08)
+    standing = np.zeros((16, 2))  # zero chords: ONNX's atan2 is nan at 0 / 0 unless the twin avoids it
+    parked = np.stack([np.zeros(16), np.minimum(np.arange(-15, 1) * 2.0, -4.0)], -1)  # stopped 2 steps ago
     h = torch.from_numpy(np.stack([circle(8.0, 30.0), circle(12.0, 80.0, left=False),
-                                   np.stack([np.zeros(16), np.arange(-15, 1) * 2.0], -1)]).astype(np.float32))
+                                   np.stack([np.zeros(16), np.arange(-15, 1) * 2.0], -1), standing,
+                                   parked]).astype(np.float32))
     path = tmp_path / "b.onnx"
     torch.onnx.export(Base(), (h,), str(path), input_names=["hist"], output_names=["base"], opset_version=17,
                       dynamo=False, dynamic_axes={"hist": {0: "B"}, "base": {0: "B"}})
     got = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"]).run(None, {"hist": h.numpy()})[0]
-    assert np.allclose(got, Base()(h).numpy(), atol=1e-4)
+    assert np.all(np.isfinite(got)) and np.allclose(got, Base()(h).numpy(), atol=1e-4)
+    assert np.allclose(got[3:], h.numpy()[3:, -1:], atol=1e-6)  # a standing car stays where it is
 
 
 def test_the_yaw_dead_zone_keeps_heading_noise_straight_and_shrinks_a_turn_continuously():

@@ -18,6 +18,15 @@ def _sinc(x):
     return torch.where(small, 1.0 - x * x / 6.0, torch.sin(safe) / safe)
 
 
+def _direction(d):
+    """atan2 of [B, 2] chords; a zero chord reads as the frame's +y (ONNX writes atan2 as atan(y / x)
+    with corrections, which is nan at 0 / 0 where torch gives 0; every use multiplies it by a
+    zero length or masks it, so the value is immaterial, only finite)."""
+    zero = (d[:, 0] == 0) & (d[:, 1] == 0)
+    y = torch.where(zero, torch.ones_like(d[:, 1]), d[:, 1])
+    return torch.atan2(y, d[:, 0])
+
+
 def ctra_base(hist, num_fut_steps: int, dt_s: float, accel: bool = True, yaw_deadzone_rad_s: float = 0.0):
     """[B, T_h, 2] -> [B, T_f, 2] (target frame, metres); ``accel=False``: a = 0 ("ctrv");
     ``yaw_deadzone_rad_s``: rule (3b)."""
@@ -26,7 +35,7 @@ def ctra_base(hist, num_fut_steps: int, dt_s: float, accel: bool = True, yaw_dea
     d1 = hist[:, -1] - hist[:, -1 - n]  # (2): domain.motion_now
     d0 = hist[:, -1 - n] - hist[:, -1 - 2 * n]
     l1, l0 = torch.linalg.vector_norm(d1, dim=-1), torch.linalg.vector_norm(d0, dim=-1)
-    turn = torch.atan2(d1[:, 1], d1[:, 0]) - torch.atan2(d0[:, 1], d0[:, 0])
+    turn = _direction(d1) - _direction(d0)
     turn = torch.remainder(turn + math.pi, 2 * math.pi) - math.pi
     ok = (l1 >= MIN_DIRECTION_M) & (l0 >= MIN_DIRECTION_M)
     om = torch.where(ok, turn, torch.zeros_like(turn)) / w
@@ -36,7 +45,7 @@ def ctra_base(hist, num_fut_steps: int, dt_s: float, accel: bool = True, yaw_dea
     acc = ((l1 - l0) / w / w).clamp(*BASE_ACCEL_RANGE_MPS2) if accel else torch.zeros_like(om)
     d = hist[:, -1] - hist[:, -2]  # (1): the last chord, advanced half a step
     speed = torch.linalg.vector_norm(d, dim=-1) / dt_s / _sinc(om * dt_s / 2)
-    heading = torch.atan2(d[:, 1], d[:, 0]) + om * dt_s / 2
+    heading = _direction(d) + om * dt_s / 2
     # (4) kinematics.ctra_rollout: the distance at each knot (a braking car stops), each step a
     # chord at its mid heading
     t = dt_s * torch.arange(num_fut_steps + 1, dtype=hist.dtype, device=hist.device)[None]  # [1, T + 1]

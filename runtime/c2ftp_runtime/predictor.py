@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import InputError
+from .errors import BundleError, InputError
 from . import backends as bk
 from .manifest import graph_path, load_manifest, schedule_from
 from .sampling import NOISES, PLACEMENTS, check_choice, draw_samples, mixture_mean
@@ -359,6 +359,11 @@ class Predictor:
             if self.refine_blend is not None:  # the refinement's weight per step (manifest, 1.7)
                 traj[live] = samples[live] + self.refine_blend[:, None] * (traj[live] - samples[live])
         traj, kinematic = mix_in(traj, hist, self.manifest.turns, self.spec.dt_s)
+        if not np.isfinite(traj).all():  # finite inputs (checked) and a sound bundle never get here
+            bad = np.flatnonzero(~np.isfinite(traj).reshape(b, -1).all(1))
+            raise BundleError(f"{self.bundle_dir}: the graphs returned non-finite trajectories for targets "
+                              f"{bad[:8].tolist()} of {b} (expected finite metres; a broken export: rerun "
+                              f"c2ftp export --check)")
         t3 = time.perf_counter()
         wall = (t3 - t0) * 1e3
         if len(self.parts(b)) > 1 and self.adaptive:

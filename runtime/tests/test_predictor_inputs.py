@@ -107,3 +107,22 @@ def test_predict_resampled_reads_lanes_and_headings_by_default(predictor):
     no_heads = predictor.predict_resampled(r, with_lanes=True, with_headings=False, seed=1)
     assert not np.array_equal(default.hist, no_heads.hist)  # the frames turn with the headings
     assert not np.array_equal(default.prediction.trajectories, no_lanes.prediction.trajectories)
+
+
+def test_a_graph_that_returns_nan_is_refused_naming_the_targets(monkeypatch):
+    """A broken export (a graph giving nan for some inputs, e.g. atan2 at 0 / 0) raises
+    BundleError naming the bad targets instead of handing nan trajectories to the caller."""
+    from c2ftp_runtime import BundleError
+    p = Predictor(DEFAULT_BUNDLE, steps=1, k=2, threads=1)
+    hist, nbrs, mask = scene_inputs(5, seed=3)
+    real = Predictor._graphs
+
+    def broken(self, *a, **k):
+        out, tc, tx = real(self, *a, **k)
+        for g, gauss, probs, chi in out:
+            gauss[g == 3] = np.nan  # target 3's coarse Gaussians
+        return out, tc, tx
+    assert np.isfinite(p.predict(hist, nbrs, mask).trajectories).all()
+    monkeypatch.setattr(Predictor, "_graphs", broken)
+    with pytest.raises(BundleError, match=r"non-finite trajectories for targets \[3\] of 5"):
+        p.predict(hist, nbrs, mask)
