@@ -43,7 +43,7 @@ def test_the_edge_recipe_is_the_stages_in_order_on_all_three_domains():
     assert all(s.data == ("data/metric", "data/commonroad", "data/mona") == ALL and s.repeats == () for s in EDGE.steps)
     assert [s.stage for s in US101_ONLY.steps] == ["coarse", "joint"]
     assert all(s.data == ("data/metric", "data/commonroad") == US101 for s in US101_ONLY.steps)
-    assert sorted(RECIPES) == ["edge", "edge-turns", "us101-only"] and EDGE.preset == US101_ONLY.preset == EDGE_PRESET
+    assert sorted(RECIPES) == ["edge", "us101-only"] and EDGE.preset == US101_ONLY.preset == EDGE_PRESET
 
 
 @pytest.mark.parametrize("stage", list(CHANGED))
@@ -159,48 +159,6 @@ def test_make_train_edge_runs_the_recipe_stage_by_stage():
 
 def test_the_recipe_refuses_an_unknown_name():
     from c2ftp.training.recipes import get_recipe
-    with pytest.raises(ConfigError, match=r"recipe 'big'; expected one of \['edge', 'edge-turns', 'us101-only'\]"):
+    with pytest.raises(ConfigError, match=r"recipe 'big'; expected one of \['edge', 'us101-only'\]"):
         get_recipe("big")
     assert np.isclose(get_recipe("edge").step("refine").train.refine.lr, 2e-4)
-
-
-# the final run's command lines (the turns recipe was trained through them, stage by stage)
-_TURNS_AUG = ["--train-set", "aug_mirror_p=0.5", "--train-set", "aug_speed_range=0.15", "--train-set", "aug_truncate_p=0.3"]
-_TURNS_MODEL = ["--model-set", "kinematic_base=ctrv", "--model-set", "base_yaw_deadzone_rad_s=0.08"]
-_S = lambda *kv: [x for k in kv for x in ("--train-set", k)]  # noqa: E731
-FINAL_RUN = {
-    "coarse": ["--init", "models/edge", "--epochs", "3", "--max-train-samples", "0",
-               *_S("lr_schedule=cosine", "early_stop_patience=3", "coarse_mse_weight=0.05", "coarse_mse_epochs=0",
-                   "coarse_lr=3e-4")],
-    "joint": ["--epochs", "4", "--max-train-samples", "0",
-              *_S("lr_schedule=cosine", "early_stop_patience=2", "joint_mse_weight=3.0", "joint_noise=latin_hypercube",
-                  "joint_coarse_weight=0.0", "joint_placement=by_probability", "joint_jerk_weight=1.0",
-                  "joint_near_weight=0.0")],
-    "refine": ["--epochs", "7", "--max-train-samples", "30000",
-               *_S("lr_schedule=cosine", "early_stop_patience=3", "refine_lr=2e-4", "refine_sample_weight=0.1"),
-               "--model-set", "eps_basis=8", "--model-set", "eps_basis_kind=dct"],
-}
-
-
-def _effective(job):
-    """What a stage trains with (training/cli.py): its epochs, and its epoch size as joint and
-    refine read it (--max-train-samples over their own setting; joint's 0: the shared one)."""
-    flat = job.preset.train.to_flat()
-    if job.epochs:
-        flat[f"{job.stage}_epochs"] = job.epochs
-    if job.stage in ("joint", "refine"):
-        own, shared = flat.pop(f"{job.stage}_samples_per_epoch"), flat.pop("samples_per_epoch")
-        own = (own or shared) if job.stage == "joint" else own
-        flat["epoch_size"] = job.max_train_samples if job.max_train_samples is not None else own
-    return flat, job.preset.model, job.init, job.data
-
-
-@pytest.mark.parametrize("stage", list(FINAL_RUN))
-def test_the_turns_recipe_is_the_final_runs_command_lines(stage):
-    from c2ftp.training.cli import job_from_args, jobs_from_recipe
-    p = build_parser()
-    flags = p.parse_args(["train", stage, "--data", *ALL, "--out", "r", *FINAL_RUN[stage], *_TURNS_AUG, *_TURNS_MODEL])
-    recipe = p.parse_args(["train", "--recipe", "edge-turns", "--stage", stage, "--out", "r"])
-    want, got = _effective(job_from_args(flags)), _effective(jobs_from_recipe(recipe)[0])
-    assert got[1:] == want[1:] and got[0] == want[0]
-    assert got[1].kinematic_base == "ctrv" and got[0]["aug_bend_p"] == 0.0 and (got[2] is not None) == (stage == "coarse")

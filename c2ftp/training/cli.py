@@ -124,7 +124,7 @@ def jobs_from_recipe(a) -> list[Job]:
         preset = replace(recipe.preset, train=s.train, model=replace(recipe.preset.model, **model))
         check_model_config(preset.model)
         jobs.append(Job(stage=s.stage, preset=preset, data=s.data, run_dir=Path(a.out), repeats=dict(s.repeats),
-                        model_overrides=model, init=Path(s.init) if s.init else None, seed=a.seed, resume=a.resume, quiet=a.quiet, device=a.device))
+                        model_overrides=model, seed=a.seed, resume=a.resume, quiet=a.quiet, device=a.device))
     return jobs
 
 

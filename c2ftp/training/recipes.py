@@ -29,7 +29,6 @@ class Step:
     train: TrainConfig  # the stage's settings (its own section and the shared ones)
     repeats: tuple = ()  # ((directory, N), ...): that directory's train samples N times
     model: tuple = ()  # ((ModelConfig field, value), ...): e.g. the refinement's eps basis
-    init: str | None = None  # a run directory the stage starts from (coarse: a warm start from its coarse.pt)
 
     def __post_init__(self):
         known = {f.name for f in fields(ModelConfig)}
@@ -90,21 +89,7 @@ US101_ONLY = Recipe("us101-only", EDGE_PRESET, (
     Step("coarse", US101, COARSE),
     Step("joint", US101, JOINT),
 ))
-# turns (docs/DESIGN.md §4): the coarse module warm-started from edge's coarse.pt on a CTRV base
-# whose yaw rate has a 0.08 rad/s dead zone (heading noise leaves straight roads straight), then
-# the joint stage and stage 3 (two seeds: --seed), the bundle chosen by `c2ftp calibrate`. Bent
-# scenes (aug_bend_p) are left out: on val they cost straight roads 10-16 % (docs/HISTORY.md)
-TURNS_AUG = _AUG
-TURNS_MODEL = (("kinematic_base", "ctrv"), ("base_yaw_deadzone_rad_s", 0.08))
-COARSE_TURNS = replace(COARSE, aug=TURNS_AUG, coarse=replace(COARSE.coarse, epochs=3, mse_epochs=0, lr=3e-4))
-JOINT_TURNS = replace(JOINT, aug=TURNS_AUG)
-REFINE_TURNS = replace(REFINE, aug=TURNS_AUG, refine=replace(REFINE.refine, epochs=7))
-EDGE_TURNS = Recipe("edge-turns", EDGE_PRESET, (
-    Step("coarse", ALL, COARSE_TURNS, model=TURNS_MODEL, init="models/edge"),
-    Step("joint", ALL, JOINT_TURNS, model=TURNS_MODEL),
-    Step("refine", ALL, REFINE_TURNS, model=TURNS_MODEL + REFINE_MODEL),
-))
-RECIPES = {r.name: r for r in (EDGE, US101_ONLY, EDGE_TURNS)}
+RECIPES = {r.name: r for r in (EDGE, US101_ONLY)}
 
 
 def get_recipe(name: str) -> Recipe:
