@@ -197,3 +197,30 @@ def test_split_by_vehicle_is_70_10_20_within_each_recording():
             assert got.tolist() == part.tolist(), (r, name)
     # 10 vehicles -> 7 / 1 / 2; 20 -> 14 / 2 / 4; 30 -> 21 / 3 / 6
     assert [len(np.unique(vid[m["val"] & (rec == r)])) for r in recs] == [1, 2, 3]
+
+
+def test_a_failed_check_leaves_the_out_directory_as_it_was(monkeypatch, tmp_path):
+    """export --check writes beside --out and moves the bundle in only once parity holds: a
+    failed check leaves --out's old bundle untouched and adds nothing."""
+    import c2ftp_export.cli as cli
+    out = tmp_path / "bundle"
+    out.mkdir()
+    (out / "manifest.json").write_text("old")
+    man = SimpleNamespace(graphs={"coarse": {"bytes": 1}}, preset={"name": "edge"}, format_version="1.7")
+
+    def export(run, where, **kw):
+        (where / "manifest.json").write_text("new")
+        (where / "coarse.onnx").write_text("graph")
+        return man
+    monkeypatch.setattr(cli, "export_bundle", export)
+    monkeypatch.setattr(cli, "parity_inputs", lambda data: (None, None, None))
+    monkeypatch.setattr(cli, "format_report", lambda rep: "report")
+    a = SimpleNamespace(checkpoint=str(tmp_path / "run"), out=str(out), metrics=None, check=True, data=None)
+    monkeypatch.setattr(cli, "parity", lambda *a, **k: {"max_abs_loop_m": 2e-4, "loop": {"10": {"max_abs": 2e-4}}})
+    with pytest.raises(SystemExit, match="not written"):
+        cli.run_export(a)
+    assert sorted(p.name for p in out.iterdir()) == ["manifest.json"] and (out / "manifest.json").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bundle"]  # no temporary directory left
+    monkeypatch.setattr(cli, "parity", lambda *a, **k: {"max_abs_loop_m": 1e-6, "loop": {"10": {"max_abs": 1e-6}}})
+    cli.run_export(a)
+    assert (out / "manifest.json").read_text() == "new" and (out / "parity.json").exists() and (out / "coarse.onnx").exists()
