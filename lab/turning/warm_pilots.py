@@ -4,7 +4,7 @@ their coarse samples (sampling seed 0) on 3,000 val samples per domain by motion
 NGSIM / MONA subsets bent (turn_mix.bent_copy) and on the synthetic turns. Output: warm_pilots.txt.
 
     mkdir -p /tmp/ship && cp models/edge/coarse.pt /tmp/ship/  # "ship": the coarse stage alone, not joint.pt
-    PYTHONPATH=. python lab/turning/warm_pilots.py 3000 /tmp/ship runs/p_cv runs/p_ctrv runs/p_ctrv_vb runs/p_cv_vb
+    python -m lab.turning.warm_pilots 3000 /tmp/ship runs/p_cv runs/p_ctrv runs/p_ctrv_vb runs/p_cv_vb
 
 The runs (not kept), from the repository root:
 
