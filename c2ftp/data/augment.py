@@ -215,18 +215,17 @@ class Augment:
         if self.bend_p:
             sel = rng.random(b) < self.bend_p
             lo, hi = self.bend_lat_acc
+            v_now = np.linalg.norm(h[:, -1] - h[:, -2], axis=-1) / self.spec.dt_s  # each target's present speed
             acc = rng.uniform(lo, hi, size=b)
             if self.bend_min_yaw_rate_rad_s:
-                v_now = np.linalg.norm(h[:, -1] - h[:, -2], axis=-1) / self.spec.dt_s
                 acc = np.maximum(acc, np.minimum(v_now * self.bend_min_yaw_rate_rad_s, hi))
             kappa = bend_curvature(h, acc, rng.choice([-1.0, 1.0], size=b), self.spec.dt_s)
             sel &= kappa != 0.0
             if sel.any():
                 h, f, nb, m = (a.copy() for a in (h, f, nb, m))
-                v = np.linalg.norm(h[sel, -1] - h[sel, -2], axis=-1) / self.spec.dt_s
                 t0 = rng.uniform(*self.bend_start_s, size=b)[sel]  # the bend begins t0 s from now
                 angle = rng.uniform(*self.bend_angle_rad, size=b)[sel]
-                h[sel], f[sel], nb[sel], m[sel] = bend(h[sel], f[sel], nb[sel], m[sel], kappa[sel], v * t0, angle,
+                h[sel], f[sel], nb[sel], m[sel] = bend(h[sel], f[sel], nb[sel], m[sel], kappa[sel], v_now[sel] * t0, angle,
                                                        self.spec)
         if self.truncate_p:
             n, c = self.spec.num_hist_steps, nb.shape[1]

@@ -1,6 +1,6 @@
 #!/bin/bash
-# the final training run = recipe edge-turns (c2ftp/training/recipes.py; tests/test_recipes.py pins
-# these command lines to it): the coarse module warm-started from 1.7's coarse.pt on a CTRV base with
+# the turning final run (not shipped; docs/HISTORY.md "The turning final run"): the coarse
+# module warm-started from 1.7's coarse.pt on a CTRV base with
 # a 0.08 rad/s yaw dead zone (3 full passes), the joint stage, stage 3 at two seeds.
 set -e
 cd /work/main
