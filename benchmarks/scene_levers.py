@@ -109,19 +109,25 @@ def calls(a) -> dict:
     old_rt = baseline_module(a.baseline)
     targets = [int(t) for t in a.targets.split(",")]
     h_all, nb_all, m_all = real_inputs(max(targets), a.inputs)
+    new_bundle = a.new_bundle or a.bundle
     preds = {"1.6_t1": old_rt.Predictor(a.bundle, steps=10, threads=1),
-             "new_t1": Predictor(a.bundle, steps=10, threads=1),
-             "new_t2": Predictor(a.bundle, steps=10, threads=2)}
-    out = {"machine": machine(), "bundle": str(a.bundle), "tau": 10, "k": 20, "calls": a.calls, "busy": a.busy,
-           "inputs": a.inputs, "scenes": {}}
+             "new_t1": Predictor(new_bundle, steps=10, threads=1),
+             "new_t2": Predictor(new_bundle, steps=10, threads=2)}
+    if new_bundle != a.bundle:  # this runtime on the baseline's graphs too: the graphs' share of the gain
+        preds["new_t1_old_graphs"] = Predictor(a.bundle, steps=10, threads=1)
+    variants = [k for k in preds if k != "1.6_t1"]
+    out = {"machine": machine(), "bundle": str(a.bundle), "new_bundle": str(new_bundle), "tau": 10, "k": 20,
+           "calls": a.calls, "busy": a.busy, "inputs": a.inputs, "scenes": {}}
     with busy(a.busy):
         for n in targets:
             h, nb, m = h_all[:n], nb_all[:n], m_all[:n]
             ref = preds["1.6_t1"].predict(h, nb, m)
-            same = {}
-            for k in ("new_t1", "new_t2"):
+            same, diff = {}, {}
+            for k in variants:
                 got = preds[k].predict(h, nb, m)
                 same[k] = all(np.array_equal(getattr(got, f), getattr(ref, f))
+                              for f in ("trajectories", "coarse", "mode_probs", "coarse_samples"))
+                diff[k] = max(float(np.abs(getattr(got, f) - getattr(ref, f)).max())
                               for f in ("trajectories", "coarse", "mode_probs", "coarse_samples"))
             wall = {k: [] for k in preds}
             cpu = {k: [] for k in preds}
@@ -145,11 +151,11 @@ def calls(a) -> dict:
                     wall[k] += rw[k]
                 rm = {k: statistics.median(v) for k, v in rw.items()}
                 rounds.append({"others_cores": load.cores, "wall_ms": rm,
-                               "ratio_to_1.6": {k: rm[k] / rm["1.6_t1"] for k in ("new_t1", "new_t2")}})
+                               "ratio_to_1.6": {k: rm[k] / rm["1.6_t1"] for k in variants}})
             med = {k: statistics.median(v) for k, v in wall.items()}
             quiet = [r for r in rounds if r["others_cores"] <= a.quiet_below]
             row = {"wall_ms": med, "cpu_ms_calling_thread": {k: statistics.median(v) for k, v in cpu.items()},
-                   "ratio_to_1.6": {k: med[k] / med["1.6_t1"] for k in ("new_t1", "new_t2")},
+                   "ratio_to_1.6": {k: med[k] / med["1.6_t1"] for k in variants},
                    "ratio_t2_to_t1": med["new_t2"] / med["new_t1"],
                    "cpu_ratio_t1_to_1.6": statistics.median(cpu["new_t1"]) / statistics.median(cpu["1.6_t1"]),
                    "split_ms": {k: {c: statistics.median([s[c] for s in v]) for c in v[0]} for k, v in splits.items()},
@@ -157,15 +163,16 @@ def calls(a) -> dict:
                    f"quiet_rounds (others <= {a.quiet_below} cores)": {
                        "n": len(quiet),
                        "ratio_to_1.6": {k: statistics.median([r["ratio_to_1.6"][k] for r in quiet]) for k in
-                                        ("new_t1", "new_t2")} if quiet else None},
-                   "occupied_cells": np.bincount(m.sum(1)).tolist(), "bit_identical_to_1.6": same}
+                                        variants} if quiet else None},
+                   "occupied_cells": np.bincount(m.sum(1)).tolist(), "bit_identical_to_1.6": same,
+                   "max_abs_difference_to_1.6": diff}
             out["scenes"][str(n)] = row
             q = row[f"quiet_rounds (others <= {a.quiet_below} cores)"]
             print(f"{n:>3} targets: " + ", ".join(f"{k} {v:.2f} ms" for k, v in med.items())
                   + f"; new/1.6: t1 {row['ratio_to_1.6']['new_t1']:.3f}, t2 {row['ratio_to_1.6']['new_t2']:.3f}; "
                   f"t2/t1 {row['ratio_t2_to_t1']:.3f}; cpu t1/1.6 {row['cpu_ratio_t1_to_1.6']:.3f}; "
                   f"others' cores per round {[round(r['others_cores'], 2) for r in rounds]}; quiet {q}; "
-                  f"same bits {same}", flush=True)
+                  f"same bits {same}, max abs difference {diff}", flush=True)
     out["machine"]["loadavg_after"] = os.getloadavg()
     return out
 
@@ -214,6 +221,9 @@ def main() -> None:
         s = sub.add_parser(name)
         s.add_argument("--baseline", required=True, help="folder holding 1.6's runtime as c2ftp_runtime16")
         s.add_argument("--bundle", default=str(DEFAULT_BUNDLE))
+        if name == "calls":
+            s.add_argument("--new-bundle", default=None, help="the bundle this runtime predicts with (default: "
+                           "--bundle; another one adds this runtime on --bundle's graphs as new_t1_old_graphs)")
         s.add_argument("--busy", action="store_true", help="a busy-loop process beside the measurement")
         s.add_argument("--json", default=None)
         if name == "calls":

@@ -364,41 +364,47 @@ def test_noise_estimators_condition_every_sample_on_its_target(kind):
 
 def test_coarse_decoder_reads_the_context_weighted_over_history_per_mode():
     """softmax over the history steps of U . one-hot(mode) weights the context C; the decoder
-    input of mode m at every future step is [that weighted context, one-hot(m)]; the maneuver
-    heads read C at the last history step; the encoder reads positions / pos_scale."""
+    LSTM's input of mode m at every future step is dec_in([that weighted context, one-hot(m)])
+    (its batch mode-major, time-major); the maneuver heads read C at the last history step;
+    the encoder reads positions / pos_scale."""
     from c2ftp.modules.coarse import CoarseModule
     from .test_model import tensors
     torch.manual_seed(10)
     c = CoarseModule(replace(EDGE.model, pos_scale_m=(2.0, 20.0))).eval()
     seen = {}
     c.norm.register_forward_hook(lambda mod, inp, out: seen.update(ctx=out))
-    c.dec_in.register_forward_pre_hook(lambda mod, inp: seen.update(dec_in=inp[0]))
+    c.dec.register_forward_pre_hook(lambda mod, inp: seen.update(dec_x=inp[0]))
     enc_in = []
-    c.encoder.register_forward_pre_hook(lambda mod, inp: enc_in.append(inp[0]))
+    c.encoder.embed.register_forward_pre_hook(lambda mod, inp: enc_in.append(inp[0]))
     h, nb, m = tensors(2)
     d = EDGE.model.enc_dim
+    onehot = c.mode_onehots[None, :, None, :].expand(2, -1, 25, -1)
+
+    def lstm_input(weighted):  # [B, 6, 25, D] weighted contexts -> the LSTM input [25, 6 * B, dec]
+        x = c.dec_in(torch.cat([weighted, onehot], dim=-1))  # [B, 6, 25, dec]
+        return x.permute(2, 1, 0, 3).reshape(25, 12, -1)
+
     with torch.no_grad():
         _, p_lat, p_lon = c(h, nb, m)  # U is zero at initialisation: uniform weights over the 16 steps
-        ctx, x = seen["ctx"], seen["dec_in"]
-        assert torch.allclose(enc_in[0], h / torch.tensor([2.0, 20.0]))
+        ctx, x = seen["ctx"], seen["dec_x"]
+        assert torch.allclose(enc_in[0], (h / torch.tensor([2.0, 20.0])).transpose(0, 1))
         from c2ftp.modules.slots import dense_to_slots
         s_nbrs, _, s_mask = dense_to_slots(nb, m)  # the occupied slots' histories, scaled alike
-        assert torch.allclose(enc_in[1], s_nbrs[s_mask] / torch.tensor([2.0, 20.0]))
+        assert torch.allclose(enc_in[1], (s_nbrs[s_mask] / torch.tensor([2.0, 20.0])).transpose(0, 1))
         assert torch.allclose(p_lat, c.lat_head(ctx[:, -1]).softmax(-1), atol=1e-6)
         assert torch.allclose(p_lon, c.lon_head(ctx[:, -1]).softmax(-1), atol=1e-6)
-        assert x.shape == (2, 6, 25, d + 5)
-        assert torch.allclose(x[..., :d], ctx.mean(1)[:, None, None, :].expand(-1, 6, 25, -1), atol=1e-5)
-        assert torch.equal(x[..., d:], c.mode_onehots[None, :, None, :].expand(2, -1, 25, -1))
+        assert x.shape == (25, 12, EDGE.model.dec_dim)
+        assert torch.allclose(x, lstm_input(ctx.mean(1)[:, None, None, :].expand(-1, 6, 25, -1)), atol=1e-5)
         # the left-lane-change entry of U at history step 3 for future step 7: the modes with
         # lat = left (m = 2, 3) read C at step 3 there, the others still the mean
         c.U.zero_()
         c.U[3, 7, 1] = 100.0
         c(h, nb, m)
-        x = seen["dec_in"]
-        for mode in range(6):
-            want = ctx[:, 3] if mode in (2, 3) else ctx.mean(1)
-            assert torch.allclose(x[:, mode, 7, :d], want, atol=1e-4), mode
-            assert torch.allclose(x[:, mode, 8, :d], ctx.mean(1), atol=1e-5)
+        x = seen["dec_x"]
+        want = ctx.mean(1)[:, None, None, :].expand(-1, 6, 25, -1).clone()
+        want[:, 2:4, 7] = ctx[:, None, 3]
+        assert torch.allclose(x, lstm_input(want), atol=1e-4)
+        assert not torch.allclose(x, lstm_input(ctx.mean(1)[:, None, None, :].expand(-1, 6, 25, -1)), atol=1e-3)
 
 
 def test_coarse_sizes_come_from_the_config_and_buffers_stay_out_of_the_checkpoint():
@@ -413,7 +419,7 @@ def test_coarse_sizes_come_from_the_config_and_buffers_stay_out_of_the_checkpoin
     assert CoarseModule(replace(cfg, social="dense")).wave.norm_kind == "batch"  # the paper's BatchNorm
     # constants rebuilt from the config, not weights: a checkpoint holds none of them
     assert not {"mode_onehots", "pos_scale", "ramp"} & set(c.state_dict())
-    # every target is its own sequence (batch-first LSTMs): alone it gets the same Gaussians
+    # every target is its own sequence in the LSTMs' batch: alone it gets the same Gaussians
     h, nb, m = tensors(3)
     with torch.no_grad():
         g, _, _ = c(h, nb, m)

@@ -117,11 +117,22 @@ class PhaseAwareTokenMixing(nn.Module):
 
     def combine(self, r, k, f, mean):
         """The re-weighted branches at some cells; ``mean`` [..., C] of r + k + f over all
-        cells, r/k/f [..., cells..., C] (any cell axes between the leading ones and C)."""
+        cells, r/k/f [..., cells..., C] (any cell axes between the leading ones and C).
+
+        The re-weighting's 3C outputs are laid out channel-major (output c * 3 + j: branch j of
+        channel c) and softmaxed over the 3 branches of each channel. That softmax is written
+        out (max, exp, sum) over the three branches' logits, each from its own rows of the last
+        Linear: the same numbers without a [..., C, 3] tensor, whose strided softmax and three
+        gathers cost onnxruntime 9 % of the coarse graph at 64 targets (docs/RESULTS.md, Latency)."""
         c = mean.shape[-1]
-        shape = tuple(mean.shape[:-1]) + (1,) * (r.dim() - mean.dim()) + (c, 3)
-        a = self.reweight(mean).view(shape).softmax(dim=-1)
-        return self.proj(r * a[..., 0] + k * a[..., 1] + f * a[..., 2])
+        fc1, act, fc2 = self.reweight
+        hidden = act(fc1(mean))
+        w, b = fc2.weight.view(c, 3, -1), fc2.bias.view(c, 3)
+        shape = tuple(mean.shape[:-1]) + (1,) * (r.dim() - mean.dim()) + (c,)
+        logits = [F.linear(hidden, w[:, j], b[:, j]).view(shape) for j in range(3)]
+        top = torch.maximum(torch.maximum(logits[0], logits[1]), logits[2])
+        e = [torch.exp(v - top) for v in logits]
+        return self.proj((r * e[0] + k * e[1] + f * e[2]) / (e[0] + e[1] + e[2]))
 
     def forward(self, x):  # [N, R, K, C]
         rc, rs, kc, ks, f = self.waves(x)

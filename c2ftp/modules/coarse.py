@@ -23,14 +23,21 @@ from c2ftp_runtime.featurize import DEFAULT_SPEC, FeatureSpec
 
 
 class MotionEncoder(nn.Module):
-    """Shared Linear(2 -> embed) + ELU, LSTM(embed -> enc) over the history, all steps kept."""
+    """Shared Linear(2 -> embed) + ELU, LSTM(embed -> enc) over the history, all steps kept.
+
+    The LSTMs here run time-major (``batch_first=False``, the layout of the ONNX LSTM op): the
+    tracks are transposed before the embedding (2 values a step, not 32 or 64), so the exported
+    graph holds no transposes of the LSTM's inputs and outputs."""
 
     def __init__(self, embed_dim: int, enc_dim: int):
         super().__init__()
         self.embed = nn.Sequential(nn.Linear(2, embed_dim), nn.ELU())
-        self.lstm = nn.LSTM(embed_dim, enc_dim, batch_first=True)
+        self.lstm = nn.LSTM(embed_dim, enc_dim)
 
     def forward(self, tracks):  # [N, T_h, 2] -> [N, T_h, enc]
+        return self.time_major(tracks.transpose(0, 1)).transpose(0, 1)
+
+    def time_major(self, tracks):  # [T_h, N, 2] -> [T_h, N, enc]
         return self.lstm(self.embed(tracks))[0]
 
 
@@ -62,7 +69,7 @@ class CoarseModule(nn.Module):
         n_man = cfg.num_lat + cfg.num_lon
         self.U = nn.Parameter(torch.zeros(spec.num_hist_steps, spec.num_fut_steps, n_man))
         self.dec_in = nn.Linear(d + n_man, cfg.dec_dim)
-        self.dec = nn.LSTM(cfg.dec_dim, cfg.dec_dim, batch_first=True)
+        self.dec = nn.LSTM(cfg.dec_dim, cfg.dec_dim)  # time-major (MotionEncoder)
         self.dec_out = nn.Linear(cfg.dec_dim, 5)
         lat = torch.arange(cfg.num_modes) // cfg.num_lon
         lon = torch.arange(cfg.num_modes) % cfg.num_lon
@@ -76,20 +83,27 @@ class CoarseModule(nn.Module):
 
     def encode_slots(self, slot_nbrs, slot_mask):
         """[B, S, T_h, 2] -> [B, S, T_h, enc], zero at unused slots whatever their input."""
+        return self.encode_slots_time_major(slot_nbrs, slot_mask).permute(1, 2, 0, 3)
+
+    def encode_slots_time_major(self, slot_nbrs, slot_mask):
+        """[B, S, T_h, 2] -> [T_h, B, S, enc] (``encode_slots`` time-major, as the LSTM returns it)."""
         b, n, th, _ = slot_nbrs.shape
-        flat = slot_nbrs.reshape(b * n, th, 2) / self.pos_scale
+        flat = slot_nbrs.reshape(b * n, th, 2).transpose(0, 1) / self.pos_scale  # [T_h, B * S, 2]
         keep = slot_mask.reshape(b * n)
         if self.encode_all_slots:
-            enc = self.encoder(flat) * keep[:, None, None].to(flat.dtype)
+            enc = self.encoder.time_major(flat) * keep[None, :, None].to(flat.dtype)
         else:
             idx = keep.nonzero().squeeze(1)
-            enc_p = self.encoder(flat.index_select(0, idx))
-            enc = enc_p.new_zeros(b * n, th, enc_p.shape[-1]).index_copy(0, idx, enc_p)
-        return enc.view(b, n, th, -1)
+            enc_p = self.encoder.time_major(flat.index_select(1, idx))
+            enc = enc_p.new_zeros(th, b * n, enc_p.shape[-1]).index_copy(1, idx, enc_p)
+        return enc.view(th, b, n, -1)
 
     def social(self, slot_nbrs, slot_cell, slot_mask):
         """Social encoding h^t: the Wave-MLP block's output at the target's cell per history
         step. slot_* as ``dense_to_slots`` returns them -> [B, T_h, enc]."""
+        if self.cfg.social == "sparse":  # the centre reads [B, T_h, S, D]: one transpose from time-major
+            enc = self.encode_slots_time_major(slot_nbrs, slot_mask).transpose(0, 1)
+            return self.wave.centre(enc, slot_cell[:, None], slot_mask[:, None])
         return self.pool(self.encode_slots(slot_nbrs, slot_mask), slot_cell, slot_mask)
 
     def pool(self, enc, slot_cell, slot_mask):
@@ -124,11 +138,7 @@ class CoarseModule(nn.Module):
         p_lat = self.lat_head(last).softmax(-1)
         p_lon = self.lon_head(last).softmax(-1)
         w = torch.einsum("hfn,mn->mhf", self.U, self.mode_onehots).softmax(dim=1)  # [M, T_h, T_f]
-        mctx = torch.einsum("mhf,bhd->bmfd", w, ctx)  # [B, M, T_f, D]
-        b, m, tf, _ = mctx.shape
-        oh = self.mode_onehots[None, :, None, :].expand(b, m, tf, -1)
-        x = self.dec_in(torch.cat([mctx, oh], dim=-1)).reshape(b * m, tf, -1)
-        out = self.dec_out(self.dec(x)[0]).view(b, m, tf, 5)
+        out = self.decode(ctx, w)  # [B, M, T_f, 5]
         sc = self.pos_scale
         mu = out[..., :2] * sc
         if self.cfg.residual_ramp:
@@ -137,6 +147,23 @@ class CoarseModule(nn.Module):
             mu = mu + self.kinematic_base(hist)[:, None]
         gauss = torch.cat([mu, torch.exp(out[..., 2:4]) * sc, torch.tanh(out[..., 4:5])], dim=-1)
         return gauss, p_lat, p_lon
+
+    def decode(self, ctx, w):
+        """Context [B, T_h, D] and each mode's attention over the history w [M, T_h, T_f] ->
+        decoder outputs [B, M, T_f, 5]. Mode m's decoder input at step f is
+        dec_in([sum_h w[m, h, f] ctx_h, onehot_m]); the Linear is applied before the mixing, as
+        sum_h w[m, h, f] (W_a ctx_h) + (W_b onehot_m + b) (the same map): T_h rows a target instead
+        of M * T_f, and the mixing one GEMM. The LSTM's batch runs mode-major (row m * B + b),
+        time-major (T_f, M * B, dec)."""
+        b, th, d = ctx.shape
+        m, _, tf = w.shape
+        w_ctx, w_mode = self.dec_in.weight[:, :d], self.dec_in.weight[:, d:]
+        p = nn.functional.linear(ctx, w_ctx)  # [B, T_h, dec]
+        mix = w.permute(2, 0, 1).reshape(tf * m, th)  # rows (f, m)
+        x = (mix @ p.transpose(0, 1).reshape(th, -1)).view(tf, m, b, -1)  # [T_f, M, B, dec]
+        x = x + nn.functional.linear(self.mode_onehots, w_mode, self.dec_in.bias)[None, :, None]
+        h = self.dec(x.reshape(tf, m * b, -1))[0]  # [T_f, M * B, dec]
+        return self.dec_out(h).view(tf, m, b, 5).permute(2, 1, 0, 3)
 
     def constant_velocity(self, hist):
         """[B, T_h, 2] -> [B, T_f, 2]: the last history displacement repeated (target frame)."""
