@@ -6,6 +6,9 @@
         && cp runtime/c2ftp_runtime/_native*.so /tmp/c2ftp16/c2ftp_runtime16/
     python benchmarks/scene_levers.py calls --baseline /tmp/c2ftp16 --inputs data/metric/test.npz \
         [--targets 1,32,64] [--calls 10] [--rounds 6] [--busy] --json benchmarks/results/edge_calls.json
+    # the 1.6 bundle through 1.6's runtime against another bundle through this one (e.g. the shipped):
+    python benchmarks/scene_levers.py calls --baseline /tmp/c2ftp16 --bundle runtime/tests/fixtures/c2ftp-edge-1.6 \
+        --new-bundle runtime/c2ftp_runtime/bundles/c2ftp-edge --inputs data/metric/test.npz [--busy] --json ...
     python benchmarks/scene_levers.py replay --baseline /tmp/c2ftp16 \
         ../shared/data/mona/east/C-DEU_MONAEast-2_1200_T-1279.xml [--busy] --json benchmarks/results/edge_replay.json
 
@@ -26,30 +29,21 @@ import argparse
 import importlib.util
 import os
 import statistics
-import subprocess
 import sys
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
+from c2ftp.benchmark import busy_core as busy
 from c2ftp_runtime import DEFAULT_BUNDLE, Predictor
 from c2ftp_runtime.cli import split_of
 from c2ftp_runtime.io import atomic_write_json
 
 
 def machine() -> dict:
-    import platform
-
-    import onnxruntime
-    cpu = platform.processor()
-    for line in open("/proc/cpuinfo"):
-        if line.startswith("model name"):
-            cpu = line.split(":", 1)[1].strip()
-            break
-    return {"cpu": cpu, "logical_cores": os.cpu_count(), "python": platform.python_version(),
-            "onnxruntime": onnxruntime.__version__, "numpy": np.__version__, "loadavg_before": os.getloadavg()}
+    from c2ftp.benchmark import machine_info
+    return {**machine_info(), "loadavg_before": os.getloadavg()}
 
 
 def baseline_module(folder: str):
@@ -61,20 +55,6 @@ def baseline_module(folder: str):
     sys.modules["c2ftp_runtime16"] = mod  # its relative imports resolve through this entry
     spec.loader.exec_module(mod)
     return mod
-
-
-@contextmanager
-def busy(on: bool):
-    """A busy-loop process beside the measurement (ended by its pid afterwards)."""
-    proc = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if on else None
-    try:
-        if proc:
-            time.sleep(0.5)
-        yield
-    finally:
-        if proc:
-            proc.terminate()
-            proc.wait()
 
 
 def _cpu_jiffies() -> tuple[int, int]:
@@ -182,11 +162,13 @@ def replays(a) -> dict:
     from c2ftp.replay import replay
     old_rt = baseline_module(a.baseline)
     tracks = read_tracks("commonroad", [a.recording], show_progress=False)
+    new_bundle = a.new_bundle or a.bundle
     configs = {"1.6_t1": (lambda: old_rt.Predictor(a.bundle, steps=10, threads=1), None),
-               "new_t1": (lambda: Predictor(a.bundle, steps=10, threads=1), None),
-               "new_t2": (lambda: Predictor(a.bundle, steps=10, threads=2), None),
-               "new_t2_budget30": (lambda: Predictor(a.bundle, steps=10, threads=2), 30.0)}
-    out = {"machine": machine(), "bundle": str(a.bundle), "recording": a.recording, "rate_hz": 10.0,
+               "new_t1": (lambda: Predictor(new_bundle, steps=10, threads=1), None),
+               "new_t2": (lambda: Predictor(new_bundle, steps=10, threads=2), None),
+               "new_t2_budget30": (lambda: Predictor(new_bundle, steps=10, threads=2), 30.0)}
+    out = {"machine": machine(), "bundle": str(a.bundle), "new_bundle": str(new_bundle), "recording": a.recording,
+           "rate_hz": 10.0,
            "cadence_hz": 10.0, "busy": a.busy, "rounds": a.rounds, "runs": {k: [] for k in configs}}
     with busy(a.busy):
         for rnd in range(a.rounds):
@@ -221,9 +203,8 @@ def main() -> None:
         s = sub.add_parser(name)
         s.add_argument("--baseline", required=True, help="folder holding 1.6's runtime as c2ftp_runtime16")
         s.add_argument("--bundle", default=str(DEFAULT_BUNDLE))
-        if name == "calls":
-            s.add_argument("--new-bundle", default=None, help="the bundle this runtime predicts with (default: "
-                           "--bundle; another one adds this runtime on --bundle's graphs as new_t1_old_graphs)")
+        s.add_argument("--new-bundle", default=None, help="the bundle this runtime predicts with (default: "
+                       "--bundle; calls: another one adds this runtime on --bundle's graphs as new_t1_old_graphs)")
         s.add_argument("--busy", action="store_true", help="a busy-loop process beside the measurement")
         s.add_argument("--json", default=None)
         if name == "calls":

@@ -10,6 +10,8 @@ and the share of wall time spent outside onnxruntime's run calls. Report and plo
 """
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import time
 from pathlib import Path
 
@@ -294,6 +296,24 @@ def machine_info() -> dict:
     import torch
     return {"cpu": cpu, "logical_cores": os.cpu_count(), "python": platform.python_version(),
             "onnxruntime": onnxruntime.__version__, "torch": torch.__version__, "numpy": np.__version__}
+
+
+@contextmanager
+def busy_core(on: bool = True):
+    """A busy-loop process (``python -c "while 1: pass"``) beside a measurement: another process
+    holding a core, as in a car's computer. Ended (by its pid) on leaving; ``on`` False: nothing."""
+    import subprocess
+    import sys
+    import time
+    proc = subprocess.Popen([sys.executable, "-c", "while 1: pass"]) if on else None
+    try:
+        if proc:
+            time.sleep(0.5)
+        yield
+    finally:
+        if proc:
+            proc.terminate()
+            proc.wait()
 
 
 def run_bench_cli(a) -> None:

@@ -118,3 +118,53 @@ def test_training_seeds_spread_reads_sampling_seed_0_of_the_shipped_model(monkey
     assert (f["min"], f["max"]) == (1.0, 6.0)
     assert out["summary"]["MR"]["mean"] == pytest.approx((0.1 + 0.2 + 0.6) / 3)
     assert (3.0 + 2 + 6) / 3 != pytest.approx(f["mean"])  # the shipped model's mean over sampling seeds
+
+
+def test_bundle_latency_takes_turns_in_blocks_and_summarises_medians_of_rounds():
+    """benchmarks/bundle_latency.py on stand-in predictors and a stand-in clock: variant "a"'s
+    calls last 1, 2, 9 ms in turn, "b"'s 4 ms; after 3 warm-up calls each, every round runs a
+    block of each (one untimed call, then the timed ones); a round's figure is the median of its
+    block (a's first block times calls 5-7: 2, 9, 1 ms -> 2, not the mean 4); the
+    summary is the median over rounds, its ratio to the first row's bundle and tau at the same
+    targets and threads; a --bundle without @TAUS, or without a manifest, is refused by name."""
+    import argparse
+    from types import SimpleNamespace
+    bl = load("bundle_latency")
+    now, order = [0.0], []
+
+    class Stand:
+        def __init__(self, name, ms):
+            self.name, self.ms, self.n = name, ms, 0
+
+        def predict(self, h, nb, m):
+            order.append(self.name)
+            now[0] += self.ms[self.n % len(self.ms)] / 1e3
+            self.n += 1
+            return SimpleNamespace(timing={"wall_ms": 1.0, "parts": 1.0, "coarse_cpu_ms": 0.5,
+                                           "context_cpu_ms": 0.0, "estimator_cpu_ms": 0.25})
+    bl.time = SimpleNamespace(perf_counter=lambda: now[0])
+    inputs = (np.zeros((4, 16, 2)), np.zeros((4, 39, 16, 2)), np.zeros((4, 39), bool))
+    a, b = Stand("a", [1.0, 2.0, 9.0]), Stand("b", [4.0])
+    got = bl.measure({"a": a, "b": b}, inputs, 2, calls=3, rounds=2)
+    assert order == ["a"] * 3 + ["b"] * 3 + (["a"] * 4 + ["b"] * 4) * 2
+    assert got[0]["a"]["p50_ms"] == pytest.approx(2.0) and got[0]["b"]["p50_ms"] == pytest.approx(4.0)
+    assert got[1]["a"]["p50_ms"] == pytest.approx(2.0)  # calls 9-11: 9, 1, 2 ms
+    assert got[0]["a"]["split_ms"] == {"coarse": 0.5, "context": 0.0, "estimator": 0.25, "numpy": 0.25}
+    rows = [{"bundle": "old", "tau": 10, "threads": 1, "targets": 64,
+             "rounds": [{"p50_ms": v, "split_ms": {"coarse": v, "context": 0, "estimator": 0, "numpy": 0}}
+                        for v in (100.0, 120.0, 500.0)]},
+            {"bundle": "new", "tau": 5, "threads": 1, "targets": 64,
+             "rounds": [{"p50_ms": v, "split_ms": {"coarse": v, "context": 0, "estimator": 0, "numpy": 0}}
+                        for v in (80.0, 90.0, 60.0)]},
+            {"bundle": "new", "tau": 5, "threads": 2, "targets": 64,
+             "rounds": [{"p50_ms": 50.0, "split_ms": {"coarse": 1, "context": 0, "estimator": 0, "numpy": 0}}]}]
+    out = bl.summarise(rows)
+    assert [r["p50_ms"] for r in out] == [120.0, 80.0, 50.0]  # medians (the mean of the first is 240)
+    assert out[1]["ratio_to_reference"] == pytest.approx(80.0 / 120.0) and out[0]["ratio_to_reference"] == 1.0
+    assert out[2]["ratio_to_reference"] is None  # no reference at 2 threads
+    assert out[1]["split_ms"]["coarse"] == 80.0 and out[1]["per_round_p50_ms"] == [80.0, 90.0, 60.0]
+    with pytest.raises(argparse.ArgumentTypeError, match="NAME=DIR@TAUS"):
+        bl.bundle_arg(f"1.8={ROOT / 'runtime/c2ftp_runtime/bundles/c2ftp-edge'}")
+    with pytest.raises(argparse.ArgumentTypeError, match="no manifest.json"):
+        bl.bundle_arg("1.8=/nonexistent@5")
+    assert bl.bundle_arg(f"x={ROOT / 'runtime/c2ftp_runtime/bundles/c2ftp-edge'}@5,10")[2] == [5, 10]
