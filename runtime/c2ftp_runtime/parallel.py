@@ -101,16 +101,22 @@ def runs(idx: np.ndarray) -> list[tuple[int, int]]:
 
 class SplitChooser:
     """Whether to split a call, by measurement: per size class (targets rounded down to a
-    power of two) it keeps the recent wall ms per target of split and unsplit calls (an
+    power of two) it keeps the recent wall ms per unit of work of split and unsplit calls (an
     exponential average) and splits when that was faster by ``margin`` (5 %), trying the other
-    way every ``probe``-th call of the class (and each way once first). On a machine whose other cores
-    are busy, splitting only adds the parts' per-call overheads and hand-offs; there it stops.
-    The outputs are the same either way (bit for bit)."""
+    way once first and then again after ``probe`` calls of the class, the interval doubling
+    (up to ``max_probe``) while the choice holds and back to ``probe`` when it changes. A probe
+    is one slow call of the class (in a 10 Hz replay of a dense scene, a fixed probe every 16th
+    tick made p99 1.5 x p50 on two threads). The current way's cost is measured at every call,
+    so a choice that gets slower (another process takes a core) flips without a probe. On a
+    machine whose other cores are busy, splitting only adds the parts' per-call overheads and
+    hand-offs; there it stops. The outputs are the same either way (bit for bit)."""
 
-    def __init__(self, probe: int = 16, alpha: float = 0.15, margin: float = 0.05):
+    def __init__(self, probe: int = 16, alpha: float = 0.15, margin: float = 0.05, max_probe: int = 512):
         self.probe, self.alpha, self.margin = int(probe), float(alpha), float(margin)
+        self.max_probe = max(int(max_probe), self.probe)
         self._cost: dict = {}  # (class, split) -> ms per target
         self._count: dict = {}  # class -> calls
+        self._plan: dict = {}  # class -> (the choice, the call to probe at, the interval)
         self._lock = threading.Lock()
 
     @staticmethod
@@ -122,14 +128,25 @@ class SplitChooser:
         with self._lock:
             k = self._count[c] = self._count.get(c, 0) + 1
             on, off = self._cost.get((c, True)), self._cost.get((c, False))
-        if on is None or off is None:
-            return on is None
-        best = on <= off * (1.0 - self.margin)
-        return (not best) if k % self.probe == 0 else best
+            if on is None or off is None:
+                return on is None
+            best = on <= off * (1.0 - self.margin)
+            choice, at, every = self._plan.get(c, (None, 0, self.probe))
+            if choice != best:  # the choice changed (or was first made): probe after the shortest interval
+                choice, at, every = best, k + self.probe, self.probe
+            probe = k >= at
+            if probe:
+                every = min(2 * every, self.max_probe)
+                at = k + every
+            self._plan[c] = (choice, at, every)
+        return (not best) if probe else best
 
-    def record(self, b: int, split: bool, wall_ms: float) -> None:
+    def record(self, b: int, split: bool, wall_ms: float, work: float | None = None) -> None:
+        """One call of b targets, split or not, in wall_ms; ``work``: its work in target units
+        (default b), so that calls given different steps compare (a scene budget grants more
+        steps after faster ticks, which made the faster way look slower per target)."""
         key = (self.size_class(b), bool(split))
-        v = wall_ms / max(1, b)
+        v = wall_ms / max(1e-9, float(b if work is None else work))
         with self._lock:
             old = self._cost.get(key)
             self._cost[key] = v if old is None else old + self.alpha * (v - old)

@@ -38,6 +38,10 @@ MAX_DEFAULT_THREADS = 2
 MIN_PART_TARGETS = 8
 # the coarse graph's work per target ~ 1 + SLOT_WORK * its slots (splits parts of equal work)
 SLOT_WORK = 0.25
+# a target's reverse step costs ~ STEP_WORK x its coarse + context graphs (1.8, 64 targets, one
+# thread: 0.066 ms a target-step against 0.54 ms a target; benchmarks/results/latency_1_8.json):
+# the SplitChooser compares calls by wall ms per (targets + STEP_WORK * target steps)
+STEP_WORK = 0.12
 # calls of up to this many targets keep their estimator buffers and bindings (per thread)
 KEEP_BUFFERS_UP_TO = 8
 CONCAT_FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples", "steps", "kinematic")
@@ -367,7 +371,7 @@ class Predictor:
         t3 = time.perf_counter()
         wall = (t3 - t0) * 1e3
         if len(self.parts(b)) > 1 and self.adaptive:
-            self._chooser.record(b, split, wall)
+            self._chooser.record(b, split, wall, b + STEP_WORK * float(steps.sum()))
         timing = {"wall_ms": wall, "graphs_ms": (t1 - t0) * 1e3, "samples_ms": (t2 - t1) * 1e3,
                   "steps_ms": (t3 - t2) * 1e3, "target_steps": float(steps.sum()), "parts": float(n_parts),
                   **{f"{k}_cpu_ms": v * 1e3 for k, v in cpu.items()}}

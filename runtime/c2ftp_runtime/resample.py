@@ -70,12 +70,20 @@ class Resampled:
     t_now: float
 
 
-def _heading_at(th, hd, g):
-    """Headings at times g inside rows (th [>= 2], hd): the direction of the linearly
-    interpolated unit vectors; NaN where either row around g has none."""
-    out = np.arctan2(np.interp(g, th, np.sin(hd)), np.interp(g, th, np.cos(hd)))
-    j = np.clip(np.searchsorted(th, g), 1, th.size - 1)
-    return np.where(np.isnan(hd[j]) | np.isnan(hd[j - 1]), np.nan, out)
+def _interp(g, t, f, lo, n_rows, j_le):
+    """np.interp(g, t[lo:lo + n_rows], f[lo:lo + n_rows]) for every point at once, bit for bit
+    (numpy's own cases): g [P, K] times, lo / n_rows [P, 1] each point's segment, j_le [P, K] how
+    many of its rows are at or before g. Before the first row: the first value; at or after the
+    last: the last; on a row: that row's value; else slope (f1 - f0) / (t1 - t0) times (g - t0)
+    plus f0 between the rows around g."""
+    last = lo + n_rows - 1
+    j = np.maximum(np.minimum(lo + j_le - 1, last - 1), lo)  # the row at or before g (clipped)
+    j1 = np.minimum(j + 1, last)
+    dt = t[j1] - t[j]
+    between = (f[j1] - f[j]) / np.where(dt > 0, dt, 1.0) * (g - t[j]) + f[j]  # (dt 0: one row, not used)
+    out = np.where(t[j] == g, f[j], between)
+    out = np.where(j_le == 0, f[lo], out)
+    return np.where(j_le >= n_rows, f[last], out)
 
 
 def fill_history(xy: np.ndarray, n: int, dt_s: float) -> np.ndarray:
@@ -106,65 +114,73 @@ def resample_tracks(vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None, t_no
     n = rule.num_steps
     grid = now - rule.dt_s * np.arange(n - 1, -1, -1, dtype=np.float64)  # [n], ascending, ends at now
     order = np.lexsort((t, vid))
+    order = order[t[order] <= now + EXACT_S]  # (2) a vehicle's rows up to t_now
     vid, t, x, y, ln = vid[order], t[order], x[order], y[order], ln[order]
     hd = None if hd is None else hd[order]
-    starts = np.flatnonzero(np.r_[True, vid[1:] != vid[:-1]])
-    ends = np.r_[starts[1:], vid.size]
-    rows = {k: [] for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane", "heading_rad")}
-    present, status, covered = [], [], []
-    for a, b in zip(starts, ends):
-        sl = slice(a, a + int(np.searchsorted(t[a:b], now + EXACT_S, side="right")))
-        tv, xv, yv, lv = t[sl], x[sl], y[sl], ln[sl]
-        if tv.size == 0 or now - tv[-1] > rule.max_gap_s + EXACT_S:
-            continue  # (3) not present
-        gaps = np.flatnonzero(np.diff(tv) > rule.max_gap_s + EXACT_S)
-        first = int(gaps[-1]) + 1 if gaps.size else 0  # (2) the part after the last long gap
-        tv, xv, yv, lv = tv[first:], xv[first:], yv[first:], lv[first:]
-        hv = None if hd is None else hd[sl][first:]
-        present.append(int(vid[a]))
-        have = grid >= tv[0] - EXACT_S
-        m = int(have.sum())
-        hist_s = min((m - 1) * rule.dt_s, now - tv[0]) if m else 0.0
-        covered.append(max(hist_s, 0.0))
-        if m == n:
-            status.append(FULL)
-        elif m >= 1 and (m - 1) * rule.dt_s >= rule.min_history_s - EXACT_S:
-            status.append(SHORT)
-        else:
-            status.append(TOO_SHORT)
-            continue
-        g = grid[have]
-        gx, gy = np.interp(g, tv, xv), np.interp(g, tv, yv)  # (4) inside the track
-        after = g > tv[-1] + EXACT_S
-        if after.any():
-            v = ((xv[-1] - xv[-2]) / (tv[-1] - tv[-2]), (yv[-1] - yv[-2]) / (tv[-1] - tv[-2])) if tv.size > 1 else (0.0, 0.0)
-            gx[after] = xv[-1] + v[0] * (g[after] - tv[-1])
-            gy[after] = yv[-1] + v[1] * (g[after] - tv[-1])
-        j = np.searchsorted(tv, g)  # exact rows as they are; lanes from the nearer row
-        jl, jr = np.clip(j - 1, 0, tv.size - 1), np.clip(j, 0, tv.size - 1)
-        near = np.where(np.abs(tv[jr] - g) <= np.abs(g - tv[jl]), jr, jl)
-        exact = np.abs(tv[near] - g) <= EXACT_S
-        gx[exact], gy[exact] = xv[near[exact]], yv[near[exact]]
-        gl = lv[near]
-        gh = None
-        if hv is not None:
-            gh = _heading_at(tv, hv, g) if tv.size > 1 else np.full(g.shape, hv[0])
-            gh[exact] = hv[near[exact]]
-        if m < n:  # (5) fill the earlier steps at the velocity over the first covered second
-            filled = fill_history(np.stack([gx, gy], axis=-1)[None], n, rule.dt_s)[0]
-            gx, gy = filled[:, 0], filled[:, 1]
-            gl = np.r_[np.full(n - m, gl[0]), gl]
-            if gh is not None:
-                gh = np.r_[np.full(n - m, gh[0]), gh]
-        rows["vehicle_id"].append(np.full(n, vid[a], np.int64))
-        rows["t_s"].append(grid.copy())
-        rows["x_m"].append(gx)
-        rows["y_m"].append(gy)
-        rows["lane"].append(gl.astype(np.int64))
+    r = vid.size
+    first = np.ones(r, bool)
+    first[1:] = vid[1:] != vid[:-1]
+    starts = np.flatnonzero(first)
+    # (2) each vehicle's part after its last long gap: [lo, hi) in the sorted rows
+    seg = first.copy()
+    seg[1:] |= np.diff(t) > rule.max_gap_s + EXACT_S
+    lo = np.maximum.reduceat(np.where(seg, np.arange(r), -1), starts) if r else starts
+    hi = np.append(starts[1:], r) if r else starts
+    keep = now - t[hi - 1] <= rule.max_gap_s + EXACT_S if r else np.zeros(0, bool)  # (3) present
+    ids, lo, hi = vid[starts][keep], lo[keep], hi[keep]
+    k0 = np.searchsorted(grid, t[lo] - EXACT_S, side="left")  # the grid steps inside the track: k >= k0
+    m = n - k0
+    covered = np.maximum(np.where(m > 0, np.minimum((m - 1) * rule.dt_s, now - t[lo]), 0.0), 0.0)
+    full = m == n
+    short = ~full & (m >= 1) & ((m - 1) * rule.dt_s >= rule.min_history_s - EXACT_S)
+    status = np.where(full, FULL, np.where(short, SHORT, TOO_SHORT)).astype(object)
+    pick = np.flatnonzero(full | short)
+    lo, hi, k0, m = lo[pick, None], hi[pick, None], k0[pick], m[pick]
+    p = pick.size
+    n_rows = hi - lo  # [P, 1]
+    # how many of each vehicle's rows are at or before (j_le) / before (j_lt) each grid time: row i
+    # counts from grid step q_i on (q_i = the grid steps < t_i, resp. <= t_i), and q grows along a
+    # segment, so the count is a search of (vehicle, step) among the rows' (vehicle, q_i), exact in
+    # integers
+    seg_len = n_rows[:, 0]
+    row = np.repeat(lo[:, 0] - (np.cumsum(seg_len) - seg_len), seg_len) + np.arange(int(seg_len.sum()))
+    base = np.repeat(np.arange(p) * (n + 1), seg_len)
+    query = (np.arange(p) * (n + 1))[:, None] + np.arange(n)[None, :]
+    before = (np.cumsum(seg_len) - seg_len)[:, None]  # the rows of earlier vehicles
+    j_le = np.searchsorted(base + np.searchsorted(grid, t[row], side="left"), query, side="right") - before
+    j_lt = np.searchsorted(base + np.searchsorted(grid, t[row], side="right"), query, side="right") - before
+    g = np.broadcast_to(grid, (p, n))
+    gx, gy = _interp(g, t, x, lo, n_rows, j_le), _interp(g, t, y, lo, n_rows, j_le)  # (4) inside the track
+    last = hi - 1
+    prev = np.maximum(hi - 2, lo)
+    two = n_rows > 1
+    span = np.where(two, t[last] - t[prev], 1.0)
+    vx = np.where(two, (x[last] - x[prev]) / span, 0.0)
+    vy = np.where(two, (y[last] - y[prev]) / span, 0.0)
+    after = g > t[last] + EXACT_S  # after the last row: moved on at the last two rows' velocity
+    gx = np.where(after, x[last] + vx * (g - t[last]), gx)
+    gy = np.where(after, y[last] + vy * (g - t[last]), gy)
+    jl = lo + np.maximum(j_lt - 1, 0)  # exact rows as they are; lanes from the nearer row (j_lt <= n_rows)
+    jr = lo + np.minimum(j_lt, n_rows - 1)
+    near = np.where(np.abs(t[jr] - g) <= np.abs(g - t[jl]), jr, jl)
+    exact = np.abs(t[near] - g) <= EXACT_S
+    gx, gy = np.where(exact, x[near], gx), np.where(exact, y[near], gy)
+    gl = ln[near]
+    gh = None
+    if hd is not None:  # headings: the interpolated unit vectors' direction; NaN where a row around has none
+        ang = np.arctan2(_interp(g, t, np.sin(hd), lo, n_rows, j_le), _interp(g, t, np.cos(hd), lo, n_rows, j_le))
+        jj = lo + np.maximum(np.minimum(j_lt, n_rows - 1), 1)
+        gh = np.where(np.isnan(hd[np.minimum(jj, last)]) | np.isnan(hd[jj - 1]), np.nan, ang)
+        gh = np.where(two, gh, hd[lo])
+        gh = np.where(exact, hd[near], gh)
+    for mm in (np.unique(m[m < n]) if (m < n).any() else ()):  # (5) fill the earlier steps at the velocity over the first covered second
+        w = np.flatnonzero(m == mm)
+        filled = fill_history(np.stack([gx[w, n - mm:], gy[w, n - mm:]], axis=-1), n, rule.dt_s)
+        gx[w], gy[w] = filled[..., 0], filled[..., 1]
+        gl[w, :n - mm] = gl[w, n - mm:n - mm + 1]
         if gh is not None:
-            rows["heading_rad"].append(gh)
-    cat = {k: (np.concatenate(v) if v else np.zeros(0)) for k, v in rows.items()}
-    return Resampled(vehicle_id=cat["vehicle_id"].astype(np.int64), t_s=cat["t_s"], x_m=cat["x_m"], y_m=cat["y_m"],
-                     lane=cat["lane"].astype(np.int64), heading_rad=None if hd is None else cat["heading_rad"],
-                     present_ids=np.asarray(present, np.int64), status=np.asarray(status, dtype=object),
-                     history_s=np.asarray(covered, np.float64), t_now=now)
+            gh[w, :n - mm] = gh[w, n - mm:n - mm + 1]
+    return Resampled(vehicle_id=np.repeat(ids[pick], n).astype(np.int64), t_s=np.tile(grid, p), x_m=gx.ravel(),
+                     y_m=gy.ravel(), lane=gl.ravel().astype(np.int64),
+                     heading_rad=None if hd is None else gh.ravel(), present_ids=ids.astype(np.int64),
+                     status=status, history_s=covered.astype(np.float64), t_now=now)

@@ -98,19 +98,33 @@ def test_splits_cover_the_range():
     assert runs(np.array([0, 1, 2, 5, 6, 9])) == [(0, 3), (3, 2), (5, 1)]
 
 
-def test_the_chooser_splits_while_splitting_measures_faster():
-    c = SplitChooser(probe=4, alpha=0.25)
-    assert c.split(40) is True  # each way once first
+def test_the_chooser_splits_while_splitting_measures_faster_and_probes_less_while_it_holds():
+    """Each way once first; then the faster way, with the other tried after 4 calls, then after
+    8, then every 16 (max_probe) while the choice holds: calls 7, 15, 31, 47 of the class; a
+    choice that changes starts the intervals over; a size class is measured apart."""
+    c = SplitChooser(probe=4, alpha=0.25, max_probe=16)
+    assert c.split(40) is True  # call 1: each way once first
     c.record(40, True, 40.0)
-    assert c.split(40) is False
+    assert c.split(40) is False  # call 2
     c.record(40, False, 20.0)  # 0.5 ms / target whole, 1.0 split
-    picks = [c.split(40) for _ in range(8)]
-    assert picks.count(True) == 2 and picks.count(False) == 6  # the other way every 4th call
+    picks = {k: c.split(40) for k in range(3, 51)}
+    assert [k for k, v in picks.items() if v] == [7, 15, 31, 47]
     assert c.split(20) is True  # another size class: measured apart
     for _ in range(20):
         c.record(40, True, 8.0)  # split now faster: 0.2 ms / target
-    picks = [c.split(40) for _ in range(8)]
-    assert picks.count(True) == 6 and picks.count(False) == 2
+    picks = {k: c.split(40) for k in range(51, 71)}
+    assert [k for k, v in picks.items() if not v] == [55, 63]  # intervals 4, 8 again
+
+
+def test_the_chooser_leaves_a_way_that_got_slower_without_waiting_for_a_probe():
+    c = SplitChooser(probe=4, alpha=1.0)
+    c.split(40)
+    c.record(40, True, 40.0)
+    c.split(40)
+    c.record(40, False, 20.0)
+    assert c.split(40) is False
+    c.record(40, False, 80.0)  # the whole call got slower (another process took the core)
+    assert c.split(40) is True  # the next call splits; no probe was due
 
 
 def test_an_adaptive_predictor_gives_the_same_bits_either_way(pair, inputs):

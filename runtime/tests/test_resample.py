@@ -276,3 +276,54 @@ def test_one_or_two_rows_off_the_grid_keep_or_interpolate_their_headings():
     assert one.dtype == np.float64 and np.array_equal(one, np.full(16, 4.0))
     two = rows_of(resample_tracks(**line(2, [9.7, 9.9], heading=[0.5, 1.5]), t_now=NOW, rule=rule), 2)[4]
     assert two[-2] == pytest.approx(1.0)
+
+
+def _random_scene(rng):
+    """10-25 vehicles of mixed rates, jitter, dropouts, long gaps, rows on the grid, late starts,
+    NaN headings and lanes, rows in shuffled order."""
+    cols = {k: [] for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane", "heading_rad")}
+    for vid in rng.choice(10 ** 6, int(rng.integers(10, 26)), replace=False):
+        rate = rng.choice([0.04, 0.1, 0.2, 0.3])
+        end = NOW - rng.uniform(0.0, 0.8)  # most are present at NOW, some not
+        t = end - rate * np.arange(int(rng.uniform(0.0, 4.5) / rate) + 1)[::-1]
+        t = np.unique(np.round(t / 0.2) * 0.2 if rng.random() < 0.2 else t + rng.normal(0, 0.01, t.size))
+        t = t[rng.random(t.size) > 0.1] if t.size > 3 else t
+        if t.size > 4 and rng.random() < 0.3:  # a long gap
+            k = int(rng.integers(1, t.size - 1))
+            t = np.r_[t[:k], t[k:] + rng.uniform(0.3, 2.0)]
+        hd = rng.uniform(-np.pi, np.pi, t.size)
+        hd[rng.random(t.size) < 0.1] = np.nan
+        for k, v in (("vehicle_id", np.full(t.size, vid)), ("t_s", t), ("x_m", np.cumsum(rng.normal(1, 0.5, t.size))),
+                     ("y_m", np.cumsum(rng.normal(0, 0.3, t.size))), ("lane", rng.integers(-1, 4, t.size)),
+                     ("heading_rad", hd)):
+            cols[k].append(v)
+    cols = {k: np.concatenate(v) for k, v in cols.items()}
+    perm = rng.permutation(cols["t_s"].size)
+    return {k: v[perm] for k, v in cols.items()}
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_each_vehicle_resamples_as_it_would_alone(seed):
+    """The rule is per vehicle: a scene's grid rows, statuses and history lengths are, vehicle by
+    vehicle, those of its rows resampled alone at the same t_now (bit for bit: one scene's
+    vehicles are computed together, so an index that strays into a neighbour's rows shows)."""
+    rng = np.random.default_rng(seed)
+    s = _random_scene(rng)
+    now = NOW - (0.3 if seed % 2 else 0.0)
+    rule = ResampleRule(max_gap_s=1.0, min_history_s=1.0) if seed % 3 == 2 else ResampleRule()
+    r = resample_tracks(s["vehicle_id"], s["t_s"], s["x_m"], s["y_m"], s["lane"], s["heading_rad"], now, rule)
+    assert {SHORT, TOO_SHORT} & set(r.status.tolist()) or seed > 3  # the scenes reach the rule's cases
+    seen = 0
+    for vid in np.unique(s["vehicle_id"]):
+        m = s["vehicle_id"] == vid
+        alone = resample_tracks(*(s[k][m] for k in ("vehicle_id", "t_s", "x_m", "y_m", "lane", "heading_rad")), now, rule)
+        assert (vid in r.present_ids) == (vid in alone.present_ids)
+        if vid not in r.present_ids:
+            continue
+        i = int(np.flatnonzero(r.present_ids == vid)[0])
+        assert r.status[i] == alone.status[0] and r.history_s[i] == alone.history_s[0]
+        rows = r.vehicle_id == vid
+        for k in ("t_s", "x_m", "y_m", "lane", "heading_rad"):
+            np.testing.assert_array_equal(getattr(r, k)[rows], getattr(alone, k), err_msg=f"vehicle {vid} {k}")
+        seen += int(rows.any())
+    assert seen >= 5
