@@ -158,6 +158,14 @@ def with_overrides(p: Preset, **train_overrides) -> Preset:
     return replace(p, train=replace(p.train, **kw)) if kw else p
 
 
+def _number(text: str):
+    """An int where the text is one, else a float (the items of a tuple whose default is empty)."""
+    try:
+        return int(text)
+    except ValueError:
+        return float(text)
+
+
 def parse_overrides(items, cls=None) -> dict:
     """["eps_mlp_dims=256,512,256", "ctx_dim=96"] -> typed overrides of the dataclass ``cls``
     (ModelConfig by default; TrainConfig: its flat keys, TrainConfig.to_flat); unknown keys and
@@ -172,7 +180,7 @@ def parse_overrides(items, cls=None) -> dict:
         cur = defaults[key]
         try:
             if isinstance(cur, tuple):
-                val = tuple(type(cur[0])(v) for v in text.split(",")) if cur else tuple(int(v) for v in text.split(","))
+                val = tuple(type(cur[0])(v) for v in text.split(",")) if cur else tuple(_number(v) for v in text.split(","))
             elif isinstance(cur, bool):
                 if text not in ("true", "false"):
                     raise ValueError(text)

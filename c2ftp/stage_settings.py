@@ -131,11 +131,15 @@ class RefineSettings:
     from the frozen coarse module's runtime samples (``placement``, ``noise`` as the bundle
     samples); each batch runs one of ``taus`` in turn. Loss = min-of-K ADE + ``fde_weight`` x
     min-of-K FDE + ``sample_weight`` x the mean ADE of all K + ``jerk_weight`` x their mean
-    |third difference| + ``near_weight`` x min-of-K ADE over the first second (0: none)."""
+    |third difference| + ``near_weight`` x min-of-K ADE over the first second (0: none).
+    ``blend``: () (the plain loop), or a ramp (t0, t1, w_max) of the refinement's weight per
+    future step (c2ftp.evaluation.blend.ramp, the runtime's ``diffusion.refine_blend``) that the
+    loss sees the samples through: coarse + w (refined - coarse)."""
     epochs: int = 6
     lr: float = 3e-4
     samples_per_epoch: int = 0  # 0: the whole training split
     taus: tuple = (3, 10, 15)
+    blend: tuple = ()
     placement: str = "by_probability"
     noise: str = "latin_hypercube"
     fde_weight: float = 1.0
@@ -148,6 +152,14 @@ class RefineSettings:
         check_choice("refine_noise", self.noise, NOISES, ConfigError)
         if not self.taus or any(t < 1 for t in self.taus):
             raise ConfigError(f"refine_taus={self.taus}; expected one or more step counts >= 1")
+        if self.blend:
+            from c2ftp.evaluation.blend import ramp
+            try:
+                t0, t1, w_max = self.blend
+                ramp(int(t0), int(t1), float(w_max))
+            except (TypeError, ValueError) as e:
+                raise ConfigError(f"refine_blend={list(self.blend)}; expected () or a ramp t0,t1,w_max with "
+                                  f"0 <= t0 < t1 and w_max in [0, 1] ({e})") from None
         _weights("refine", self)
 
 

@@ -282,6 +282,33 @@ def test_refine_objective_near_term_is_the_min_of_k_ade_over_the_first_second():
     assert float(obj(hist, fut, nbrs, mask, lat, lon).detach()) == pytest.approx(float(obj.total(t)), rel=1e-6)
 
 
+def test_refine_objective_scores_the_blended_samples_the_runtime_returns():
+    """With a blend w per future step the loss sees coarse + w (refined - coarse): coarse samples
+    all zero, the refinement 1 m to the right everywhere, truth 0.5 m to the right; w = 0 up to
+    step 10, a ramp to 1 at step 25 (c2ftp.evaluation.blend.ramp(10, 25, 1.0)): the output is
+    max(0, (t - 10) / 15) m, so ADE = mean_t |0.5 - w_t| and FDE = 0.5 (w = 1 at the end) --
+    the plain loop's ADE and FDE would be 0.5 and 0.5."""
+    from c2ftp.evaluation.blend import ramp
+    from c2ftp.training.objectives import RefineObjective
+    fut = torch.zeros(1, 25, 2)
+    fut[..., 0] = 0.5
+    refined = torch.zeros(1, 1, 25, 2)
+    refined[..., 0] = 1.0
+    w = ramp(10, 25, 1.0)
+    obj = RefineObjective(StubSampler(refined), StubSampler(refined), 1, (3,), "by_probability", "latin_hypercube",
+                          sample_weight=0.0, jerk_weight=0.0, fde_weight=0.0, blend=w)
+    obj.coarse_samples = lambda h, n, m, seed: torch.zeros(1, 1, 25, 2)
+    hist, nbrs, mask = torch.zeros(1, 16, 2), torch.zeros(1, 39, 16, 2), torch.zeros(1, 39, dtype=torch.bool)
+    lat = lon = torch.zeros(1, dtype=torch.long)
+    want = float(np.abs(0.5 - w).mean())
+    assert float(obj(hist, fut, nbrs, mask, lat, lon).detach()) == pytest.approx(want, rel=1e-6)
+    assert want != pytest.approx(0.5)
+    t = obj.losses(obj.output(torch.zeros(1, 1, 25, 2), refined), fut)
+    assert float(t["min_fde"]) == pytest.approx(0.5, rel=1e-6)
+    plain = RefineObjective(StubSampler(refined), StubSampler(refined), 1, (3,), "by_probability", "latin_hypercube")
+    assert plain.blend is None and torch.equal(plain.output(torch.zeros(1, 1, 25, 2), refined), refined)
+
+
 def test_refine_objective_coarse_samples_are_the_runtimes_draws():
     from c2ftp.training.objectives import RefineObjective
     from c2ftp_runtime.sampling import draw_samples

@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_the_flat_keys_are_the_sections_fields_with_their_prefix():
     flat = TrainConfig().to_flat()
     assert flat["coarse_mse_weight"] == 0.0 and flat["refine_taus"] == (3, 10, 15) and flat["lr_schedule"] == "step"
-    assert len(flat) == 8 + sum(len(cls.__dataclass_fields__) for cls in SECTIONS.values()) == 52  # as before the sections + aug_bend_p, aug_bend_ahead_s, aug_bend_min_yaw_rate_rad_s
+    assert len(flat) == 8 + sum(len(cls.__dataclass_fields__) for cls in SECTIONS.values()) == 53  # as before the sections + aug_bend_p, aug_bend_ahead_s, aug_bend_min_yaw_rate_rad_s, refine_blend
     assert flat["aug_bend_p"] == 0.0
     assert TrainConfig.from_flat(EDGE.train.to_flat()) == EDGE.train
     assert TrainConfig.from_flat({"refine_taus": [2, 4]}).refine.taus == (2, 4)  # a checkpoint's lists read as tuples
@@ -41,11 +41,13 @@ def test_the_shipped_checkpoints_record_reads_back_key_for_key():
     # the settings the run predates read as their defaults
     assert {k: v for k, v in back.items() if k not in stored["train"]} == {"joint_near_weight": 0.0, "refine_near_weight": 0.0,
                                                                      "aug_bend_p": 0.0, "aug_bend_ahead_s": 4.0,
-                                                                     "aug_bend_min_yaw_rate_rad_s": 0.0}
+                                                                     "aug_bend_min_yaw_rate_rad_s": 0.0,
+                                                                     "refine_blend": ()}
 
 
 @pytest.mark.parametrize("key,bad", [("joint_placement", "top_mode"), ("refine_noise", "sobol"), ("wta_layers", 0),
-                                     ("refine_near_weight", -1.0), ("lat_balance", -0.5), ("aug_speed_range", 1.0)])
+                                     ("refine_near_weight", -1.0), ("lat_balance", -0.5), ("aug_speed_range", 1.0),
+                                     ("refine_blend", (25, 10, 1.0)), ("refine_blend", (0, 10, 1.5)), ("refine_blend", (1, 2))])
 def test_each_sections_check_names_the_flat_key(key, bad):
     with pytest.raises(ConfigError, match=rf"^{key}="):
         TrainConfig.from_flat({key: bad}).check()

@@ -250,13 +250,16 @@ class RefineObjective(nn.Module):
 
     def __init__(self, coarse: CoarseModule, denoiser: Denoiser, k: int, taus, placement: str, noise: str,
                  fde_weight: float = 1.0, sample_weight: float = 0.1, jerk_weight: float = 1.0, seed: int = 0,
-                 near_weight: float = 0.0):
+                 near_weight: float = 0.0, blend=None):
         super().__init__()
         self.coarse, self.denoiser, self.k = coarse, denoiser, int(k)
         self.taus = tuple(int(t) for t in taus)
         self.placement, self.noise = placement, noise
         self.fde_weight, self.sample_weight, self.jerk_weight = float(fde_weight), float(sample_weight), float(jerk_weight)
         self.near_weight = float(near_weight)
+        # the refinement's weight per future step the loss sees (RefineSettings.blend), None: 1
+        w = None if blend is None else torch.as_tensor(np.asarray(blend, dtype=np.float32))
+        self.register_buffer("blend", None if w is None else w[None, None, :, None], persistent=False)
         self.seed = int(seed)
         self.calls = 0
         for p in self.coarse.parameters():
@@ -286,13 +289,17 @@ class RefineObjective(nn.Module):
         return (t["min_ade"] + self.fde_weight * t["min_fde"] + self.sample_weight * t["mean_ade"]
                 + self.jerk_weight * t["jerk"] + self.near_weight * t["min_ade_near"])
 
+    def output(self, samples, refined):
+        """What the runtime returns: coarse + w (refined - coarse) with the blend, else refined."""
+        return refined if self.blend is None else samples + self.blend * (refined - samples)
+
     def forward(self, hist, fut, nbrs, nbrs_mask, lat, lon):
         tau = self.taus[self.calls % len(self.taus)]
         # a fresh Philox seed per batch (the runtime's noise chain, other draws each call)
         samples = self.coarse_samples(hist, nbrs, nbrs_mask, self.seed * 1_000_003 + self.calls)
         self.calls += 1
         chi = self.denoiser.context(hist, nbrs, nbrs_mask)
-        return self.total(self.losses(self.denoiser.refine(samples, chi, tau), fut))
+        return self.total(self.losses(self.output(samples, self.denoiser.refine(samples, chi, tau)), fut))
 
 
 class WtaObjective(nn.Module):
