@@ -26,7 +26,7 @@ from pathlib import Path
 
 from c2ftp.benchmark import busy_core, machine_info
 from c2ftp_runtime import Predictor
-from c2ftp_runtime.cli import SPLIT, load_samples, split_of
+from c2ftp_runtime.cli import SPLIT, load_samples, positive_int_list, split_of
 from c2ftp_runtime.synthetic import scene_inputs
 from c2ftp_runtime.io import atomic_write_json
 
@@ -44,16 +44,6 @@ def bundle_arg(text: str) -> tuple[str, Path, list[int]]:
     if not (Path(path) / "manifest.json").is_file():
         raise argparse.ArgumentTypeError(f"--bundle {text!r}: {path} holds no manifest.json (expected a bundle directory)")
     return name, Path(path), tau_list
-
-
-def int_list(text: str) -> list[int]:
-    try:
-        out = [int(t) for t in text.split(",")]
-    except ValueError:
-        out = []
-    if not out or min(out) < 1:
-        raise argparse.ArgumentTypeError(f"{text!r}; expected positive integers, comma-separated (e.g. 1,32,64)")
-    return out
 
 
 def measure(variants: dict, inputs, targets: int, calls: int, rounds: int) -> list[dict]:
@@ -101,8 +91,8 @@ def summarise(rows: list[dict]) -> list[dict]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--bundle", action="append", type=bundle_arg, required=True, help="NAME=DIR@TAUS (repeatable)")
-    ap.add_argument("--targets", type=int_list, default=[1, 32, 64])
-    ap.add_argument("--threads", type=int_list, default=[1, 2])
+    ap.add_argument("--targets", type=positive_int_list, default=[1, 32, 64])
+    ap.add_argument("--threads", type=positive_int_list, default=[1, 2])
     ap.add_argument("--calls", type=int, default=10, help="calls of each variant per round")
     ap.add_argument("--rounds", type=int, default=6)
     ap.add_argument("--inputs", default=None, help="prepared .npz to draw the targets from (default: synthetic)")
@@ -129,7 +119,7 @@ def main(argv=None) -> int:
     print("| bundle | tau | threads | targets | p50 ms | ratio | coarse | context | estimator | numpy |\n"
           "|---|---|---|---|---|---|---|---|---|---|")
     for r in sorted(rows, key=lambda r: (r["threads"], r["targets"], r["bundle"], r["tau"])):
-        sp = " | ".join(f"{r['split_ms'][k]:.2f}" for k in SPLIT) if r["split_ms"] else " | ".join("-" for _ in SPLIT)
+        sp = " | ".join(f"{r['split_ms'][k]:.2f}" for k in SPLIT)
         print(f"| {r['bundle']} | {r['tau']} | {r['threads']} | {r['targets']} | {r['p50_ms']:.2f} | "
               f"{r['ratio_to_reference']:.3f} | {sp} |")
     if a.json:

@@ -152,15 +152,20 @@ class RefineSettings:
         check_choice("refine_noise", self.noise, NOISES, ConfigError)
         if not self.taus or any(t < 1 for t in self.taus):
             raise ConfigError(f"refine_taus={self.taus}; expected one or more step counts >= 1")
-        if self.blend:
-            from c2ftp.evaluation.blend import ramp
-            try:
-                t0, t1, w_max = self.blend
-                ramp(int(t0), int(t1), float(w_max))
-            except (TypeError, ValueError) as e:
-                raise ConfigError(f"refine_blend={list(self.blend)}; expected () or a ramp t0,t1,w_max with "
-                                  f"0 <= t0 < t1 and w_max in [0, 1] ({e})") from None
+        try:
+            self.blend_weights()
+        except (TypeError, ValueError) as e:
+            raise ConfigError(f"refine_blend={list(self.blend)}; expected () or a ramp t0,t1,w_max with "
+                              f"0 <= t0 < t1 and w_max in [0, 1] ({e})") from None
         _weights("refine", self)
+
+    def blend_weights(self):
+        """[T_f] weights of ``blend`` (c2ftp.evaluation.blend.ramp), None without one."""
+        if not self.blend:
+            return None
+        from c2ftp.evaluation.blend import ramp
+        t0, t1, w_max = self.blend
+        return ramp(int(t0), int(t1), float(w_max))
 
 
 @dataclass(frozen=True)

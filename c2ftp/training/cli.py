@@ -324,11 +324,9 @@ def train_refine(st: Stage) -> None:
         check_model_config(d_preset.model)
     denoiser = Denoiser(d_preset.model, DEFAULT_SPEC, scale=tuple(dck["scale"]))
     denoiser.load_state_dict(dck["state_dict"])
-    from c2ftp.evaluation.blend import ramp
-    blend = ramp(int(rs.blend[0]), int(rs.blend[1]), float(rs.blend[2])) if rs.blend else None
     obj = RefineObjective(coarse.to(device), denoiser, st.tc.joint.k, rs.taus, rs.placement, rs.noise, rs.fde_weight,
                           rs.sample_weight, rs.jerk_weight, seed=job.seed, near_weight=rs.near_weight,
-                          blend=blend).to(device)
+                          blend=rs.blend_weights()).to(device)
     vsub = st.val.index(slice(0, REFINE_VAL)).to(device)
     v_samples = obj.coarse_samples(vsub.hist, vsub.nbrs, vsub.nbrs_mask, seed=4321)
     base = obj.losses(v_samples, vsub.fut)

@@ -143,10 +143,11 @@ def resample_tracks(vehicle_id, t_s, x_m, y_m, lane=None, heading_rad=None, t_no
     # segment, so the count is a search of (vehicle, step) among the rows' (vehicle, q_i), exact in
     # integers
     seg_len = n_rows[:, 0]
-    row = np.repeat(lo[:, 0] - (np.cumsum(seg_len) - seg_len), seg_len) + np.arange(int(seg_len.sum()))
+    before = np.cumsum(seg_len) - seg_len  # the picked rows of earlier vehicles
+    row = np.repeat(lo[:, 0] - before, seg_len) + np.arange(int(seg_len.sum()))
     base = np.repeat(np.arange(p) * (n + 1), seg_len)
     query = (np.arange(p) * (n + 1))[:, None] + np.arange(n)[None, :]
-    before = (np.cumsum(seg_len) - seg_len)[:, None]  # the rows of earlier vehicles
+    before = before[:, None]
     j_le = np.searchsorted(base + np.searchsorted(grid, t[row], side="left"), query, side="right") - before
     j_lt = np.searchsorted(base + np.searchsorted(grid, t[row], side="right"), query, side="right") - before
     g = np.broadcast_to(grid, (p, n))
