@@ -77,27 +77,30 @@ def check_inputs(hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray, spec
                          f"than {dt} s (plausibility=False skips this check)")
     if not nbrs_mask.any():
         return
-    nstep = np.linalg.norm(np.diff(nbrs, axis=2), axis=-1).max(axis=2)  # [B, C]
-    bad = nbrs_mask & (nstep > MAX_STEP_M)
-    if bad.any():
-        i, c = _first(bad)
-        raise InputError(f"nbrs of target {i}, cell {c}: a step of {float(nstep[i, c]):.1f} m in {dt} s; expected at "
+    occupied = np.argwhere(nbrs_mask)  # [N, 2] (target, cell), row-major: the first hit is _first's
+    tracks = nbrs[nbrs_mask]  # [N, T, 2]: only occupied cells are judged
+    nstep = np.linalg.norm(np.diff(tracks, axis=1), axis=-1).max(axis=1)  # [N]
+    if np.any(nstep > MAX_STEP_M):
+        n = int(np.argmax(nstep > MAX_STEP_M))
+        i, c = (int(v) for v in occupied[n])
+        raise InputError(f"nbrs of target {i}, cell {c}: a step of {float(nstep[n]):.1f} m in {dt} s; expected at "
                          f"most {MAX_STEP_M:.0f} m; likely cause: feet instead of metres, or samples further apart "
                          f"than {dt} s (plausibility=False skips this check)")
-    now = nbrs[:, :, -1]  # [B, C, 2]
+    now = tracks[:, -1]  # [N, 2]
     reach = spec.half_range_m + spec.cell_m
-    bad = nbrs_mask & ((np.abs(now[..., 1]) > reach) | (np.abs(now[..., 0]) > MAX_NBR_DX_M))
+    bad = (np.abs(now[:, 1]) > reach) | (np.abs(now[:, 0]) > MAX_NBR_DX_M)
     if bad.any():
-        i, c = _first(bad)
-        x, y = (float(v) for v in now[i, c])
+        n = int(np.argmax(bad))
+        i, c = (int(v) for v in occupied[n])
+        x, y = (float(v) for v in now[n])
         raise InputError(f"nbrs of target {i}, cell {c}: the neighbour is now at ({x:.1f}, {y:.1f}) m from the "
                          f"target; expected |y| <= {reach:.1f} m and |x| <= {MAX_NBR_DX_M:.0f} m; likely cause: "
                          "neighbours not in the target's frame, or feet instead of metres "
                          "(plausibility=False skips this check)")
     col = np.arange(spec.num_cells) // spec.grid_rows - spec.grid_cols // 2  # -1 left, 0 own, +1 right
-    adjacent = nbrs_mask & (col != 0)[None, :]
+    adjacent = col[occupied[:, 1]] != 0  # [N]
     if adjacent.sum() >= MIN_ADJACENT:
-        med = float(np.median(np.abs(now[..., 0][adjacent])))
+        med = float(np.median(np.abs(now[adjacent, 0])))
         if med > MAX_MEDIAN_ADJACENT_DX_M:
             raise InputError(f"nbrs: the {int(adjacent.sum())} neighbours in the adjacent lanes are a median "
                              f"{med:.1f} m aside; expected about one lane width (~3.7 m, at most "
@@ -165,20 +168,33 @@ def check_heading_motion(vehicle_id: np.ndarray, t_s: np.ndarray, x_m: np.ndarra
     f = np.asarray(forward_xy, np.float64)
     d = np.hypot(o[:, None, 0] - x_m[now][None], o[:, None, 1] - y_m[now][None])  # [A, rows now]
     cos_max = np.cos(np.deg2rad(FLIP_MAX_OFF_DEG))
-    for a in range(o.shape[0]):
-        j = int(np.argmin(d[a]))
-        if d[a, j] > ORIGIN_TOL_M:
-            continue
-        vid = vehicle_id[now[j]]
-        mine = np.flatnonzero((vehicle_id == vid) & (t_s <= t_now - 0.5 * window_s))
-        if not mine.size:
-            continue
-        k = mine[np.argmin(np.abs(t_s[mine] - (t_now - window_s)))]
-        dx, dy = x_m[now[j]] - x_m[k], y_m[now[j]] - y_m[k]
-        dist = float(np.hypot(dx, dy))
-        speed = dist / (t_now - float(t_s[k]))
-        if speed <= FLIP_MIN_SPEED_MPS or (dx * f[a, 0] + dy * f[a, 1]) / dist >= cos_max:
-            continue
+    # (1) each target's own row now: the nearest row now, if within ORIGIN_TOL_M of its origin
+    j = np.argmin(d, axis=1)
+    row = now[j]  # [A]
+    judged = d[np.arange(o.shape[0]), j] <= ORIGIN_TOL_M
+    # (2) each vehicle's row nearest window_s back among its rows at least half a window back
+    # (ties: the first row), as one sort: by vehicle, then |t - (t_now - window_s)|, then row
+    back = np.flatnonzero(t_s <= t_now - 0.5 * window_s)
+    by = back[np.lexsort((back, np.abs(t_s[back] - (t_now - window_s)), vehicle_id[back]))]
+    first = np.ones(by.size, bool)
+    first[1:] = vehicle_id[by[1:]] != vehicle_id[by[:-1]]
+    vids, k_of = vehicle_id[by[first]], by[first]  # vehicles ascending, their row back
+    if vids.size:
+        pos = np.minimum(np.searchsorted(vids, vehicle_id[row]), vids.size - 1)
+        judged &= vids[pos] == vehicle_id[row]  # a vehicle without such a row is not judged
+        k = k_of[pos]
+    else:
+        judged[:], k = False, row
+    # (3) the motion between the two rows against the frame's direction of travel
+    dx, dy = x_m[row] - x_m[k], y_m[row] - y_m[k]
+    dist = np.hypot(dx, dy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        speed = dist / (t_now - t_s[k])
+        off_axis = (dx * f[:, 0] + dy * f[:, 1]) / dist < cos_max
+    flipped = judged & (speed > FLIP_MIN_SPEED_MPS) & off_axis
+    if flipped.any():
+        a = int(np.argmax(flipped))
+        vid, k, dx, dy, speed = vehicle_id[row[a]], k[a], dx[a], dy[a], float(speed[a])
         heading = float(np.arctan2(f[a, 1], f[a, 0]))
         motion = float(np.arctan2(dy, dx))
         off = float(np.degrees(abs((heading - motion + np.pi) % (2 * np.pi) - np.pi)))

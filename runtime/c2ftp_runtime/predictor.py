@@ -527,9 +527,10 @@ class Predictor:
         ids, f = bk.featurize_scene(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, self.spec, heading_rad=heads)
         if self.plausibility:
             target_lane = None
-            if lanes is not None:
-                last = r.t_s == r.t_now
-                target_lane = np.array([r.lane[last & (r.vehicle_id == v)][0] for v in ids])
+            if lanes is not None:  # each target's lane at its first row now
+                last = np.flatnonzero(r.t_s == r.t_now)
+                have, first = np.unique(r.vehicle_id[last], return_index=True)
+                target_lane = r.lane[last[first]][np.searchsorted(have, ids)]
             check_tracks(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, f.origin_xy, f.forward_xy, target_lane)
         if callable(steps):
             steps = steps(ids, f.origin_xy)

@@ -129,3 +129,28 @@ def test_check_heading_motion_edges():
     call(2.1, 89.0)
     call(2.0, 180.0)
     call(10.0, 180.0, origin=(50.0, 50.0))
+
+
+def test_check_heading_motion_judges_each_target_by_its_own_row_one_second_back():
+    """Three vehicles at once, rows shuffled. Vehicle 1 reversed for 2 s, then drove forward
+    for the last second at 5 m/s along its heading: judged by its row 1 s back it passes (its
+    first row, 3 s back, would show net backward motion). Vehicle 2 drives at 10 m/s against
+    its heading: refused, named. Vehicle 3, flipped too, has rows in the last 0.4 s only (none
+    half a window back): not judged. The targets' order decides which refusal is named."""
+    t = np.round(np.arange(16) * DT, 1)  # 0 .. 3 s
+    x1 = np.where(t <= 2.0, -5.0 * t, -10.0 + 5.0 * (t - 2.0))  # back 2 s, then forward 1 s
+    x2 = 10.0 * t
+    t3 = t[t >= 2.6]
+    vid = np.r_[np.full(16, 1), np.full(16, 2), np.full(t3.size, 3)]
+    ts = np.r_[t, t, t3]
+    x = np.r_[x1, x2, 10.0 * t3]
+    y = np.r_[np.zeros(16), np.full(16, 10.0), np.full(t3.size, 20.0)]
+    order = np.random.default_rng(0).permutation(vid.size)
+    vid, ts, x, y = vid[order], ts[order], x[order], y[order]
+    forward, backward = [1.0, 0.0], [-1.0, 0.0]
+    o1, o2, o3 = [x1[-1], 0.0], [x2[-1], 10.0], [30.0, 20.0]
+    check_heading_motion(vid, ts, x, y, np.array([o1, o3]), np.array([forward, backward]))
+    with pytest.raises(InputError, match=r"vehicle 2: .* 180 deg away .* over the last 1\.0 s .* at 10\.0 m/s"):
+        check_heading_motion(vid, ts, x, y, np.array([o1, o3, o2]), np.array([forward, backward, backward]))
+    with pytest.raises(InputError, match=r"vehicle 1: .* at 5\.0 m/s"):  # vehicle 1 flipped, named first
+        check_heading_motion(vid, ts, x, y, np.array([o1, o2]), np.array([backward, backward]))

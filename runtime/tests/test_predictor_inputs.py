@@ -126,3 +126,21 @@ def test_a_graph_that_returns_nan_is_refused_naming_the_targets(monkeypatch):
     monkeypatch.setattr(Predictor, "_graphs", broken)
     with pytest.raises(BundleError, match=r"non-finite trajectories for targets \[3\] of 5"):
         p.predict(hist, nbrs, mask)
+
+
+def test_predict_tracks_reads_each_targets_own_lane_for_the_lane_width(predictor):
+    """Three vehicles side by side 12 m apart (feet read as metres), lanes 1-3, ids and lanes
+    in different orders, the rows by time: every target against its neighbours implies 12 m
+    lanes, refused. The check must read each target's own lane: a wrong lane (e.g. 0 for all)
+    makes the rows' widths 0 / 4 / 6 m and lets it pass. At 3.5 m apart the same scene passes."""
+    for gap_m, refused in ((12.0, True), (3.5, False)):
+        rows = _line(3)
+        rows["x_m"] = rows["x_m"] / 3.5 * gap_m
+        rows["vehicle_id"] = np.array([30, 10, 20])[rows["vehicle_id"] - 1]  # lanes 1, 2, 3 -> ids 30, 10, 20
+        order = np.lexsort((-rows["vehicle_id"], rows["t_s"]))  # by time, ids descending within
+        rows = {k: v[order] for k, v in rows.items()}
+        if refused:
+            with pytest.raises(InputError, match=r"imply lanes 12\.0 m wide"):
+                predictor.predict_tracks(**rows)
+        else:
+            assert predictor.predict_tracks(**rows).vehicle_ids.tolist() == [10, 20, 30]
