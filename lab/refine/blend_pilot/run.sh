@@ -1,7 +1,7 @@
 #!/bin/bash
 # stage 3 trained with the blend ramp in its loss, beside the same recipe without it (issue: a fine
 # stage that never makes its samples worse). Both from models/edge (its joint.pt, stage-1
-# denoiser.pt), seed 0, the turning final run's stage-3 recipe at 5 epochs of 30,000 samples.
+# denoiser.pt), seed 0, the turning final run's stage-3 recipe at 5 epochs of 30,000 samples (the first session stopped both at 2 and ran them side by side; resumed to 5 one at a time: results.txt).
 set -e
 cd "$(dirname "$0")/../../.."
 C=".venv/bin/c2ftp train --preset edge --resume --quiet"

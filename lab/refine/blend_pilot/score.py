@@ -2,7 +2,9 @@
 splits, sampling seeds 0-2, refined / its own coarse samples for minFDE at 1-5 s and minADE at
 5 s, raw (the plain loop) and through the bundle's blend ramp. Val decides; test is printed beside.
 
-    python -m lab.refine.blend_pilot.score NAME=BUNDLE_DIR ... > lab/refine/blend_pilot/results.txt
+    python -m lab.refine.blend_pilot.score [--steps TAU] NAME=BUNDLE_DIR ... > lab/refine/blend_pilot/results.txt
+
+``--steps``: the reverse steps (default: each bundle's own tau; the fine-stage issue's targets read tau 10).
 """
 import sys
 
@@ -17,14 +19,18 @@ TEST = {"ngsim": "data/metric/test.npz", "commonroad": "data/commonroad/test.npz
 
 
 def main(args):
+    steps = None
+    if args and args[0] == "--steps":
+        steps, args = int(args[1]), args[2:]
     bundles = [a.partition("=")[::2] for a in args]
-    print("refined / coarse: minFDE at 1 / 2 / 3 / 4 / 5 s | minADE at 5 s; mean over sampling seeds 0-2")
+    print("refined / coarse: minFDE at 1 / 2 / 3 / 4 / 5 s | minADE at 5 s; mean over sampling seeds 0-2"
+          + (f"; tau {steps}" if steps else "; each bundle's tau"))
     for split, paths in (("val", DOMAINS), ("test", TEST)):
         for dom, path in paths.items():
             s = SampleSet.load(path)
             print(f"\n{dom} {split} ({len(s)} targets)")
             for name, bdir in bundles:
-                p = Predictor(bdir, threads=1)
+                p = Predictor(bdir, threads=1, steps=steps)
                 w = p.refine_blend[:, None]
                 chi = contexts(p, s)
                 base, raw, bl = [], [], []
