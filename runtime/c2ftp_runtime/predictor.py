@@ -47,6 +47,11 @@ KEEP_BUFFERS_UP_TO = 8
 CONCAT_FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples", "steps", "kinematic")
 
 
+def _flat(a: np.ndarray) -> np.ndarray:
+    """[B, K, T, 2] -> a [B, K, T * 2] view (C-contiguous input)."""
+    return a.reshape(a.shape[0], a.shape[1], -1)
+
+
 def default_threads() -> int:
     return min(MAX_DEFAULT_THREADS, usable_cores())
 
@@ -185,6 +190,11 @@ class Predictor:
         self.scale = np.asarray(m.scale, dtype=np.float32)
         w = m.diffusion.refine_blend
         self.refine_blend = None if w is None else np.asarray(w, dtype=np.float32)  # [T_f] or None
+        # the same per flattened future value (step-major, axis-minor: [.., T_f * 2]): numpy's
+        # broadcast of a [2] or [T_f, 1] factor over [.., 2] rows runs an inner loop of 2 values,
+        # ~13 x slower at 64 targets than over rows of T_f * 2 (the same products)
+        self._scale_flat = np.tile(self.scale, self.spec.num_fut_steps)
+        self._blend_flat = None if w is None else np.repeat(self.refine_blend, 2)
         self._schedules: dict = {}
         self._t, self._beta, self._a, self._b, self._c = self.schedule(self.steps)
         # 1.0 bundles take the dense 39-cell grid; 1.1 bundles the packed slots (slots.py)
@@ -361,7 +371,13 @@ class Predictor:
                     cpu["estimator"] += te
                 traj[steps == 0] = samples[steps == 0]
             if self.refine_blend is not None:  # the refinement's weight per step (manifest, 1.7)
-                traj[live] = samples[live] + self.refine_blend[:, None] * (traj[live] - samples[live])
+                if live.size == b:  # traj <- samples + w (traj - samples), in place
+                    d, s0 = _flat(traj), _flat(samples)
+                    d -= s0
+                    d *= self._blend_flat
+                    d += s0
+                else:
+                    traj[live] = samples[live] + self.refine_blend[:, None] * (traj[live] - samples[live])
         traj, kinematic = mix_in(traj, hist, self.manifest.turns, self.spec.dt_s)
         if not np.isfinite(traj).all():  # finite inputs (checked) and a sound bundle never get here
             bad = np.flatnonzero(~np.isfinite(traj).reshape(b, -1).all(1))
@@ -403,7 +419,7 @@ class Predictor:
         est = self.estimator_one[w] if n == 1 else self.sessions[w][2]
         whole = n == samples.shape[0] and (n < 2 or bool(np.all(idx[1:] > idx[:-1])))  # every target, in order
         y, ctx, beta, eps, binds = self._buffers(w, n, samples.shape[1:], chi.shape[1:])
-        np.divide(samples if whole else samples[idx], self.scale, out=y)  # y_tau in the diffusion space
+        np.divide(_flat(samples if whole else samples[idx]), self._scale_flat, out=_flat(y))  # y_tau, diffusion space
         np.copyto(ctx, chi if whole else chi[idx])
         te = 0.0
         if int(steps[0]) == int(steps[-1]):  # one level (the common case): every call takes all
@@ -422,7 +438,7 @@ class Predictor:
                 if c[j] != 0.0:  # target k's noise from (seed, first_target + k, stream 1 + j) alone
                     noise = self._normals(rng_seed, first_target, idx, y[0].size, 1 + j).reshape(y.shape)
                 bk.reverse_step(y, eps, a[j], b[j], c[j], noise)  # y <- a_t y - b_t eps (+ c_t z), in place
-            return idx, y * self.scale, te
+            return idx, (_flat(y) * self._scale_flat).reshape(y.shape), te
         for m, level in self._plan(steps):
             for lo, hi, j, sch in level:  # each level's beta at its own step j
                 beta[lo:hi] = sch[1][j]
@@ -438,7 +454,7 @@ class Predictor:
                 if c[j] != 0.0:
                     noise = self._normals(rng_seed, first_target, idx[lo:hi], y[0].size, 1 + j).reshape(y[lo:hi].shape)
                 bk.reverse_step(y[lo:hi], eps[lo:hi], a[j], b[j], c[j], noise)
-        return idx, y * self.scale, te
+        return idx, (_flat(y) * self._scale_flat).reshape(y.shape), te
 
     def _buffers(self, w: int, n: int, y_shape: tuple, ctx_shape: tuple):
         """(y, context, beta, eps, {prefix: IOBinding}) of worker w's sessions for n targets:

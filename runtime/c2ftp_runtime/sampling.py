@@ -18,7 +18,7 @@ def trajectory_noise(seed: int, b: int, k: int, t: int, first_target: int = 0, n
     trajectory of the per-step Gaussians (mu_t + L_t z) rather than independent draws that
     jitter from step to step. Target g's pairs depend on (seed, g) alone (batch-invariant)."""
     z = (normal or target_normal)(seed, first_target, b, k * 2)
-    return np.ascontiguousarray(np.broadcast_to(z.reshape(b, k, 1, 2), (b, k, t, 2)))
+    return np.repeat(z.reshape(b, k, 1, 2), t, axis=2)  # (a broadcast copy: 20 x slower, the same values)
 
 
 def mixture_mean(gauss: np.ndarray, probs: np.ndarray) -> np.ndarray:
@@ -49,7 +49,7 @@ def draw_samples(gauss: np.ndarray, probs: np.ndarray, k: int, placement: str, n
     sm = None if placement == "top_mode" else bk.sample_modes(probs, k, placement)  # [B, K]
     if noise == "latin_hypercube":
         groups = sm if sm is not None else np.zeros((b, k), dtype=np.int64)
-        z = np.ascontiguousarray(np.broadcast_to(bk.latin_hypercube(z[:, :, 0], groups)[:, :, None], z.shape))
+        z = np.repeat(bk.latin_hypercube(z[:, :, 0], groups)[:, :, None], tf, axis=2)
     if sm is None:
         g = gauss[np.arange(b), probs.argmax(axis=1)]  # [B, T, 5]
         return bk.sample_bivariate(np.ascontiguousarray(g), z)
