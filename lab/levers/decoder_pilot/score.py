@@ -55,10 +55,10 @@ def main(runs: list[str]) -> None:
                 out = predict_checkpoint(d, s, steps=1, k=20, seed=0, show=False, placement="by_probability",
                                          noise="latin_hypercube")
                 r = score(out["samples"], s)
-                line.append(f"{name}: " + " | ".join(f"{c} {v['minADE'][4]:.3f}/{v['minFDE'][4]:.3f}/{v['minFDE'][-1]:.3f}"
+                line.append(f"{name}: " + " | ".join(f"{c} {v['minADE'][0]:.3f}/{v['minFDE'][0]:.3f}/{v['minFDE'][-1]:.3f}"
                                                      for c, v in r.items() if c in ("straight", "turning", "all")))
             print(f"{run}\n  " + "\n  ".join(line), flush=True)
-            sessions[run] = coarse_graph(Path(run), Path(tmp) / f"{Path(run).name}.onnx")
+            sessions[run] = coarse_graph(d, Path(tmp) / f"{Path(run).name}.onnx")
         cases = [(1, 1), (1, 4), (64, 1), (64, 4)]
         times = {(run, c): [] for run in runs for c in cases}
         for _ in range(8):  # rounds: every run's graph in each
