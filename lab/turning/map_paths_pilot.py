@@ -1,0 +1,229 @@
+"""What the map gives a turning car: samples along the lanes a target can drive into.
+
+Issue 37's pilots found the turns the model misses begin after the prediction time (MONA's
+turning windows: median yaw rate now 0.011 rad/s), so no history-based prior can see them. The
+cue is the map. For every MONA window (val and test) this pilot rebuilds the target's lanelet
+from the scene's XML (c2ftp.data.commonroad's reader: the lanelet containing the target now whose
+centre line runs closest to its heading), follows the successors up to PATH_REACH_M along every
+branch, and rolls the target out along each branch's centre line at its current speed and at a
+braking profile (arc lengths v t + a t^2 / 2, a in PROFILES_MPS2, never backwards). Those rollouts,
+in the target frame, replace the last m of the shipped bundle's K = 20 samples (the runtime's own
+output, default tau, sampling seeds 0-2) when the rule fires:
+
+    "branching": the target's reachable lanes fork within the reach (>= 2 paths)
+    "curving":   some path turns by >= CURVE_RAD over the reach
+    "always":    every moving target
+
+minFDE / minADE at 5 s and MR by motion class against the runtime alone (printed; nothing in the
+product reads this).
+
+    python -m lab.turning.map_paths_pilot [--split val|test|both] [--m 8] [--profiles 0,-1,-2,-3] \
+        > lab/turning/map_paths_pilot.txt
+
+The defaults were chosen on val among (m, profiles) = (6, 0/-1.5), (6, 0/-1.5/-3), (4, 0/-2),
+(8, 0/-1/-2/-3) by the turning windows' minFDE at 5 s (4.81 / 4.83 / 6.08 / 3.53 m with "curving");
+the rollouts take the paths in order, each at every profile, so m = 8 covers two paths.
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from c2ftp.data.commonroad import _centre_tangents, _inside, _lanelets, _point_at, _root, scene_name
+from c2ftp.data.samples import SampleSet
+from c2ftp.metrics.kinematic_grid import miss_rate
+from c2ftp.metrics.motion import CLASSES, motion_classes
+from c2ftp.metrics.trajectory import min_ade_fde
+from c2ftp_runtime import DEFAULT_BUNDLE, Predictor
+from c2ftp_runtime.frames import forward_from_heading, to_frame
+
+SCENES = Path("../shared/data/mona/east")
+PATH_REACH_M = 80.0
+PROFILES_MPS2 = (0.0, -1.0, -2.0, -3.0)
+CURVE_RAD = 0.3
+MAX_PATHS = 6
+MOVING_MPS = 1.0
+DT_S, T_F = 0.2, 25
+
+
+def centre(ll):
+    """Centre-line polyline [P, 2] of a lanelet."""
+    return (ll["left"] + ll["right"]) / 2.0
+
+
+def lanelet_of(lanelets, x, y, fx, fy):
+    """The lanelet containing (x, y) whose centre-line direction at the nearest point is closest
+    to (fx, fy); None outside every lanelet."""
+    best, best_cos = None, -2.0
+    for lid, ll in lanelets.items():
+        poly = np.concatenate([ll["left"], ll["right"][::-1]])
+        if not _inside(np.array([x]), np.array([y]), poly)[0]:
+            continue
+        starts, dirs, lengths = _centre_tangents(ll)
+        if not lengths.size:
+            continue
+        d = np.hypot(starts[:, 0] - x, starts[:, 1] - y)
+        j = int(np.argmin(d))
+        c = float(dirs[j, 0] * fx + dirs[j, 1] * fy)
+        if c > best_cos:
+            best, best_cos = lid, c
+    return best if best_cos > 0 else None
+
+
+def paths_from(lanelets, lid, x, y, reach_m=PATH_REACH_M):
+    """Centre-line polylines [P, 2] from the projection of (x, y) on lanelet lid along every
+    successor branch, each reaching reach_m (or a dead end)."""
+    starts, dirs, lengths = _centre_tangents(lanelets[lid])
+    rx, ry = x - starts[:, 0], y - starts[:, 1]
+    along = np.clip(rx * dirs[:, 0] + ry * dirs[:, 1], 0, lengths)
+    dist = np.hypot(rx - along * dirs[:, 0], ry - along * dirs[:, 1])
+    j = int(np.argmin(dist))
+    s0 = float(np.concatenate([[0.0], np.cumsum(lengths)])[j] + along[j])
+    c = centre(lanelets[lid])
+    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
+    head = np.concatenate([_point_at(starts, dirs, lengths, np.array([s0])), c[cum > s0]])
+    out = []
+
+    def walk(poly, lid_now, seen):
+        length = float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
+        succ = [s for s in lanelets[lid_now]["succ"] if s in lanelets and s not in seen]
+        if length >= reach_m or not succ or len(out) >= MAX_PATHS:
+            out.append(poly)
+            return
+        for s in succ:
+            walk(np.concatenate([poly, centre(lanelets[s])[1:]]), s, seen | {s})
+
+    walk(head, lid, {lid})
+    return out[:MAX_PATHS]
+
+
+def rollout(poly, speed, accel):
+    """Points [T_F, 2] along poly at arc lengths v t + a t^2 / 2 (never backwards)."""
+    seg = np.diff(poly, axis=0)
+    n = np.linalg.norm(seg, axis=1)
+    ok = n > 1e-9
+    starts, dirs, lengths = poly[:-1][ok], seg[ok] / n[ok, None], n[ok]
+    t = np.arange(1, T_F + 1) * DT_S
+    t_stop = np.inf if accel >= 0 else speed / -accel
+    tt = np.minimum(t, t_stop)
+    s = speed * tt + 0.5 * accel * tt ** 2
+    return _point_at(starts, dirs, lengths, s)
+
+
+def turn_of(poly):
+    """Total absolute heading change along a polyline (radians)."""
+    seg = np.diff(poly, axis=0)
+    seg = seg[np.linalg.norm(seg, axis=1) > 0.5]
+    if len(seg) < 2:
+        return 0.0
+    a = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
+    return float(np.abs(a[-1] - a[0]))
+
+
+def window_paths(s: SampleSet):
+    """Per window: (target-frame rollouts [n, T_F, 2] or None, n paths, max turn) and the check of
+    the rebuilt frame (max |hist - rebuilt history| over windows)."""
+    out, frame_err = [None] * len(s), []
+    scenes = {}
+    for f in sorted(SCENES.glob("*.xml")):
+        root = _root(f)
+        scenes[scene_name(root, f)] = f
+    from c2ftp.data.commonroad import read_commonroad
+    for rec in np.unique(s.recording):
+        f = scenes.get(str(rec))
+        if f is None:
+            continue
+        lanelets = _lanelets(_root(f), f)
+        tab = read_commonroad(f)
+        for i in np.flatnonzero(s.recording == rec):
+            vid, t = int(s.vehicle_id[i]), float(s.t_s[i])
+            mv = tab.vehicle_id == vid
+            tv = tab.t_s[mv]
+            k = int(np.argmin(np.abs(tv - t)))
+            if abs(tv[k] - t) > 1e-6:
+                continue
+            x, y, h = tab.x_m[mv][k], tab.y_m[mv][k], tab.heading_rad[mv][k]
+            fx, fy = (float(v[0]) for v in forward_from_heading(np.array([h])))
+            # the rebuilt frame must give the window's own history back
+            th = t - np.arange(15, -1, -1) * DT_S
+            hx = np.interp(th, tv, tab.x_m[mv]); hy = np.interp(th, tv, tab.y_m[mv])
+            lx, ly = to_frame(x, y, fx, fy, hx, hy)
+            frame_err.append(float(np.abs(np.stack([lx, ly], -1) - s.hist[i]).max()))
+            speed = float(np.hypot(*(s.hist[i, -1] - s.hist[i, -6])) / 1.0)
+            if speed < MOVING_MPS:
+                continue
+            lid = lanelet_of(lanelets, x, y, fx, fy)
+            if lid is None:
+                continue
+            paths = paths_from(lanelets, lid, x, y)
+            rolls = []
+            for poly in paths:
+                for a in PROFILES_MPS2:
+                    px, py = to_frame(x, y, fx, fy, *rollout(poly, speed, a).T)
+                    rolls.append(np.stack([px, py], -1))
+            out[i] = (np.array(rolls, np.float32), len(paths), max(turn_of(p) for p in paths))
+    return out, np.array(frame_err)
+
+
+def score(traj, s, cls):
+    rows = {}
+    for ci, c in enumerate(CLASSES + ("all",)):
+        sel = np.ones(len(s), bool) if c == "all" else cls == ci
+        if sel.sum() < 5:
+            continue
+        ade, fde = min_ade_fde(traj[sel], s.fut[sel])
+        rows[c] = (int(sel.sum()), ade[-1], fde[0], fde[-1], miss_rate(traj[sel], s.fut[sel]))
+    return rows
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--split", default="both", choices=("val", "test", "both"))
+    ap.add_argument("--m", type=int, default=8, help="samples of K given to the map rollouts")
+    ap.add_argument("--profiles", default="0,-1,-2,-3", help="accelerations m/s^2 of the rollouts along each path")
+    a = ap.parse_args(argv)
+    global PROFILES_MPS2
+    PROFILES_MPS2 = tuple(float(v) for v in a.profiles.split(","))
+    p = Predictor(DEFAULT_BUNDLE, threads=1)
+    splits = ("val", "test") if a.split == "both" else (a.split,)
+    for split in splits:
+        s = SampleSet.load(f"data/mona/{split}.npz")
+        paths, ferr = window_paths(s)
+        cls = motion_classes(s.hist, s.fut)
+        have = np.array([q is not None for q in paths])
+        print(f"\nMONA {split}: {len(s)} windows, {int(have.sum())} with map paths; rebuilt-frame history "
+              f"error median {np.median(ferr):.3f} m, p99 {np.percentile(ferr, 99):.3f} m")
+        for ci, c in enumerate(CLASSES):
+            sel = cls == ci
+            n_paths = [q[1] for q, m_ in zip(paths, sel) if m_ and q is not None]
+            print(f"  {c}: {int(sel.sum())} windows, {len(n_paths)} with paths, branching "
+                  f"{np.mean(np.array(n_paths) >= 2) if n_paths else 0:.2f}")
+        rules = {"branching": lambda q: q[1] >= 2, "curving": lambda q: q[2] >= CURVE_RAD, "always": lambda q: True}
+        base_rows, rule_rows = [], {r: [] for r in rules}
+        for seed in (0, 1, 2):
+            traj = p.predict(s.hist, s.nbrs, s.nbrs_mask, seed=seed).trajectories
+            base_rows.append(score(traj, s, cls))
+            for r, fires in rules.items():
+                t2 = traj.copy()
+                for i, q in enumerate(paths):
+                    if q is None or not fires(q):
+                        continue
+                    rolls = q[0][:a.m]
+                    t2[i, -len(rolls):] = rolls
+                rule_rows[r].append(score(t2, s, cls))
+        print(f"  minADE@5s / minFDE@1s / minFDE@5s / MR (mean over sampling seeds 0-2), m = {a.m}, "
+              f"profiles {PROFILES_MPS2} m/s^2")
+        for name, rows in [("runtime (shipped)", base_rows)] + [(f"+ map paths, {r}", v) for r, v in rule_rows.items()]:
+            cells = []
+            for c in CLASSES + ("all",):
+                if c not in rows[0]:
+                    continue
+                v = np.mean([[r_[c][k] for k in range(1, 5)] for r_ in rows], 0)
+                cells.append(f"{c} ({rows[0][c][0]}) {v[0]:.3f} / {v[1]:.3f} / {v[2]:.3f} / {100 * v[3]:.1f} %")
+            print(f"  {name:26s} " + " | ".join(cells), flush=True)
+
+
+if __name__ == "__main__":
+    main()
