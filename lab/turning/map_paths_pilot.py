@@ -7,12 +7,12 @@ from the scene's XML (c2ftp.data.commonroad's reader: the lanelet containing the
 centre line runs closest to its heading), follows the successors up to PATH_REACH_M along every
 branch, and rolls the target out along each branch's centre line at its current speed and at a
 braking profile (arc lengths v t + a t^2 / 2, a in PROFILES_MPS2, never backwards). Those rollouts,
-in the target frame, replace the last m of the shipped bundle's K = 20 samples (the runtime's own
-output, default tau, sampling seeds 0-2) when the rule fires:
+in the target frame, replace the last m of the shipped bundle's K = 20 samples (the runtime's
+rule, c2ftp_runtime/lane_paths.py, which this pilot's first version became; default tau,
+sampling seeds 0-2) when it fires:
 
-    "branching": the target's reachable lanes fork within the reach (>= 2 paths)
-    "curving":   some path turns by >= CURVE_RAD over the reach
-    "always":    every moving target
+    "curving": some path turns by >= CURVE_RAD over the reach (the runtime's default)
+    "always":  every moving target (min_turn_rad 0)
 
 minFDE / minADE at 5 s and MR by motion class against the runtime alone (printed; nothing in the
 product reads this).
@@ -36,7 +36,7 @@ from c2ftp.data.samples import SampleSet
 from c2ftp.metrics.kinematic_grid import miss_rate
 from c2ftp.metrics.motion import CLASSES, motion_classes
 from c2ftp.metrics.trajectory import min_ade_fde
-from c2ftp_runtime import DEFAULT_BUNDLE, Predictor
+from c2ftp_runtime import DEFAULT_BUNDLE, LanePathMix, Predictor
 from c2ftp_runtime.frames import forward_from_heading, to_frame
 
 SCENES = Path("../shared/data/mona/east")
@@ -45,7 +45,7 @@ PROFILES_MPS2 = (0.0, -1.0, -2.0, -3.0)
 CURVE_RAD = 0.3
 MAX_PATHS = 6
 MOVING_MPS = 1.0
-DT_S, T_F = 0.2, 25
+DT_S = 0.2
 
 
 def centre(ll):
@@ -99,32 +99,9 @@ def paths_from(lanelets, lid, x, y, reach_m=PATH_REACH_M):
     return out[:MAX_PATHS]
 
 
-def rollout(poly, speed, accel):
-    """Points [T_F, 2] along poly at arc lengths v t + a t^2 / 2 (never backwards)."""
-    seg = np.diff(poly, axis=0)
-    n = np.linalg.norm(seg, axis=1)
-    ok = n > 1e-9
-    starts, dirs, lengths = poly[:-1][ok], seg[ok] / n[ok, None], n[ok]
-    t = np.arange(1, T_F + 1) * DT_S
-    t_stop = np.inf if accel >= 0 else speed / -accel
-    tt = np.minimum(t, t_stop)
-    s = speed * tt + 0.5 * accel * tt ** 2
-    return _point_at(starts, dirs, lengths, s)
-
-
-def turn_of(poly):
-    """Total absolute heading change along a polyline (radians)."""
-    seg = np.diff(poly, axis=0)
-    seg = seg[np.linalg.norm(seg, axis=1) > 0.5]
-    if len(seg) < 2:
-        return 0.0
-    a = np.unwrap(np.arctan2(seg[:, 1], seg[:, 0]))
-    return float(np.abs(a[-1] - a[0]))
-
-
 def window_paths(s: SampleSet):
-    """Per window: (target-frame rollouts [n, T_F, 2] or None, n paths, max turn) and the check of
-    the rebuilt frame (max |hist - rebuilt history| over windows)."""
+    """Per window: its lane paths in the target frame (None: no lanelet, or standing) and the check
+    of the rebuilt frame (max |hist - rebuilt history| over windows)."""
     out, frame_err = [None] * len(s), []
     scenes = {}
     for f in sorted(SCENES.glob("*.xml")):
@@ -157,13 +134,8 @@ def window_paths(s: SampleSet):
             lid = lanelet_of(lanelets, x, y, fx, fy)
             if lid is None:
                 continue
-            paths = paths_from(lanelets, lid, x, y)
-            rolls = []
-            for poly in paths:
-                for a in PROFILES_MPS2:
-                    px, py = to_frame(x, y, fx, fy, *rollout(poly, speed, a).T)
-                    rolls.append(np.stack([px, py], -1))
-            out[i] = (np.array(rolls, np.float32), len(paths), max(turn_of(p) for p in paths))
+            paths = [np.stack(to_frame(x, y, fx, fy, p[:, 0], p[:, 1]), -1) for p in paths_from(lanelets, lid, x, y)]
+            out[i] = paths
     return out, np.array(frame_err)
 
 
@@ -197,25 +169,22 @@ def main(argv=None) -> None:
               f"error median {np.median(ferr):.3f} m, p99 {np.percentile(ferr, 99):.3f} m")
         for ci, c in enumerate(CLASSES):
             sel = cls == ci
-            n_paths = [q[1] for q, m_ in zip(paths, sel) if m_ and q is not None]
+            n_paths = [len(q) for q, m_ in zip(paths, sel) if m_ and q is not None]
             print(f"  {c}: {int(sel.sum())} windows, {len(n_paths)} with paths, branching "
                   f"{np.mean(np.array(n_paths) >= 2) if n_paths else 0:.2f}")
-        rules = {"branching": lambda q: q[1] >= 2, "curving": lambda q: q[2] >= CURVE_RAD, "always": lambda q: True}
+        rules = {"curving": CURVE_RAD, "always": 0.0}  # min_turn_rad of the runtime's rule 2
         base_rows, rule_rows = [], {r: [] for r in rules}
+        lane = lambda turn: Predictor(DEFAULT_BUNDLE, threads=1, lane_path_mix=LanePathMix(  # noqa: E731
+            share=a.m / p.k, min_turn_rad=turn, accels_mps2=PROFILES_MPS2))
+        preds = {r: lane(turn) for r, turn in rules.items()}
         for seed in (0, 1, 2):
-            traj = p.predict(s.hist, s.nbrs, s.nbrs_mask, seed=seed).trajectories
-            base_rows.append(score(traj, s, cls))
-            for r, fires in rules.items():
-                t2 = traj.copy()
-                for i, q in enumerate(paths):
-                    if q is None or not fires(q):
-                        continue
-                    rolls = q[0][:a.m]
-                    t2[i, -len(rolls):] = rolls
-                rule_rows[r].append(score(t2, s, cls))
+            base_rows.append(score(p.predict(s.hist, s.nbrs, s.nbrs_mask, seed=seed).trajectories, s, cls))
+            for r, q in preds.items():
+                out = q.predict(s.hist, s.nbrs, s.nbrs_mask, seed=seed, lane_paths=paths)
+                rule_rows[r].append(score(out.trajectories, s, cls))
         print(f"  minADE@5s / minFDE@1s / minFDE@5s / MR (mean over sampling seeds 0-2), m = {a.m}, "
               f"profiles {PROFILES_MPS2} m/s^2")
-        for name, rows in [("runtime (shipped)", base_rows)] + [(f"+ map paths, {r}", v) for r, v in rule_rows.items()]:
+        for name, rows in [("runtime (shipped)", base_rows)] + [(f"+ lane paths, {r}", v) for r, v in rule_rows.items()]:
             cells = []
             for c in CLASSES + ("all",):
                 if c not in rows[0]:

@@ -6,6 +6,7 @@ from pathlib import Path as _Path
 from .backends import backend, backend_info
 from .errors import BundleError, C2FTPError, InputError
 from .featurize import DEFAULT_SPEC, FeatureSpec, featurize_scene
+from .lane_paths import LanePathMix
 from .manifest import FORMAT_VERSION, load_manifest
 from .predictor import Prediction, Predictor, TrackPrediction
 from .resample import ResampleRule, resample_tracks
@@ -27,5 +28,5 @@ def default_bundle() -> _Path:
 __all__ = ["DEFAULT_BUNDLE", "default_bundle", "backend", "backend_info", "BundleError", "C2FTPError", "InputError", "DEFAULT_SPEC", "FeatureSpec",
            "featurize_scene", "FORMAT_VERSION", "load_manifest", "Prediction", "Predictor",
            "TrackPrediction", "Scheduler", "ResampleRule", "resample_tracks", "ScenePredictor",
-           "ScenePrediction"]
+           "ScenePrediction", "LanePathMix"]
 __version__ = "0.2.0"

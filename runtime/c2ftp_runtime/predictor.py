@@ -14,7 +14,8 @@ from . import backends as bk
 from .manifest import graph_path, load_manifest, schedule_from
 from .sampling import NOISES, PLACEMENTS, check_choice, draw_samples, mixture_mean
 from .featurize import check_track_arrays
-from .frames import from_frame
+from .frames import from_frame, to_frame
+from .lane_paths import LanePathMix, check_path, mix_lane_paths
 from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
 from .parallel import SplitChooser, Workers, runs, split_even, split_weighted, usable_cores
@@ -44,7 +45,8 @@ SLOT_WORK = 0.25
 STEP_WORK = 0.12
 # calls of up to this many targets keep their estimator buffers and bindings (per thread)
 KEEP_BUFFERS_UP_TO = 8
-CONCAT_FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples", "steps", "kinematic")
+CONCAT_FIELDS = ("trajectories", "mode_probs", "coarse", "mode", "coarse_samples", "steps", "kinematic",
+                 "lane_path_samples")
 
 
 def _flat(a: np.ndarray) -> np.ndarray:
@@ -66,6 +68,47 @@ def check_seed(seed) -> int:
     return int(seed)
 
 
+def check_lane_paths(lane_paths, b: int):
+    """predict's ``lane_paths`` -> None or [b] lists of float64 [P, 2] polylines (checked)."""
+    if lane_paths is None:
+        return None
+    if isinstance(lane_paths, (str, dict, np.ndarray)) or len(lane_paths) != b:
+        got = type(lane_paths).__name__ if isinstance(lane_paths, (str, dict)) else f"{len(lane_paths)} entries"
+        raise InputError(f"lane_paths: {got}; expected None or one entry per target ({b}): None or a list of "
+                         "polylines [P, 2] (target frame, metres)")
+    out = []
+    for i, ps in enumerate(lane_paths):
+        if ps is not None and (isinstance(ps, np.ndarray) or not hasattr(ps, "__len__")):
+            raise InputError(f"lane_paths[{i}]: {type(ps).__name__}; expected None or a list of polylines [P, 2]")
+        out.append(None if ps is None else [check_path(p, f"lane_paths[{i}][{j}]") for j, p in enumerate(ps)])
+    return out
+
+
+def paths_in_frames(lane_paths, ids: np.ndarray, origin_xy: np.ndarray, forward_xy: np.ndarray):
+    """predict_tracks' {vehicle id: [caller-frame polylines]} -> predict's per-target lists in
+    each target's frame (frames.to_frame); ids without paths get None."""
+    if lane_paths is None:
+        return None
+    if not isinstance(lane_paths, dict):
+        raise InputError(f"lane_paths: {type(lane_paths).__name__}; expected a dict {{vehicle id: [polylines "
+                         "[P, 2] in the tracks' frame]}")
+    out = []
+    for v, o, f in zip(ids.tolist(), origin_xy, forward_xy):
+        ps = lane_paths.get(v)
+        if ps is None:
+            out.append(None)
+            continue
+        if isinstance(ps, np.ndarray) or not hasattr(ps, "__len__"):
+            raise InputError(f"lane_paths[{v}]: {type(ps).__name__}; expected a list of polylines [P, 2]")
+        local = []
+        for j, p in enumerate(ps):
+            p = check_path(p, f"lane_paths[{v}][{j}]")
+            lx, ly = to_frame(o[0], o[1], f[0], f[1], p[:, 0], p[:, 1])
+            local.append(np.stack([lx, ly], -1))
+        out.append(local)
+    return out
+
+
 @dataclass
 class Prediction:
     trajectories: np.ndarray  # [B, K, 25, 2] float32, m, target frame (refined)
@@ -77,6 +120,8 @@ class Prediction:
     # [B] int64: how many of each target's K trajectories (its last ones) are kinematic rollouts
     # of its turning history rather than the model's (turns.py; 0 for bundles without the rule)
     kinematic: np.ndarray | None = None
+    # [B] int64: how many of its last trajectories follow the caller's lane paths (lane_paths.py)
+    lane_path_samples: np.ndarray | None = None
     # the call's wall ms (wall_ms; by phase: graphs_ms, samples_ms, steps_ms), the ms spent in
     # each graph summed over the parts run at once (coarse_cpu_ms, context_cpu_ms,
     # estimator_cpu_ms), parts, target_steps = sum(steps)
@@ -156,7 +201,8 @@ class Predictor:
                  seed: int = 0, verify_hashes: bool = True, max_batch: int = DEFAULT_MAX_BATCH,
                  plausibility: bool = True, providers=None, placement: str | None = None,
                  noise: str | None = None, max_gap_s: float = DEFAULT_MAX_GAP_S,
-                 min_history_s: float = DEFAULT_MIN_HISTORY_S, adaptive: bool = True):
+                 min_history_s: float = DEFAULT_MIN_HISTORY_S, adaptive: bool = True,
+                 lane_path_mix: LanePathMix | None = None):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m.diffusion
@@ -179,6 +225,9 @@ class Predictor:
             raise InputError(f"max_batch={max_batch!r}; expected a positive integer (targets per internal chunk)")
         self.max_batch = int(max_batch)
         self.plausibility = bool(plausibility)
+        if lane_path_mix is not None and not isinstance(lane_path_mix, LanePathMix):
+            raise InputError(f"lane_path_mix={lane_path_mix!r}; expected a LanePathMix or None (its defaults)")
+        self.lane_path_mix = LanePathMix() if lane_path_mix is None else lane_path_mix  # lane_paths.py
         if threads is not None and (not _is_int(threads) or threads < 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None (the default, "
                              f"{default_threads()} here)")
@@ -286,7 +335,7 @@ class Predictor:
         return a.astype(np.int64)
 
     def predict(self, hist: np.ndarray, nbrs: np.ndarray, nbrs_mask: np.ndarray,
-                seed: int | None = None, first_target: int = 0, steps=None) -> Prediction:
+                seed: int | None = None, first_target: int = 0, steps=None, lane_paths=None) -> Prediction:
         """hist [B,16,2] f32, nbrs [B,39,16,2] f32, nbrs_mask [B,39] bool (metres, target
         frame) -> Prediction with trajectories [B,K,25,2].
 
@@ -295,7 +344,9 @@ class Predictor:
         depend on the batch it is in or on the chunking (a caller that feeds a long list in
         pieces passes each piece's offset as ``first_target``). ``steps``: None (the
         Predictor's tau), an int, or one int per target (0..num_steps; 0 returns the coarse
-        samples): a target's output is the one it gets alone at its steps."""
+        samples): a target's output is the one it gets alone at its steps. ``lane_paths``: None, or
+        one entry per target, None or a list of polylines [P, 2] (target frame, metres) of the
+        lanes it can drive along: where one curves, some samples follow them (lane_paths.py)."""
         self._validate(hist, nbrs, nbrs_mask)
         if self.plausibility:
             check_inputs(hist, nbrs, nbrs_mask, self.spec)
@@ -305,16 +356,19 @@ class Predictor:
         first = int(first_target)
         b = hist.shape[0]
         st = self.check_steps(steps, b)
+        lp = check_lane_paths(lane_paths, b)
         if b <= self.max_batch:
-            return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, first, st)
+            return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, first, st, lp)
         parts = [self._predict_chunk(hist[a:a + self.max_batch], nbrs[a:a + self.max_batch],
-                                     nbrs_mask[a:a + self.max_batch], rng_seed, first + a, st[a:a + self.max_batch])
+                                     nbrs_mask[a:a + self.max_batch], rng_seed, first + a, st[a:a + self.max_batch],
+                                     None if lp is None else lp[a:a + self.max_batch])
                  for a in range(0, b, self.max_batch)]
         out = Prediction(**{f: np.concatenate([getattr(p, f) for p in parts]) for f in CONCAT_FIELDS})
         out.timing = {k: float(sum(p.timing[k] for p in parts)) for k in parts[0].timing}
         return out
 
-    def _predict_chunk(self, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int, steps: np.ndarray) -> Prediction:
+    def _predict_chunk(self, hist, nbrs, nbrs_mask, rng_seed: int, first_target: int, steps: np.ndarray,
+                       lane_paths=None) -> Prediction:
         """Three phases, each split over the workers: (1) the coarse and context graphs over the
         targets grouped by occupied-cell count (each group's slot axis S = its count: no empty
         slot is encoded; S = 1 for targets without neighbours, the graphs refuse S = 0);
@@ -379,6 +433,10 @@ class Predictor:
                 else:
                     traj[live] = samples[live] + self.refine_blend[:, None] * (traj[live] - samples[live])
         traj, kinematic = mix_in(traj, hist, self.manifest.turns, self.spec.dt_s)
+        lane_counts = np.zeros(b, np.int64)
+        if lane_paths is not None:
+            traj, lane_counts, kinematic = mix_lane_paths(traj, hist, lane_paths, self.lane_path_mix, self.spec.dt_s,
+                                                          kinematic)
         if not np.isfinite(traj).all():  # finite inputs (checked) and a sound bundle never get here
             bad = np.flatnonzero(~np.isfinite(traj).reshape(b, -1).all(1))
             raise BundleError(f"{self.bundle_dir}: the graphs returned non-finite trajectories for targets "
@@ -392,7 +450,8 @@ class Predictor:
                   "steps_ms": (t3 - t2) * 1e3, "target_steps": float(steps.sum()), "parts": float(n_parts),
                   **{f"{k}_cpu_ms": v * 1e3 for k, v in cpu.items()}}
         return Prediction(trajectories=traj, mode_probs=probs, coarse=gauss, mode=mode.astype(np.int64),
-                          coarse_samples=samples, steps=steps.copy(), kinematic=kinematic, timing=timing)
+                          coarse_samples=samples, steps=steps.copy(), kinematic=kinematic,
+                          lane_path_samples=lane_counts, timing=timing)
 
     def _graphs(self, w: int, idx: np.ndarray, counts: np.ndarray, hist, nbrs, nbrs_mask):
         """Worker w's coarse and context graphs over targets ``idx`` (ascending ``counts``), one
@@ -499,7 +558,7 @@ class Predictor:
 
     def predict_tracks(self, vehicle_id, t_s, x_m, y_m, lane=None, seed: int | None = None,
                        heading_rad=None, t_now: float | None = None, max_gap_s: float | None = None,
-                       min_history_s: float | None = None) -> TrackPrediction:
+                       min_history_s: float | None = None, lane_paths: dict | None = None) -> TrackPrediction:
         """Raw tracks of a scene -> predictions for every vehicle present at ``t_now`` (default:
         the latest row) with enough history, by the data pipeline's featurizer rules
         (docs/FRAMES.md) after resampling onto the model's grid (resample.py: any rate, any
@@ -511,7 +570,10 @@ class Predictor:
         ``heading_rad`` (direction of travel, radians counter-clockwise from +x, e.g. the lane
         direction from a map; NaN: none, from the vehicle's motion). The result holds the
         trajectories in each target's frame and in the caller's frame, each target's status
-        and every present vehicle left out for too short a history.
+        and every present vehicle left out for too short a history. ``lane_paths``: {vehicle id:
+        [polylines [P, 2] in the same frame]} of the lanes each vehicle can drive along (a map's
+        lane centre lines ahead, every branch): where one curves, some of its samples follow them
+        (lane_paths.py; vehicles not predicted are ignored).
         """
         arrays = check_track_arrays(vehicle_id, t_s, x_m, y_m, lane, heading_rad)
         rule = self.resample_rule(max_gap_s, min_history_s)
@@ -529,14 +591,15 @@ class Predictor:
             raise InputError(f"no vehicle present at t = {r.t_now:.3f} s has {rule.min_history_s:g} s of history "
                              f"(gaps of at most {rule.max_gap_s:g} s){typical}; expected t_s in seconds and "
                              f"tracks reaching back from the latest time")
-        return self.predict_resampled(r, with_lanes=lane is not None, with_headings=heading_rad is not None, seed=seed)
+        return self.predict_resampled(r, with_lanes=lane is not None, with_headings=heading_rad is not None, seed=seed,
+                                      lane_paths=lane_paths)
 
     def predict_resampled(self, r: Resampled, with_lanes: bool = True, with_headings: bool = True,
-                          seed: int | None = None, steps=None) -> TrackPrediction:
+                          seed: int | None = None, steps=None, lane_paths: dict | None = None) -> TrackPrediction:
         """Predictions from tracks already on the grid (resample.resample_tracks; at least one
         vehicle with enough history): what predict_tracks and ScenePredictor run. ``steps``:
         as predict's, or a function (vehicle_ids [B], origin_xy [B, 2]) -> steps [B] of the
-        targets (ScenePredictor's budget, budget.py)."""
+        targets (ScenePredictor's budget, budget.py); ``lane_paths`` as predict_tracks'."""
         too_short = r.present_ids[r.status == TOO_SHORT]
         lanes = r.lane if with_lanes else None
         heads = r.heading_rad if with_headings else None
@@ -550,7 +613,8 @@ class Predictor:
             check_tracks(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, f.origin_xy, f.forward_xy, target_lane)
         if callable(steps):
             steps = steps(ids, f.origin_xy)
-        p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed, steps=steps)
+        p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed, steps=steps,
+                         lane_paths=paths_in_frames(lane_paths, ids, f.origin_xy, f.forward_xy))
         pos = {int(v): i for i, v in enumerate(r.present_ids)}
         idx = np.array([pos[int(v)] for v in ids], dtype=np.int64)
         return TrackPrediction(vehicle_ids=ids, prediction=p, hist=f.hist, origin_xy=f.origin_xy,

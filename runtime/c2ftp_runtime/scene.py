@@ -82,6 +82,8 @@ class ScenePrediction:
             out["trajectories_xy"] = self.tracks.trajectories_xy[j]
             kin = self.tracks.prediction.kinematic
             out["kinematic"] = 0 if kin is None else int(kin[j])  # its last ones: turning-history rollouts
+            lp = self.tracks.prediction.lane_path_samples
+            out["lane_path_samples"] = 0 if lp is None else int(lp[j])  # its last ones: along its lane paths
         return out
 
 
@@ -221,10 +223,11 @@ class ScenePredictor:
                     del getattr(tr, name)[:cut]
 
     def predict(self, t_s: float | None = None, seed: int | None = None, ego_xy=None,
-                priority_ids=None) -> ScenePrediction:
+                priority_ids=None, lane_paths: dict | None = None) -> ScenePrediction:
         """Predictions for every object present at ``t_s`` (default: the latest update; at most
         ``max_gap_s`` before it). With a budget: ``ego_xy`` (x, y in the updates' frame) and
-        ``priority_ids`` say which objects get the full tau (budget.py)."""
+        ``priority_ids`` say which objects get the full tau (budget.py). ``lane_paths``: {object id:
+        [polylines [P, 2] in the updates' frame]} of the lanes it can drive along (lane_paths.py)."""
         t0 = time.perf_counter()
         with self._lock:
             update_ms, self._update_ms = self._update_ms, 0.0
@@ -254,7 +257,7 @@ class ScenePredictor:
                 return plan[0].steps
             kw = {"steps": budgeted} if bud is not None else {}
             tracks = self.predictor.predict_resampled(r, with_lanes=lane is not None, with_headings=heading is not None,
-                                                      seed=seed, **kw)
+                                                      seed=seed, lane_paths=lane_paths, **kw)
             pos = {int(v): i for i, v in enumerate(r.present_ids)}
             got = getattr(tracks.prediction, "steps", None)  # (a predictor without per-target steps: its tau)
             steps[[pos[int(v)] for v in tracks.vehicle_ids]] = self.predictor.steps if got is None else got

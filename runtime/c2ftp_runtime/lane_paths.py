@@ -1,0 +1,140 @@
+"""Samples along the caller's lane paths: where a target's lanes curve ahead, some of its K
+samples follow them. The turns the model misses begin after the prediction time, where no
+history shows them; a car's map does (docs/RESULTS.md, "Turning").
+
+The rule (``mix_lane_paths``, applied by the Predictor after the kinematic samples of turns.py):
+
+1. Input per target: candidate paths, polylines [P >= 2, 2] in metres of the lane centre lines it
+   can drive along from where it is (e.g. a map's lanelet and every successor branch, ~80 m),
+   in the caller's frame for ``predict_tracks`` (moved into the target frame, frames.to_frame)
+   or already in the target frame for ``predict``.
+2. It fires for a moving target (speed now >= domain.MOVING_MPS) with a path that turns by at
+   least ``min_turn_rad`` (the heading change from its first to its last chord of STEP_M arc
+   length, unwrapped along it, taken absolute): lanes that do not curve leave the samples alone.
+3. Rollouts: each path in the order given, at each acceleration of ``accels_mps2`` in turn, from
+   the path's point nearest the target, at arc lengths v t + a t^2 / 2 (v its speed now; never
+   backwards: a braking rollout stops where the speed reaches 0) for t = dt .. T_f dt, clamped to
+   the path's end.
+4. The first ``m = round(K * share)`` rollouts (fewer when there are fewer) replace the target's
+   last m samples; rollouts in those places by turns.py are dropped from its kinematic count.
+5. ``Prediction.lane_path_samples`` [B] says how many of each target's samples came from this rule.
+
+The defaults were chosen on MONA's validation windows (lab/turning/map_paths_pilot.py: 8 of 20
+samples, accelerations 0 / -1 / -2 / -3 m/s^2, 0.3 rad): MONA test's turning windows 7.87 ->
+5.55 m minFDE at 5 s, the straight ones level.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .domain import MOVING_MPS, motion_now
+from .errors import InputError
+
+STEP_M = 1.0  # rule 2: the chords a path's heading is read from
+
+
+@dataclass(frozen=True)
+class LanePathMix:
+    share: float = 0.4  # rule 4: of K
+    min_turn_rad: float = 0.3  # rule 2
+    accels_mps2: tuple = (0.0, -1.0, -2.0, -3.0)  # rule 3
+
+    def __post_init__(self):
+        if not 0.0 < self.share <= 1.0:
+            raise InputError(f"lane paths: share {self.share!r}; expected a share of K in (0, 1]")
+        if not (np.isfinite(self.min_turn_rad) and self.min_turn_rad >= 0):
+            raise InputError(f"lane paths: min_turn_rad {self.min_turn_rad!r}; expected radians >= 0")
+        if not self.accels_mps2 or not all(np.isfinite(a) and a <= 0 for a in self.accels_mps2):
+            raise InputError(f"lane paths: accels_mps2 {list(self.accels_mps2)}; expected at least one "
+                             "acceleration <= 0 m/s^2 (a path is followed at the speed now or braking)")
+
+
+def check_path(path, what: str) -> np.ndarray:
+    """One polyline -> float64 [P, 2], or InputError naming ``what`` and the expectation."""
+    p = np.asarray(path, dtype=np.float64) if not isinstance(path, str) else None
+    if p is None or p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2:
+        shape = None if p is None else list(p.shape)
+        raise InputError(f"{what}: a path of shape {shape}; expected a polyline [P >= 2, 2] of x, y metres")
+    if not np.all(np.isfinite(p)):
+        raise InputError(f"{what}: a path with non-finite points; expected finite x, y metres")
+    if not np.any(np.hypot(*np.diff(p, axis=0).T) > 0):
+        raise InputError(f"{what}: a path whose points all coincide; expected a polyline of some length")
+    return p
+
+
+def _arc(path: np.ndarray):
+    """A polyline's non-empty segments: (starts [S, 2], unit directions [S, 2], lengths [S],
+    cumulative arc length [S + 1])."""
+    seg = np.diff(path, axis=0)
+    length = np.hypot(seg[:, 0], seg[:, 1])
+    keep = length > 0
+    starts, seg, length = path[:-1][keep], seg[keep], length[keep]
+    return starts, seg / length[:, None], length, np.concatenate([[0.0], np.cumsum(length)])
+
+
+def _points_at(arc, s: np.ndarray) -> np.ndarray:
+    """Points [N, 2] at arc lengths s [N] (clamped to the polyline)."""
+    starts, dirs, length, cum = arc
+    s = np.clip(s, 0.0, cum[-1])
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, length.size - 1)
+    return starts[k] + (s - cum[k])[:, None] * dirs[k]
+
+
+def turn_rad(path: np.ndarray) -> float:
+    """Rule 2: |heading at the end - heading at the start| of a polyline, from its chords every
+    STEP_M of arc length (unwrapped along it, so a U-turn reads pi however densely it is
+    drawn), radians; 0 for a path shorter than two chords."""
+    arc = _arc(path)
+    total = arc[3][-1]
+    if total < 2 * STEP_M:
+        return 0.0
+    pts = _points_at(arc, np.append(np.arange(0.0, total, STEP_M), total))
+    d = np.diff(pts, axis=0)
+    d = d[np.hypot(d[:, 0], d[:, 1]) > 1e-9]
+    a = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    return float(abs(a[-1] - a[0]))
+
+
+def rollout(path: np.ndarray, speed_mps: float, accel_mps2: float, num_steps: int, dt_s: float) -> np.ndarray:
+    """Rule 3 for one path and acceleration: [num_steps, 2] points along ``path`` (the target at
+    the origin of the path's frame)."""
+    arc = _arc(path)
+    starts, dirs, length, cum = arc
+    # the nearest point to the origin: its segment and the arc length there
+    along = np.clip(-(starts * dirs).sum(1), 0.0, length)
+    near = starts + along[:, None] * dirs
+    j = int(np.argmin(np.hypot(near[:, 0], near[:, 1])))
+    t = np.arange(1, num_steps + 1) * dt_s
+    if accel_mps2 < 0:
+        t = np.minimum(t, speed_mps / -accel_mps2)
+    return _points_at(arc, cum[j] + along[j] + speed_mps * t + 0.5 * accel_mps2 * t ** 2)
+
+
+def mix_lane_paths(traj: np.ndarray, hist: np.ndarray, paths, mix: LanePathMix, dt_s: float,
+                   kinematic: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """traj [B, K, T, 2] and hist [B, T_h, 2] (target frame), paths: [B] lists of float64 [P, 2]
+    target-frame polylines (checked) or None -> (trajectories, lane-path counts [B] int64,
+    kinematic counts [B]) by rules 2-5. ``traj`` is not modified."""
+    b, k, t_f, _ = traj.shape
+    counts = np.zeros(b, np.int64)
+    kin = np.zeros(b, np.int64) if kinematic is None else kinematic.copy()
+    m = min(k, max(1, int(round(k * mix.share))))
+    speed = motion_now(hist, dt_s)["speed"]
+    out = traj
+    for i in range(b):
+        ps = paths[i]
+        if not ps or speed[i] < MOVING_MPS or max(turn_rad(p) for p in ps) < mix.min_turn_rad:
+            continue
+        rolls = [rollout(p, float(speed[i]), a, t_f, dt_s) for p in ps for a in mix.accels_mps2][:m]
+        if out is traj:
+            out = traj.copy()
+        n = len(rolls)
+        out[i, k - n:] = np.asarray(rolls, dtype=traj.dtype)
+        counts[i] = n
+        kin[i] = max(0, int(kin[i]) - n)  # rule 4: the kinematic samples sit in the last places too
+    return out, counts, kin
+
+
+__all__ = ["LanePathMix", "mix_lane_paths", "rollout", "turn_rad", "check_path"]

@@ -1,0 +1,163 @@
+"""Samples along the caller's lane paths (c2ftp_runtime/lane_paths.py), on paths whose rollouts
+are known by construction: a quarter circle of radius 20 m followed at 8 m/s lands at arc length
+v t on the circle; a braking rollout stops where v^2 / 2|a| says; a straight lane fires nothing
+and leaves every sample bit for bit; a curving one replaces exactly the last m and says so.
+Torch-free."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from c2ftp_runtime import DEFAULT_BUNDLE, InputError, LanePathMix, Predictor
+from c2ftp_runtime.lane_paths import mix_lane_paths, rollout, turn_rad
+
+DT, T_F = 0.2, 25
+R, V = 20.0, 8.0
+
+
+def quarter_circle(r=R, n=400, left=True, start_back_m=0.0):
+    """Target frame (y along travel, x to the right): from the origin along +y, turning left
+    (towards -x) on a circle of radius r through 90 degrees; ``start_back_m`` of straight lane
+    before the origin."""
+    a = np.linspace(0.0, np.pi / 2, n)
+    x = (-r + r * np.cos(a)) if left else (r - r * np.cos(a))
+    pts = np.stack([x, r * np.sin(a)], -1)
+    if start_back_m:
+        pts = np.concatenate([[[0.0, -start_back_m]], pts])
+    return pts
+
+
+def on_circle(s, r=R):
+    a = s / r
+    return np.stack([-r + r * np.cos(a), r * np.sin(a)], -1)
+
+
+def test_rollout_on_a_quarter_circle_lands_at_arc_length_v_t():
+    got = rollout(quarter_circle(), V, 0.0, T_F, DT)
+    s = np.minimum(V * np.arange(1, T_F + 1) * DT, R * np.pi / 2)  # clamped at the path's end
+    np.testing.assert_allclose(got, on_circle(s), atol=2e-3)  # 400 chords of a 31 m arc
+
+
+def test_rollout_starts_from_the_nearest_point_of_a_path_that_begins_behind():
+    got = rollout(quarter_circle(start_back_m=15.0), V, 0.0, T_F, DT)
+    np.testing.assert_allclose(got, rollout(quarter_circle(), V, 0.0, T_F, DT), atol=1e-9)
+
+
+def test_braking_rollout_stops_at_v_squared_over_2a_and_never_goes_back():
+    got = rollout(quarter_circle(), 6.0, -3.0, T_F, DT)  # stops after 2 s at 6 m
+    np.testing.assert_allclose(got[9], on_circle(6.0), atol=2e-3)
+    np.testing.assert_array_equal(got[10:], np.repeat(got[9:10], T_F - 10, axis=0))
+    s = np.hypot(*np.diff(np.concatenate([[[0.0, 0.0]], got]), axis=0).T)
+    assert np.all(s >= 0) and got[0, 1] == pytest.approx(6.0 * 0.2 - 1.5 * 0.04, abs=1e-3)
+
+
+def test_turn_is_the_heading_change_end_to_end():
+    assert turn_rad(quarter_circle()) == pytest.approx(np.pi / 2, abs=1.0 / R)  # within a 1 m chord
+    a = np.linspace(0.0, 1.5 * np.pi, 600)  # three quarters of a circle: read through the wrap at pi
+    assert turn_rad(np.stack([-R + R * np.cos(a), R * np.sin(a)], -1)) == pytest.approx(1.5 * np.pi, abs=1.0 / R)
+    assert turn_rad(np.array([[0.0, 0.0], [0.0, 50.0], [0.1, 100.0]])) == pytest.approx(0.002, abs=1e-3)
+    assert turn_rad(np.array([[0.0, 0.0], [0.0, 0.3]])) == 0.0  # no segment of 0.5 m
+
+
+def moving_hist(v=V, n=16):
+    """A target driving along +y at v m/s, at the origin now: [1, n, 2]."""
+    return np.stack([np.zeros(n), v * DT * (np.arange(n) - (n - 1))], -1)[None].astype(np.float32)
+
+
+def test_mix_replaces_the_last_m_with_paths_in_order_and_each_acceleration():
+    traj = np.random.default_rng(0).normal(size=(1, 20, T_F, 2)).astype(np.float32)
+    paths = [[quarter_circle(left=False), quarter_circle()]]
+    mix = LanePathMix(share=0.3, accels_mps2=(0.0, -2.0))  # m = 6 of 4 rollouts
+    out, n, kin = mix_lane_paths(traj, moving_hist(), paths, mix, DT, kinematic=np.array([4]))
+    assert n.tolist() == [4] and kin.tolist() == [0]
+    np.testing.assert_array_equal(out[0, :16], traj[0, :16])
+    want = [rollout(p, V, a, T_F, DT) for p in paths[0] for a in (0.0, -2.0)]
+    np.testing.assert_allclose(out[0, 16:], np.array(want, np.float32), atol=1e-4)
+    assert not np.array_equal(traj, out) and out is not traj
+
+
+def test_a_lane_that_does_not_curve_and_a_standing_target_leave_the_samples_alone():
+    traj = np.random.default_rng(1).normal(size=(2, 20, T_F, 2)).astype(np.float32)
+    straight = np.array([[0.0, -5.0], [0.0, 100.0]])
+    hist = np.concatenate([moving_hist(), moving_hist(v=0.0)])
+    out, n, _ = mix_lane_paths(traj, hist, [[straight], [quarter_circle()]], LanePathMix(), DT)
+    assert out is traj and n.tolist() == [0, 0]
+
+
+def test_kinematic_samples_beyond_the_lane_rollouts_keep_their_count():
+    traj = np.zeros((1, 20, T_F, 2), np.float32)
+    mix = LanePathMix(share=0.05, accels_mps2=(0.0,))  # m = 1
+    _, n, kin = mix_lane_paths(traj, moving_hist(), [[quarter_circle()]], mix, DT, kinematic=np.array([4]))
+    assert n.tolist() == [1] and kin.tolist() == [3]
+
+
+@pytest.fixture(scope="module")
+def predictor():
+    return Predictor(DEFAULT_BUNDLE, steps=1, threads=1)
+
+
+def scene(rotate_rad=0.7, offset=(120.0, -40.0)):
+    """Two vehicles in a rotated world frame: vehicle 5 driving at 8 m/s towards a left
+    quarter-circle lane, vehicle 9 parked 30 m aside. -> tracks and vehicle 5's lane in the
+    world frame, the rotation used."""
+    c, s = np.cos(rotate_rad), np.sin(rotate_rad)
+    rot = np.array([[c, -s], [s, c]])
+    t = np.round(np.arange(0, 3.2, 0.2), 1)
+    own = np.stack([np.zeros_like(t), V * (t - t[-1])], -1)  # along +y' of its frame, at 0 now
+    world = lambda p: p @ rot.T + np.asarray(offset)  # noqa: E731
+    # its frame: x' right of travel, y' along it; in a right-handed world frame with travel
+    # along +y, "right" is +x: the frame's axes are the world's, then rotated
+    w_own = world(own)
+    w_park = world(np.stack([np.full_like(t, -30.0), np.zeros_like(t)], -1))
+    tracks = dict(vehicle_id=np.r_[np.full(t.size, 5), np.full(t.size, 9)], t_s=np.r_[t, t],
+                  x_m=np.r_[w_own[:, 0], w_park[:, 0]], y_m=np.r_[w_own[:, 1], w_park[:, 1]])
+    return tracks, world(quarter_circle())
+
+
+def test_predict_tracks_follows_a_world_frame_lane_and_reports_the_samples(predictor):
+    tracks, lane = scene()
+    plain = predictor.predict_tracks(**tracks, seed=3)
+    got = predictor.predict_tracks(**tracks, seed=3, lane_paths={5: [lane], 9: [lane], 77: [lane]})
+    i5, i9 = (int(np.flatnonzero(got.vehicle_ids == v)[0]) for v in (5, 9))
+    m = min(round(predictor.k * LanePathMix().share), len(LanePathMix().accels_mps2))  # one path: 4 rollouts
+    assert m == 4 and got.prediction.lane_path_samples.tolist() == [m if i == i5 else 0 for i in range(2)]
+    # vehicle 9 stands still: untouched; vehicle 5's first K - m are the model's, bit for bit
+    np.testing.assert_array_equal(got.prediction.trajectories[i9], plain.prediction.trajectories[i9])
+    k = predictor.k
+    np.testing.assert_array_equal(got.prediction.trajectories[i5, :k - m], plain.prediction.trajectories[i5, :k - m])
+    # its constant-speed rollout, back in the world frame, lies on the world lane at v t
+    xy = got.trajectories_xy[i5, k - m]
+    d = np.min(np.hypot(xy[:, None, 0] - lane[None, :, 0], xy[:, None, 1] - lane[None, :, 1]), axis=1)
+    assert d.max() < 0.05
+    assert np.hypot(*(xy[4] - lane[0])) == pytest.approx(2 * R * np.sin(V * 1.0 / (2 * R)), abs=0.01)  # 8 m of arc
+
+
+def test_bad_lane_paths_are_refused_naming_the_vehicle_and_what_was_expected(predictor):
+    tracks, lane = scene()
+    for bad, match in (({5: [lane[:, :1]]}, r"lane_paths\[5\]\[0\]: a path of shape \[400, 1\]; expected a polyline"),
+                       ({5: [np.full((3, 2), np.nan)]}, r"lane_paths\[5\]\[0\]: a path with non-finite points"),
+                       ({5: [np.ones((4, 2))]}, r"points all coincide"),
+                       ({5: lane}, r"lane_paths\[5\]: ndarray; expected a list of polylines"),
+                       ([lane], r"lane_paths: list; expected a dict")):
+        with pytest.raises(InputError, match=match):
+            predictor.predict_tracks(**tracks, lane_paths=bad)
+    h = moving_hist()
+    nb, mk = np.zeros((1, 39, 16, 2), np.float32), np.zeros((1, 39), bool)
+    with pytest.raises(InputError, match=r"lane_paths: 2 entries; expected None or one entry per target \(1\)"):
+        predictor.predict(h, nb, mk, lane_paths=[None, None])
+    with pytest.raises(InputError, match=r"share 0; expected a share of K"):
+        LanePathMix(share=0)
+    with pytest.raises(InputError, match=r"expected at least one acceleration <= 0"):
+        LanePathMix(accels_mps2=(1.0,))
+
+
+def test_scene_predictor_passes_lane_paths_and_reports_them_per_object(predictor):
+    from c2ftp_runtime import ScenePredictor
+    tracks, lane = scene()
+    sp = ScenePredictor(predictor=predictor)
+    for t in np.unique(tracks["t_s"]):
+        m = tracks["t_s"] == t
+        sp.update(float(t), tracks["vehicle_id"][m], tracks["x_m"][m], tracks["y_m"][m])
+    out = sp.predict(seed=3, lane_paths={5: [lane]})
+    assert out.of(5)["lane_path_samples"] == 4 and out.of(9)["lane_path_samples"] == 0
+    assert sp.predict(seed=3).of(5)["lane_path_samples"] == 0
