@@ -66,13 +66,19 @@ def _replay(a):
     if a.source == "commonroad" and a.video:
         from c2ftp.data.commonroad import lane_bounds
         road = lambda rec: lane_bounds(a.paths, rec)  # noqa: E731  (the map of the replayed scene)
+    lanes = None
+    if a.lane_paths:
+        if a.source != "commonroad":
+            raise SystemExit(f"--lane-paths reads the scene's lanelets: expected --source commonroad, got {a.source}")
+        from c2ftp.data.commonroad import lane_map
+        lanes = lambda rec: lane_map(a.paths, rec)  # noqa: E731
     rep = replay(read_tracks(a.source, a.paths, show_progress=not a.quiet), p, recording=a.recording,
                  rate_hz=a.rate_hz, jitter_ms=a.jitter_ms, dropout=a.dropout, cadence_hz=a.cadence_hz,
                  duration_s=a.duration_s or None, seed=a.seed, video=a.video, show=not a.quiet, road=road,
-                 budget_ms=a.budget_ms, ego_id=a.ego_id)
+                 budget_ms=a.budget_ms, ego_id=a.ego_id, lanes=lanes)
     print(json.dumps({k: rep[k] for k in ("recording", "ticks", "tick_ms", "tick_ms_by_objects", "tick_ms_by_size",
-                                          "objects_per_tick", "rss_mb", "status_counts", "accuracy_5s", "budget")},
-                     indent=1))
+                                          "objects_per_tick", "rss_mb", "status_counts", "accuracy_5s", "budget",
+                                          "lane_paths") if k in rep}, indent=1))
     if a.json:
         atomic_write_json(Path(a.json), rep)
 
@@ -295,6 +301,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--budget-ms", type=positive_float, default=None,
                    help="per-tick budget: objects beyond the ego's neighbours get fewer reverse steps (runtime budget.py)")
     s.add_argument("--ego-id", type=int, default=None, help="the vehicle whose position is the ego's (with --budget-ms)")
+    s.add_argument("--lane-paths", action="store_true",
+                   help="give each object its lane paths from the scene's lanelets (commonroad; runtime lane_paths.py)")
     s.add_argument("--quiet", action="store_true", help="no progress bar")
     s.set_defaults(func=_replay)
 

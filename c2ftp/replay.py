@@ -10,7 +10,11 @@ caller's frame), by status. ``--video`` writes a GIF of the scene: every track o
 recording as the road (grey), the vehicles now, their last 3 s and their predicted samples.
 ``budget_ms``: the ScenePredictor's per-tick budget (runtime budget.py; ``ego_id``: the
 recording's vehicle whose position is the ego's, its neighbours within ``near_m`` get the full
-tau); the report says whether the ticks held it and which steps the objects got.
+tau); the report says whether the ticks held it and which steps the objects got. ``lanes``: the
+scene's lane map (c2ftp.data.commonroad.LaneMap, or a function recording -> LaneMap): each
+object's lane paths, looked up from its position and heading in the list before the tick's clock
+starts (the map is the caller's work), go to the predictor (runtime lane_paths.py); the report
+counts the predictions whose samples followed them and scores them apart.
 """
 from __future__ import annotations
 
@@ -111,7 +115,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
            jitter_ms: float = 0.0, dropout: float = 0.0, cadence_hz: float = 10.0,
            duration_s: float | None = 60.0, seed: int = 0, video: Path | None = None,
            show: bool = True, road=None, budget_ms: float | None = None, ego_id: int | None = None,
-           near_m: float = 30.0) -> dict:
+           near_m: float = 30.0, lanes=None) -> dict:
     from c2ftp.benchmark import resident_mb
     from c2ftp.progress import progress
     from c2ftp_runtime import ScenePredictor
@@ -131,6 +135,8 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
     sp = ScenePredictor(predictor=predictor, budget_ms=budget_ms, near_m=near_m)
     every = max(1, int(round(rate_hz / cadence_hz)))
     ticks, errs, frames = [], {"full": [], "short": []}, []
+    lanes = lanes(rec) if callable(lanes) else lanes
+    along_lanes = []  # (minADE, minFDE) of the predictions with samples along their lane paths
     rss0 = resident_mb()
     gen = _lists(t, rate_hz, jitter_ms / 1e3, dropout, duration_s, rng)
     span = (min(duration_s or np.inf, float(t.t_s.max() - t.t_s.min()))) * rate_hz
@@ -143,6 +149,10 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
     with progress(total=int(span) + 1, desc=f"replay {rec}", disable=not show) as bar:
         for k, (ts, ids, x, y, lane, head) in enumerate(gen):
             bar.update(1)
+            paths = None
+            if lanes is not None and k % every == 0:
+                paths = {int(v): lanes.paths(float(xv), float(yv), float(hv))
+                         for v, xv, yv, hv in zip(ids, x, y, head) if np.isfinite(hv)}
             t_a = time.perf_counter()
             if ids.size:
                 sp.update(ts, ids, x, y, heading_rad=head if np.any(~np.isnan(head)) else None,
@@ -153,7 +163,7 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
             if ego_id is not None and np.any(ids == ego_id):
                 j = int(np.flatnonzero(ids == ego_id)[0])
                 ego = (float(x[j]), float(y[j]))
-            out = sp.predict(ego_xy=ego)
+            out = sp.predict(ego_xy=ego, lane_paths=paths)
             ticks.append({"t_s": ts, "ms": (time.perf_counter() - t_a) * 1e3, "objects": int(out.ids.size),
                           "rss_mb": resident_mb(), "steps": out.steps[out.steps >= 0],
                           "tau": int(sp.predictor.steps)})
@@ -170,6 +180,8 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
                 gt = np.stack([np.interp(fut_t, tv, xv), np.interp(fut_t, tv, yv)], -1)
                 d = np.linalg.norm(xy[i] - gt[None], axis=-1)  # [K, 25]
                 errs[str(out.tracks.status[i])].append((float(d.mean(1).min()), float(d[:, -1].min())))
+                if paths is not None and out.tracks.prediction.lane_path_samples[i]:
+                    along_lanes.append(errs[str(out.tracks.status[i])][-1])
             if video is not None:
                 frames.append((ts, ids.copy(), x.copy(), y.copy(), out.tracks.vehicle_ids.copy(),
                                xy.astype(np.float32)))
@@ -189,6 +201,10 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
            "accuracy_5s": {s_: ({"n": len(e), "minADE": float(np.mean([a for a, _ in e])),
                                  "minFDE": float(np.mean([b for _, b in e]))} if e else {"n": 0})
                            for s_, e in errs.items()}}
+    if lanes is not None:
+        rep["lane_paths"] = {"n": len(along_lanes), **({"minADE": float(np.mean([a for a, _ in along_lanes])),
+                                                         "minFDE": float(np.mean([b for _, b in along_lanes]))}
+                                                        if along_lanes else {})}
     if video is not None and frames:
         write_video(Path(video), t, frames, road=road(rec) if callable(road) else road)
         rep["video"] = str(video)

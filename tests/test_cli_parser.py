@@ -47,7 +47,7 @@ def test_evaluate_export_bench_replay_demo_inspect_defaults():
     assert parsed("replay", "--source", "ngsim", "t.txt") == {
         "command": "replay", "source": "ngsim", "paths": ["t.txt"], "recording": None, "bundle": None, "steps": None,
         "threads": 1, "rate_hz": 10.0, "jitter_ms": 0.0, "dropout": 0.0, "cadence_hz": 10.0, "duration_s": 60.0,
-        "seed": 0, "json": None, "video": None, "quiet": False, "budget_ms": None, "ego_id": None}
+        "seed": 0, "json": None, "video": None, "quiet": False, "budget_ms": None, "ego_id": None, "lane_paths": False}
     assert parsed("demo") == {"command": "demo", "bundle": None, "out": "demo_out", "repeats": 20}
     assert parsed("inspect") == {"command": "inspect", "bundle": None, "json": False}
 
@@ -104,6 +104,12 @@ def test_replay_hands_every_option_to_replay_and_writes_its_report(monkeypatch, 
     got.clear()
     assert main(["replay", "--source", "ngsim", "t.txt", "--video", str(tmp_path / "v.gif")]) == 0
     assert got["road"] is None and got["show"] is True and got["steps"] == 5  # the bundle's default tau
+    assert got["lanes"] is None
+    got.clear()
+    assert main(["replay", "--source", "commonroad", "s.xml", "--lane-paths"]) == 0
+    assert callable(got["lanes"])  # the scene's LaneMap, by recording
+    with pytest.raises(SystemExit, match="--lane-paths reads the scene's lanelets: expected --source commonroad"):
+        main(["replay", "--source", "ngsim", "t.txt", "--lane-paths"])
 
 
 def test_sources_are_the_readers_prepare_has():

@@ -229,3 +229,36 @@ def test_an_obstacle_without_an_initial_state_keeps_its_trajectory(tmp_path):
     start, end = ob.index("<initialState>"), ob.index("</initialState>") + len("</initialState>")
     t = read_commonroad(write_scene(tmp_path / "s.xml", three_lanes() + ob[:start] + ob[end:]))
     assert t.x_m.tolist() == [11.0, 12.0] and t.vehicle_id.tolist() == [5, 5]
+
+
+def junction():
+    """Lanelet 1 along +x (x 0..50, y -2..2); successors 2 (straight on, x 50..150) and 3 (a left
+    quarter circle of centre-line radius 30 m about (50, 30)); lanelet 4 oncoming, beside 1."""
+    a = np.linspace(-np.pi / 2, 0.0, 60)
+    arc = lambda r: np.stack([50 + r * np.cos(a), 30 + r * np.sin(a)], -1)  # noqa: E731
+    body = lanelet(1, [(0, 2), (50, 2)], [(0, -2), (50, -2)])
+    body = body.replace("</lanelet>", '<successor ref="2"/><successor ref="3"/></lanelet>')
+    body += lanelet(2, [(50, 2), (150, 2)], [(50, -2), (150, -2)])
+    body += lanelet(3, arc(28.0).tolist(), arc(32.0).tolist())
+    body += lanelet(4, [(50, 6), (0, 6)], [(50, 2), (0, 2)])
+    return body
+
+
+def test_lane_map_paths_follow_every_successor_from_the_vehicles_projection(tmp_path):
+    """A car in lanelet 1 at (10, 0.5) heading +x: two paths from its projection (10, 0), one
+    straight on to 80 m, one along the quarter circle (its centre line at radius 30) to its end;
+    heading against lanelet 1 (and off lanelet 4's direction) or outside every lanelet: none."""
+    from c2ftp.data.commonroad import lane_map
+    f = write_scene(tmp_path / "j.xml", junction() + obstacle(1, [(0, 10.0, 0.5, 0.0), (1, 10.4, 0.5, 0.0)]))
+    lm = lane_map([f], "TEST-1")
+    paths = lm.paths(10.0, 0.5, 0.0)
+    assert len(paths) == 2
+    for p in paths:
+        np.testing.assert_allclose(p[0], [10.0, 0.0])
+    straight, left = paths
+    assert np.hypot(*np.diff(straight, axis=0).T).sum() == pytest.approx(140.0)  # 40 m + lanelet 2's 100
+    np.testing.assert_allclose(np.hypot(left[2:, 0] - 50, left[2:, 1] - 30), 30.0, atol=1e-9)
+    np.testing.assert_allclose(left[-1], [80.0, 30.0], atol=1e-9)  # the quarter circle's end
+    assert lm.lanelet_of(10.0, 0.5, 0.0) == 1 and lm.lanelet_of(10.0, 4.0, np.pi) == 4
+    assert lm.paths(10.0, 0.5, np.pi) == [] and lm.paths(10.0, 40.0, 0.0) == []
+    assert lane_map([f], "no such scene") is None

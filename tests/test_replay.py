@@ -58,3 +58,30 @@ def test_lane_bounds_of_a_real_commonroad_scene_frame_its_vehicles():
               & (t.y_m >= pts[:, 1].min() - 1) & (t.y_m <= pts[:, 1].max() + 1))
     assert inside.mean() > 0.99
     assert lane_bounds([COMMONROAD_DIR], "no such scene") == []
+
+
+def test_replay_with_lane_paths_on_a_real_mona_scene():
+    """The densest MONA-East scene, 5 s at 10 Hz, with the scene's lanelets as every object's
+    lane paths: some predictions follow them (the report counts and scores them apart), the
+    others are exactly the replay without lanes (same seed), and over all of them the 5 s
+    endpoint error is no worse."""
+    import numpy as np
+
+    from c2ftp.data.commonroad import lane_map
+    from c2ftp.data.prepare import read_tracks
+    from c2ftp.replay import replay
+    from c2ftp_runtime import Predictor, default_bundle
+    from tests.conftest import SHARED, need
+    f = need(SHARED / "data" / "mona" / "east") / "C-DEU_MONAEast-2_1200_T-1279.xml"
+    tracks = read_tracks("commonroad", [f], show_progress=False)
+    p = Predictor(default_bundle(), steps=1, threads=1)
+    kw = dict(rate_hz=10.0, duration_s=5.0, seed=0, show=False)
+    plain = replay(tracks, p, **kw)
+    lanes = replay(tracks, p, lanes=lambda rec: lane_map([f], rec), **kw)
+    assert plain["ticks"] == lanes["ticks"] and "lane_paths" not in plain
+    n = lanes["lane_paths"]["n"]
+    assert 0 < n < lanes["accuracy_5s"]["full"]["n"] + lanes["accuracy_5s"]["short"]["n"]
+    for s in ("full", "short"):
+        a, b = plain["accuracy_5s"][s], lanes["accuracy_5s"][s]
+        assert a["n"] == b["n"] and b["minFDE"] <= a["minFDE"] + 1e-9
+    assert np.isfinite(lanes["lane_paths"]["minFDE"])

@@ -243,3 +243,85 @@ def read_commonroad(path: Path) -> TrackTable:
                       x_m=mx[order], y_m=my[order], lane=lane[order],
                       length_m=np.array(lens)[order], width_m=np.array(wids)[order],
                       heading_rad=heading[order])
+
+
+LANE_PATH_REACH_M = 80.0  # every branch followed this far (5 s at 16 m/s)
+MAX_LANE_PATHS = 6
+
+
+class LaneMap:
+    """A scene's lanelets as the runtime's lane paths (c2ftp_runtime/lane_paths.py's input):
+
+    1. A vehicle's lanelet: the one containing its position whose centre line, at the segment
+       starting nearest the vehicle, points closest to its heading (within 90 degrees); none
+       (no paths) outside every lanelet or against every direction.
+    2. Its paths: that centre line from the vehicle's projection on it, then every successor
+       branch (depth first, in the file's order), each cut once it reaches ``reach_m``, at a
+       dead end or at a lanelet already on it; at most MAX_LANE_PATHS. Polylines [P, 2], metres,
+       the scene's frame.
+    """
+
+    def __init__(self, lanelets: dict, reach_m: float = LANE_PATH_REACH_M):
+        self.lanelets, self.reach_m = lanelets, float(reach_m)
+        self._polys = {lid: np.concatenate([ll["left"], ll["right"][::-1]]) for lid, ll in lanelets.items()}
+        self._centres = {lid: (ll["left"] + ll["right"]) / 2.0 for lid, ll in lanelets.items()}
+        self._tangents = {lid: _centre_tangents(ll) for lid, ll in lanelets.items()}
+        self._ids = list(self._polys)
+        self._boxes = np.array([[*p.min(0), *p.max(0)] for p in self._polys.values()])  # [L, 4] x0 y0 x1 y1
+
+    def lanelet_of(self, x: float, y: float, heading_rad: float):
+        """Rule 1: the lanelet id, or None."""
+        fx, fy = np.cos(heading_rad), np.sin(heading_rad)
+        best, best_cos = None, 0.0
+        b = self._boxes
+        near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3]))
+        for lid in (self._ids[i] for i in near):  # a polygon holds only points of its box
+            starts, dirs, lengths = self._tangents[lid]
+            if not lengths.size or not _inside(np.array([x]), np.array([y]), self._polys[lid])[0]:
+                continue
+            j = int(np.argmin(np.hypot(starts[:, 0] - x, starts[:, 1] - y)))
+            c = float(dirs[j, 0] * fx + dirs[j, 1] * fy)
+            if c > best_cos:
+                best, best_cos = lid, c
+        return best
+
+    def paths(self, x: float, y: float, heading_rad: float) -> list[np.ndarray]:
+        """Rule 2 for a vehicle at (x, y) heading ``heading_rad`` (radians from +x): [] when it
+        is in no lanelet."""
+        lid = self.lanelet_of(x, y, heading_rad)
+        if lid is None:
+            return []
+        starts, dirs, lengths = self._tangents[lid]
+        rx, ry = x - starts[:, 0], y - starts[:, 1]
+        along = np.clip(rx * dirs[:, 0] + ry * dirs[:, 1], 0, lengths)
+        j = int(np.argmin(np.hypot(rx - along * dirs[:, 0], ry - along * dirs[:, 1])))
+        cum = np.concatenate([[0.0], np.cumsum(lengths)])
+        s0 = float(cum[j] + along[j])
+        c = self._centres[lid]
+        c_cum = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(c, axis=0).T))])
+        head = np.concatenate([_point_at(starts, dirs, lengths, np.array([s0])), c[c_cum > s0]])
+        out: list[np.ndarray] = []
+
+        def walk(poly, at, seen):
+            length = float(np.sum(np.hypot(*np.diff(poly, axis=0).T)))
+            succ = [s for s in self.lanelets[at]["succ"] if s in self.lanelets and s not in seen]
+            if length >= self.reach_m or not succ:
+                out.append(poly)
+                return
+            for s in succ:
+                if len(out) >= MAX_LANE_PATHS:
+                    return
+                walk(np.concatenate([poly, self._centres[s][1:]]), s, seen | {s})
+
+        walk(head, lid, {lid})
+        return out[:MAX_LANE_PATHS]
+
+
+def lane_map(files, recording: str) -> LaneMap | None:
+    """The LaneMap of the scene named ``recording`` among ``files`` (CommonRoad XML;
+    directories expand as the reader's do); None if no file holds it."""
+    for f in expand_files("commonroad", PATTERNS, files):
+        root = _root(f)
+        if scene_name(root, f) == recording:
+            return LaneMap(_lanelets(root, f))
+    return None

@@ -2,10 +2,9 @@
 
 Issue 37's pilots found the turns the model misses begin after the prediction time (MONA's
 turning windows: median yaw rate now 0.011 rad/s), so no history-based prior can see them. The
-cue is the map. For every MONA window (val and test) this pilot rebuilds the target's lanelet
-from the scene's XML (c2ftp.data.commonroad's reader: the lanelet containing the target now whose
-centre line runs closest to its heading), follows the successors up to PATH_REACH_M along every
-branch, and rolls the target out along each branch's centre line at its current speed and at a
+cue is the map. For every MONA window (val and test) this pilot rebuilds the target in its scene
+and asks the scene's c2ftp.data.commonroad.LaneMap for its lane paths (the lanelet containing it
+whose centre line runs closest to its heading, then every successor branch 80 m), and rolls the target out along each branch's centre line at its current speed and at a
 braking profile (arc lengths v t + a t^2 / 2, a in PROFILES_MPS2, never backwards). Those rollouts,
 in the target frame, replace the last m of the shipped bundle's K = 20 samples (the runtime's
 rule, c2ftp_runtime/lane_paths.py, which this pilot's first version became; default tau,
@@ -31,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from c2ftp.data.commonroad import _centre_tangents, _inside, _lanelets, _point_at, _root, scene_name
+from c2ftp.data.commonroad import LaneMap, _lanelets, _root, read_commonroad, scene_name
 from c2ftp.data.samples import SampleSet
 from c2ftp.metrics.kinematic_grid import miss_rate
 from c2ftp.metrics.motion import CLASSES, motion_classes
@@ -40,63 +39,10 @@ from c2ftp_runtime import DEFAULT_BUNDLE, LanePathMix, Predictor
 from c2ftp_runtime.frames import forward_from_heading, to_frame
 
 SCENES = Path("../shared/data/mona/east")
-PATH_REACH_M = 80.0
 PROFILES_MPS2 = (0.0, -1.0, -2.0, -3.0)
 CURVE_RAD = 0.3
-MAX_PATHS = 6
 MOVING_MPS = 1.0
 DT_S = 0.2
-
-
-def centre(ll):
-    """Centre-line polyline [P, 2] of a lanelet."""
-    return (ll["left"] + ll["right"]) / 2.0
-
-
-def lanelet_of(lanelets, x, y, fx, fy):
-    """The lanelet containing (x, y) whose centre-line direction at the nearest point is closest
-    to (fx, fy); None outside every lanelet."""
-    best, best_cos = None, -2.0
-    for lid, ll in lanelets.items():
-        poly = np.concatenate([ll["left"], ll["right"][::-1]])
-        if not _inside(np.array([x]), np.array([y]), poly)[0]:
-            continue
-        starts, dirs, lengths = _centre_tangents(ll)
-        if not lengths.size:
-            continue
-        d = np.hypot(starts[:, 0] - x, starts[:, 1] - y)
-        j = int(np.argmin(d))
-        c = float(dirs[j, 0] * fx + dirs[j, 1] * fy)
-        if c > best_cos:
-            best, best_cos = lid, c
-    return best if best_cos > 0 else None
-
-
-def paths_from(lanelets, lid, x, y, reach_m=PATH_REACH_M):
-    """Centre-line polylines [P, 2] from the projection of (x, y) on lanelet lid along every
-    successor branch, each reaching reach_m (or a dead end)."""
-    starts, dirs, lengths = _centre_tangents(lanelets[lid])
-    rx, ry = x - starts[:, 0], y - starts[:, 1]
-    along = np.clip(rx * dirs[:, 0] + ry * dirs[:, 1], 0, lengths)
-    dist = np.hypot(rx - along * dirs[:, 0], ry - along * dirs[:, 1])
-    j = int(np.argmin(dist))
-    s0 = float(np.concatenate([[0.0], np.cumsum(lengths)])[j] + along[j])
-    c = centre(lanelets[lid])
-    cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(c, axis=0), axis=1))])
-    head = np.concatenate([_point_at(starts, dirs, lengths, np.array([s0])), c[cum > s0]])
-    out = []
-
-    def walk(poly, lid_now, seen):
-        length = float(np.sum(np.linalg.norm(np.diff(poly, axis=0), axis=1)))
-        succ = [s for s in lanelets[lid_now]["succ"] if s in lanelets and s not in seen]
-        if length >= reach_m or not succ or len(out) >= MAX_PATHS:
-            out.append(poly)
-            return
-        for s in succ:
-            walk(np.concatenate([poly, centre(lanelets[s])[1:]]), s, seen | {s})
-
-    walk(head, lid, {lid})
-    return out[:MAX_PATHS]
 
 
 def window_paths(s: SampleSet):
@@ -107,12 +53,11 @@ def window_paths(s: SampleSet):
     for f in sorted(SCENES.glob("*.xml")):
         root = _root(f)
         scenes[scene_name(root, f)] = f
-    from c2ftp.data.commonroad import read_commonroad
     for rec in np.unique(s.recording):
         f = scenes.get(str(rec))
         if f is None:
             continue
-        lanelets = _lanelets(_root(f), f)
+        lanes = LaneMap(_lanelets(_root(f), f))
         tab = read_commonroad(f)
         for i in np.flatnonzero(s.recording == rec):
             vid, t = int(s.vehicle_id[i]), float(s.t_s[i])
@@ -131,11 +76,9 @@ def window_paths(s: SampleSet):
             speed = float(np.hypot(*(s.hist[i, -1] - s.hist[i, -6])) / 1.0)
             if speed < MOVING_MPS:
                 continue
-            lid = lanelet_of(lanelets, x, y, fx, fy)
-            if lid is None:
-                continue
-            paths = [np.stack(to_frame(x, y, fx, fy, p[:, 0], p[:, 1]), -1) for p in paths_from(lanelets, lid, x, y)]
-            out[i] = paths
+            world = lanes.paths(x, y, h)
+            if world:
+                out[i] = [np.stack(to_frame(x, y, fx, fy, p[:, 0], p[:, 1]), -1) for p in world]
     return out, np.array(frame_err)
 
 
