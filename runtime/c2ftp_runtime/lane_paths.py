@@ -9,8 +9,8 @@ The rule (``mix_lane_paths``, applied by the Predictor after the kinematic sampl
    in the caller's frame for ``predict_tracks`` (moved into the target frame, frames.to_frame)
    or already in the target frame for ``predict``.
 2. It fires for a moving target (speed now >= domain.MOVING_MPS) with a path that turns by at
-   least ``min_turn_rad`` (the heading change from its first to its last chord of STEP_M arc
-   length, unwrapped along it, taken absolute): lanes that do not curve leave the samples alone.
+   least ``min_turn_rad`` (the heading change from its first chord of STEP_M to its last,
+   wrapped, absolute: ``turn_rad``): lanes that do not curve leave the samples alone.
 3. Rollouts: each path in the order given, at each acceleration of ``accels_mps2`` in turn, from
    the path's point nearest the target, at arc lengths v t + a t^2 / 2 (v its speed now; never
    backwards: a braking rollout stops where the speed reaches 0) for t = dt .. T_f dt, clamped to
@@ -32,7 +32,7 @@ import numpy as np
 from .domain import MOVING_MPS, motion_now
 from .errors import InputError
 
-STEP_M = 1.0  # rule 2: the chords a path's heading is read from
+STEP_M = 1.0  # rule 2: the least chord a path's heading at either end is read from
 
 
 @dataclass(frozen=True)
@@ -59,7 +59,7 @@ def check_path(path, what: str) -> np.ndarray:
         raise InputError(f"{what}: a path of shape {shape}; expected a polyline [P >= 2, 2] of x, y metres")
     if not np.all(np.isfinite(p)):
         raise InputError(f"{what}: a path with non-finite points; expected finite x, y metres")
-    if not np.any(np.hypot(*np.diff(p, axis=0).T) > 0):
+    if not np.any(p[1:] != p[:-1]):
         raise InputError(f"{what}: a path whose points all coincide; expected a polyline of some length")
     return p
 
@@ -83,18 +83,18 @@ def _points_at(arc, s: np.ndarray) -> np.ndarray:
 
 
 def turn_rad(path: np.ndarray) -> float:
-    """Rule 2: |heading at the end - heading at the start| of a polyline, from its chords every
-    STEP_M of arc length (unwrapped along it, so a U-turn reads pi however densely it is
-    drawn), radians; 0 for a path shorter than two chords."""
-    arc = _arc(path)
-    total = arc[3][-1]
-    if total < 2 * STEP_M:
+    """Rule 2: |heading at the end - heading at the start| of a polyline, wrapped to [-pi, pi)
+    (a U-turn reads pi), radians: the start's heading from its first point to the first point
+    at least STEP_M away, the end's from the last point at least STEP_M before the end to the
+    end (however densely the path is drawn); 0 for a path shorter than that."""
+    d0 = np.hypot(path[:, 0] - path[0, 0], path[:, 1] - path[0, 1])
+    d1 = np.hypot(path[:, 0] - path[-1, 0], path[:, 1] - path[-1, 1])
+    far0, far1 = np.flatnonzero(d0 >= STEP_M), np.flatnonzero(d1 >= STEP_M)
+    if not far0.size or not far1.size:
         return 0.0
-    pts = _points_at(arc, np.append(np.arange(0.0, total, STEP_M), total))
-    d = np.diff(pts, axis=0)
-    d = d[np.hypot(d[:, 0], d[:, 1]) > 1e-9]
-    a = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
-    return float(abs(a[-1] - a[0]))
+    u, w = path[far0[0]] - path[0], path[-1] - path[far1[-1]]
+    a = np.arctan2(w[1], w[0]) - np.arctan2(u[1], u[0])
+    return float(abs((a + np.pi) % (2 * np.pi) - np.pi))
 
 
 def rollout(path: np.ndarray, speed_mps: float, accel_mps2: float, num_steps: int, dt_s: float) -> np.ndarray:

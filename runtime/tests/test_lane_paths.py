@@ -52,9 +52,18 @@ def test_braking_rollout_stops_at_v_squared_over_2a_and_never_goes_back():
 
 
 def test_turn_is_the_heading_change_end_to_end():
-    assert turn_rad(quarter_circle()) == pytest.approx(np.pi / 2, abs=1.0 / R)  # within a 1 m chord
-    a = np.linspace(0.0, 1.5 * np.pi, 600)  # three quarters of a circle: read through the wrap at pi
-    assert turn_rad(np.stack([-R + R * np.cos(a), R * np.sin(a)], -1)) == pytest.approx(1.5 * np.pi, abs=1.0 / R)
+    assert turn_rad(quarter_circle()) == pytest.approx(np.pi / 2, abs=1.2 / R)  # each end: a chord of ~1 m, its tangent 0.5 m in
+    a = np.linspace(0.0, 1.5 * np.pi, 600)  # three quarters of a circle: wrapped, a quarter the other way
+    assert turn_rad(np.stack([-R + R * np.cos(a), R * np.sin(a)], -1)) == pytest.approx(0.5 * np.pi, abs=1.2 / R)
+    a = np.linspace(0.0, np.pi, 600)  # a U-turn reads pi (not -pi, not 0)
+    assert turn_rad(np.stack([-R + R * np.cos(a), R * np.sin(a)], -1)) == pytest.approx(np.pi, abs=1.2 / R)
+    h = np.radians(np.linspace(170.0, 190.0, 50))  # 20 degrees left across the -x axis (the +-pi cut)
+    across = np.cumsum(np.stack([np.cos(h), np.sin(h)], -1), axis=0)
+    assert turn_rad(across) == pytest.approx(np.radians(20.0), abs=0.02)
+    jog = np.array([[0.0, 0.0], [0.05, 0.01], [0.0, 0.3], [0.0, 60.0]])  # 5 cm of tracker jitter first
+    assert turn_rad(jog) < 0.01  # the heading is read over a metre, not the first segment
+    right = quarter_circle(left=False)  # a right turn reads the same
+    assert turn_rad(right) == pytest.approx(np.pi / 2, abs=1.2 / R)
     assert turn_rad(np.array([[0.0, 0.0], [0.0, 50.0], [0.1, 100.0]])) == pytest.approx(0.002, abs=1e-3)
     assert turn_rad(np.array([[0.0, 0.0], [0.0, 0.3]])) == 0.0  # no segment of 0.5 m
 
