@@ -68,10 +68,14 @@ def check_seed(seed) -> int:
     return int(seed)
 
 
+class _FramePaths(list):
+    """Per-target paths already checked and in the target frames (paths_in_frames)."""
+
+
 def check_lane_paths(lane_paths, b: int):
     """predict's ``lane_paths`` -> None or [b] lists of float64 [P, 2] polylines (checked)."""
-    if lane_paths is None:
-        return None
+    if lane_paths is None or (isinstance(lane_paths, _FramePaths) and len(lane_paths) == b):
+        return lane_paths
     if isinstance(lane_paths, (str, dict, np.ndarray)) or len(lane_paths) != b:
         got = type(lane_paths).__name__ if isinstance(lane_paths, (str, dict)) else f"{len(lane_paths)} entries"
         raise InputError(f"lane_paths: {got}; expected None or one entry per target ({b}): None or a list of "
@@ -92,7 +96,7 @@ def paths_in_frames(lane_paths, ids: np.ndarray, origin_xy: np.ndarray, forward_
     if not isinstance(lane_paths, dict):
         raise InputError(f"lane_paths: {type(lane_paths).__name__}; expected a dict {{vehicle id: [polylines "
                          "[P, 2] in the tracks' frame]}")
-    out = []
+    out = _FramePaths()
     for v, o, f in zip(ids.tolist(), origin_xy, forward_xy):
         ps = lane_paths.get(v)
         if ps is None:
