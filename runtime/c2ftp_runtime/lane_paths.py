@@ -127,7 +127,8 @@ def mix_lane_paths(traj: np.ndarray, hist: np.ndarray, paths, mix: LanePathMix, 
         ps = paths[i]
         if not ps or speed[i] < MOVING_MPS or max(turn_rad(p) for p in ps) < mix.min_turn_rad:
             continue
-        rolls = [rollout(p, float(speed[i]), a, t_f, dt_s) for p in ps for a in mix.accels_mps2][:m]
+        pairs = [(p, a) for p in ps for a in mix.accels_mps2][:m]  # only the rollouts that are kept
+        rolls = [rollout(p, float(speed[i]), a, t_f, dt_s) for p, a in pairs]
         if out is traj:
             out = traj.copy()
         n = len(rolls)
