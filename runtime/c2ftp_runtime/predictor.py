@@ -76,8 +76,9 @@ def check_lane_paths(lane_paths, b: int):
     """predict's ``lane_paths`` -> None or [b] lists of float64 [P, 2] polylines (checked)."""
     if lane_paths is None or (isinstance(lane_paths, _FramePaths) and len(lane_paths) == b):
         return lane_paths
-    if isinstance(lane_paths, (str, dict, np.ndarray)) or len(lane_paths) != b:
-        got = type(lane_paths).__name__ if isinstance(lane_paths, (str, dict)) else f"{len(lane_paths)} entries"
+    sized = hasattr(lane_paths, "__len__") and not isinstance(lane_paths, (str, dict, np.ndarray))
+    if not sized or len(lane_paths) != b:
+        got = f"{len(lane_paths)} entries" if sized else type(lane_paths).__name__
         raise InputError(f"lane_paths: {got}; expected None or one entry per target ({b}): None or a list of "
                          "polylines [P, 2] (target frame, metres)")
     out = []

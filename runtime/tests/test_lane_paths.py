@@ -154,6 +154,9 @@ def test_bad_lane_paths_are_refused_naming_the_vehicle_and_what_was_expected(pre
     nb, mk = np.zeros((1, 39, 16, 2), np.float32), np.zeros((1, 39), bool)
     with pytest.raises(InputError, match=r"lane_paths: 2 entries; expected None or one entry per target \(1\)"):
         predictor.predict(h, nb, mk, lane_paths=[None, None])
+    for bad in ({0: None}, (p for p in [None]), np.zeros((1, 3, 2))):
+        with pytest.raises(InputError, match=r"lane_paths: (dict|generator|ndarray); expected None or one entry"):
+            predictor.predict(h, nb, mk, lane_paths=bad)
     with pytest.raises(InputError, match=r"share 0; expected a share of K"):
         LanePathMix(share=0)
     with pytest.raises(InputError, match=r"expected at least one acceleration <= 0"):
