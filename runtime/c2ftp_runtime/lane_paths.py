@@ -31,6 +31,7 @@ import numpy as np
 
 from .domain import MOVING_MPS, motion_now
 from .errors import InputError
+from .frames import to_frame
 
 STEP_M = 1.0  # rule 2: the least chord a path's heading at either end is read from
 
@@ -80,6 +81,44 @@ def _points_at(arc, s: np.ndarray) -> np.ndarray:
     s = np.clip(s, 0.0, cum[-1])
     k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, length.size - 1)
     return starts[k] + (s - cum[k])[:, None] * dirs[k]
+
+
+def check_paths(ps, what: str) -> list[np.ndarray]:
+    """One target's entry (a list of polylines) -> checked float64 [P, 2] arrays."""
+    if isinstance(ps, (str, dict, np.ndarray)) or not hasattr(ps, "__len__"):
+        raise InputError(f"{what}: {type(ps).__name__}; expected a list of polylines [P, 2]")
+    return [check_path(p, f"{what}[{j}]") for j, p in enumerate(ps)]
+
+
+def paths_per_target(lane_paths, b: int):
+    """Predictor.predict's ``lane_paths`` (None, or one entry per target: None or a list of
+    target-frame polylines) -> None or [b] entries, checked (rule 1)."""
+    if lane_paths is None:
+        return None
+    sized = hasattr(lane_paths, "__len__") and not isinstance(lane_paths, (str, dict, np.ndarray))
+    if not sized or len(lane_paths) != b:
+        got = f"{len(lane_paths)} entries" if sized else type(lane_paths).__name__
+        raise InputError(f"lane_paths: {got}; expected None or one entry per target ({b}): None or a list of "
+                         "polylines [P, 2] (target frame, metres)")
+    return [None if ps is None else check_paths(ps, f"lane_paths[{i}]") for i, ps in enumerate(lane_paths)]
+
+
+def paths_in_frames(lane_paths, ids: np.ndarray, origin_xy: np.ndarray, forward_xy: np.ndarray):
+    """predict_tracks' {vehicle id: [caller-frame polylines]} -> predict's per-target entries in
+    each target's frame (rule 1, frames.to_frame); targets without paths get None, ids that
+    are not targets are ignored."""
+    if lane_paths is None:
+        return None
+    if not isinstance(lane_paths, dict):
+        raise InputError(f"lane_paths: {type(lane_paths).__name__}; expected a dict {{vehicle id: [polylines "
+                         "[P, 2] in the tracks' frame]}")
+    out = []
+    for v, o, f in zip(ids.tolist(), origin_xy, forward_xy):
+        ps = lane_paths.get(v)
+        out.append(None if ps is None else
+                   [np.stack(to_frame(o[0], o[1], f[0], f[1], p[:, 0], p[:, 1]), -1)
+                    for p in check_paths(ps, f"lane_paths[{v}]")])
+    return out
 
 
 def turn_rad(path: np.ndarray) -> float:
@@ -138,4 +177,5 @@ def mix_lane_paths(traj: np.ndarray, hist: np.ndarray, paths, mix: LanePathMix, 
     return out, counts, kin
 
 
-__all__ = ["LanePathMix", "mix_lane_paths", "rollout", "turn_rad", "check_path"]
+__all__ = ["LanePathMix", "mix_lane_paths", "paths_per_target", "paths_in_frames", "rollout", "turn_rad",
+           "check_path"]

@@ -14,8 +14,8 @@ from . import backends as bk
 from .manifest import graph_path, load_manifest, schedule_from
 from .sampling import NOISES, PLACEMENTS, check_choice, draw_samples, mixture_mean
 from .featurize import check_track_arrays
-from .frames import from_frame, to_frame
-from .lane_paths import LanePathMix, check_path, mix_lane_paths
+from .frames import from_frame
+from .lane_paths import LanePathMix, mix_lane_paths, paths_in_frames, paths_per_target
 from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
 from .parallel import SplitChooser, Workers, runs, split_even, split_weighted, usable_cores
@@ -66,52 +66,6 @@ def check_seed(seed) -> int:
     if not _is_int(seed) or not 0 <= int(seed) <= SEED_MAX:
         raise InputError(f"seed={seed!r}; expected an integer in 0..2**64-1")
     return int(seed)
-
-
-class _FramePaths(list):
-    """Per-target paths already checked and in the target frames (paths_in_frames)."""
-
-
-def check_lane_paths(lane_paths, b: int):
-    """predict's ``lane_paths`` -> None or [b] lists of float64 [P, 2] polylines (checked)."""
-    if lane_paths is None or (isinstance(lane_paths, _FramePaths) and len(lane_paths) == b):
-        return lane_paths
-    sized = hasattr(lane_paths, "__len__") and not isinstance(lane_paths, (str, dict, np.ndarray))
-    if not sized or len(lane_paths) != b:
-        got = f"{len(lane_paths)} entries" if sized else type(lane_paths).__name__
-        raise InputError(f"lane_paths: {got}; expected None or one entry per target ({b}): None or a list of "
-                         "polylines [P, 2] (target frame, metres)")
-    out = []
-    for i, ps in enumerate(lane_paths):
-        if ps is not None and (isinstance(ps, np.ndarray) or not hasattr(ps, "__len__")):
-            raise InputError(f"lane_paths[{i}]: {type(ps).__name__}; expected None or a list of polylines [P, 2]")
-        out.append(None if ps is None else [check_path(p, f"lane_paths[{i}][{j}]") for j, p in enumerate(ps)])
-    return out
-
-
-def paths_in_frames(lane_paths, ids: np.ndarray, origin_xy: np.ndarray, forward_xy: np.ndarray):
-    """predict_tracks' {vehicle id: [caller-frame polylines]} -> predict's per-target lists in
-    each target's frame (frames.to_frame); ids without paths get None."""
-    if lane_paths is None:
-        return None
-    if not isinstance(lane_paths, dict):
-        raise InputError(f"lane_paths: {type(lane_paths).__name__}; expected a dict {{vehicle id: [polylines "
-                         "[P, 2] in the tracks' frame]}")
-    out = _FramePaths()
-    for v, o, f in zip(ids.tolist(), origin_xy, forward_xy):
-        ps = lane_paths.get(v)
-        if ps is None:
-            out.append(None)
-            continue
-        if isinstance(ps, np.ndarray) or not hasattr(ps, "__len__"):
-            raise InputError(f"lane_paths[{v}]: {type(ps).__name__}; expected a list of polylines [P, 2]")
-        local = []
-        for j, p in enumerate(ps):
-            p = check_path(p, f"lane_paths[{v}][{j}]")
-            lx, ly = to_frame(o[0], o[1], f[0], f[1], p[:, 0], p[:, 1])
-            local.append(np.stack([lx, ly], -1))
-        out.append(local)
-    return out
 
 
 @dataclass
@@ -361,7 +315,7 @@ class Predictor:
         first = int(first_target)
         b = hist.shape[0]
         st = self.check_steps(steps, b)
-        lp = check_lane_paths(lane_paths, b)
+        lp = paths_per_target(lane_paths, b)
         if b <= self.max_batch:
             return self._predict_chunk(hist, nbrs, nbrs_mask, rng_seed, first, st, lp)
         parts = [self._predict_chunk(hist[a:a + self.max_batch], nbrs[a:a + self.max_batch],
@@ -430,13 +384,8 @@ class Predictor:
                     cpu["estimator"] += te
                 traj[steps == 0] = samples[steps == 0]
             if self.refine_blend is not None:  # the refinement's weight per step (manifest, 1.7)
-                if live.size == b:  # traj <- samples + w (traj - samples), in place
-                    d, s0 = _flat(traj), _flat(samples)
-                    d -= s0
-                    d *= self._blend_flat
-                    d += s0
-                else:
-                    traj[live] = samples[live] + self.refine_blend[:, None] * (traj[live] - samples[live])
+                t_, s_ = _flat(traj), _flat(samples)
+                t_[live] = s_[live] + self._blend_flat * (t_[live] - s_[live])
         traj, kinematic = mix_in(traj, hist, self.manifest.turns, self.spec.dt_s)
         lane_counts = np.zeros(b, np.int64)
         if lane_paths is not None:
