@@ -137,6 +137,41 @@ def _inside(px, py, poly) -> np.ndarray:
     return np.count_nonzero(crosses & (px < xint), axis=1) % 2 == 1
 
 
+def _geometry(lanelets) -> dict:
+    """Per lanelet (in the file's order): polygon [P, 2] and centre-line tangents; "boxes":
+    every polygon's bounding box [L, 4] (x0, y0, x1, y1) in the same order."""
+    out = {lid: (np.vstack([ll["left"], ll["right"][::-1]]), _centre_tangents(ll)) for lid, ll in lanelets.items()}
+    return {"lanelets": out, "boxes": np.array([[*p.min(0), *p.max(0)] for p, _ in out.values()]).reshape(-1, 4)}
+
+
+def _containing(geometry: dict, x: np.ndarray, y: np.ndarray, ori: np.ndarray):
+    """Per point: the lanelet containing it whose centre-line direction there (_nearest_on)
+    best matches the orientation ``ori`` (the cosine of the angle between them; 0 where ori is
+    NaN, so any containing one) -> (lanelet id [N], -1 in none; that cosine [N], -inf in none;
+    the direction hx, hy [N], NaN in none). The reader's rule, and LaneMap's."""
+    n = x.shape[0]
+    score, lid_of = np.full(n, -np.inf), np.full(n, -1, dtype=np.int64)
+    hx, hy = np.full(n, np.nan), np.full(n, np.nan)
+    b = geometry["boxes"]  # a polygon holds only points of its box: the other lanelets are skipped
+    in_box = ((x[:, None] >= b[None, :, 0]) & (x[:, None] <= b[None, :, 2])
+              & (y[:, None] >= b[None, :, 1]) & (y[:, None] <= b[None, :, 3]))  # [N, L]
+    items = list(geometry["lanelets"].items())
+    for i in np.flatnonzero(in_box.any(0)):
+        lid, (poly, (starts, dirs, lengths)) = items[i]
+        if starts.shape[0] == 0:
+            continue
+        box = np.flatnonzero(in_box[:, i])
+        ins = box[_inside(x[box], y[box], poly)]
+        if ins.size:
+            _, d = _nearest_on(x[ins], y[ins], starts, dirs, lengths)
+            sc = np.where(np.isfinite(ori[ins]), d[:, 0] * np.cos(ori[ins]) + d[:, 1] * np.sin(ori[ins]), 0.0)
+            better = sc > score[ins]
+            sel = ins[better]
+            score[sel], lid_of[sel] = sc[better], lid
+            hx[sel], hy[sel] = d[better, 0], d[better, 1]
+    return lid_of, score, hx, hy
+
+
 def _root(path: Path):
     try:
         root = ET.parse(path).getroot()
@@ -206,29 +241,16 @@ def read_commonroad(path: Path) -> TrackTable:
     n = vid.shape[0]
     # per row: the lanelet containing it whose direction best matches the orientation
     # (any containing one when there is none), else the nearest centre line
-    score = np.full(n, -np.inf)
+    geometry = _geometry(lanelets)
+    lid_of, _, hx, hy = _containing(geometry, mx, my, ori)
     lane = np.zeros(n, dtype=np.int64)
-    hx = np.full(n, np.nan)
-    hy = np.full(n, np.nan)
+    found = np.flatnonzero(lid_of >= 0)
+    lane[found] = [lane_no[int(lid)] for lid in lid_of[found]]
     best = np.full(n, np.inf)
-    geo = {lid: _centre_tangents(ll) for lid, ll in lanelets.items()}
-    for lid, ll in lanelets.items():
-        starts, dirs, lengths = geo[lid]
-        if starts.shape[0] == 0:
-            continue
-        poly = np.vstack([ll["left"], ll["right"][::-1]])
-        ins = np.flatnonzero(_inside(mx, my, poly))
-        if ins.size:
-            _, d = _nearest_on(mx[ins], my[ins], starts, dirs, lengths)
-            sc = np.where(np.isfinite(ori[ins]), d[:, 0] * np.cos(ori[ins]) + d[:, 1] * np.sin(ori[ins]), 0.0)
-            better = sc > score[ins]
-            sel = ins[better]
-            score[sel], lane[sel] = sc[better], lane_no[lid]
-            hx[sel], hy[sel] = d[better, 0], d[better, 1]
     missing = np.flatnonzero(lane == 0)
     if missing.size:
         for lid in lanelets:
-            starts, dirs, lengths = geo[lid]
+            starts, dirs, lengths = geometry["lanelets"][lid][1]
             if starts.shape[0] == 0:
                 continue
             dist, d = _nearest_on(mx[missing], my[missing], starts, dirs, lengths)
@@ -252,8 +274,8 @@ MAX_LANE_PATHS = 6
 class LaneMap:
     """A scene's lanelets as the runtime's lane paths (c2ftp_runtime/lane_paths.py's input):
 
-    1. A vehicle's lanelet: the one containing its position whose centre line, at the segment
-       starting nearest the vehicle, points closest to its heading (within 90 degrees); none
+    1. A vehicle's lanelet: the reader's (``_containing``: the one containing its position whose
+       centre-line direction there best matches its heading), if within 90 degrees of it; none
        (no paths) outside every lanelet or against every direction.
     2. Its paths: that centre line from the vehicle's projection on it, then every successor
        branch (depth first, in the file's order), each cut once it reaches ``reach_m``, at a
@@ -263,27 +285,14 @@ class LaneMap:
 
     def __init__(self, lanelets: dict, reach_m: float = LANE_PATH_REACH_M):
         self.lanelets, self.reach_m = lanelets, float(reach_m)
-        self._polys = {lid: np.concatenate([ll["left"], ll["right"][::-1]]) for lid, ll in lanelets.items()}
+        self._geometry = _geometry(lanelets)
         self._centres = {lid: (ll["left"] + ll["right"]) / 2.0 for lid, ll in lanelets.items()}
-        self._tangents = {lid: _centre_tangents(ll) for lid, ll in lanelets.items()}
-        self._ids = list(self._polys)
-        self._boxes = np.array([[*p.min(0), *p.max(0)] for p in self._polys.values()])  # [L, 4] x0 y0 x1 y1
 
     def lanelet_of(self, x: float, y: float, heading_rad: float):
         """Rule 1: the lanelet id, or None."""
-        fx, fy = np.cos(heading_rad), np.sin(heading_rad)
-        best, best_cos = None, 0.0
-        b = self._boxes
-        near = np.flatnonzero((b[:, 0] <= x) & (x <= b[:, 2]) & (b[:, 1] <= y) & (y <= b[:, 3]))
-        for lid in (self._ids[i] for i in near):  # a polygon holds only points of its box
-            starts, dirs, lengths = self._tangents[lid]
-            if not lengths.size or not _inside(np.array([x]), np.array([y]), self._polys[lid])[0]:
-                continue
-            j = int(np.argmin(np.hypot(starts[:, 0] - x, starts[:, 1] - y)))
-            c = float(dirs[j, 0] * fx + dirs[j, 1] * fy)
-            if c > best_cos:
-                best, best_cos = lid, c
-        return best
+        lid, score, _, _ = _containing(self._geometry, np.array([x], float), np.array([y], float),
+                                       np.array([heading_rad], float))
+        return int(lid[0]) if score[0] > 0 else None
 
     def paths(self, x: float, y: float, heading_rad: float) -> list[np.ndarray]:
         """Rule 2 for a vehicle at (x, y) heading ``heading_rad`` (radians from +x): [] when it
@@ -291,7 +300,7 @@ class LaneMap:
         lid = self.lanelet_of(x, y, heading_rad)
         if lid is None:
             return []
-        starts, dirs, lengths = self._tangents[lid]
+        starts, dirs, lengths = self._geometry["lanelets"][lid][1]
         rx, ry = x - starts[:, 0], y - starts[:, 1]
         along = np.clip(rx * dirs[:, 0] + ry * dirs[:, 1], 0, lengths)
         j = int(np.argmin(np.hypot(rx - along * dirs[:, 0], ry - along * dirs[:, 1])))
