@@ -14,6 +14,7 @@ outside the training domain.
 
     python benchmarks/turning.py            # whole test splits
     python benchmarks/turning.py --max-samples 2000   # a seeded subset per split (rng 0)
+    python benchmarks/turning.py --lane-paths ../shared/data/mona/east   # MONA also with its map's lanes
 
 Writes benchmarks/results/turning.json, turning.md and turning.png (a few turning cases:
 history, truth, the bundle's samples (seed 0) and the issue's fixed CTRA grid).
@@ -29,6 +30,7 @@ import numpy as np
 from c2ftp.data.samples import SampleSet
 from c2ftp.data.turning import turning_set
 from c2ftp.evaluation.cli import predict_bundle
+from c2ftp.evaluation.scene_lanes import window_lane_paths
 from c2ftp.evaluation.turn_mix import bent_copy
 from c2ftp.metrics.kinematic_grid import CtraSpec, choose_ctra, choose_grid, ctra_grid, kinematic_grid
 from c2ftp.metrics.motion import CLASSES, DEFINITION, class_counts, group_metrics, mean_group_metrics, motion_classes
@@ -46,25 +48,31 @@ MODELS = ("c2ftp",) + GRIDS  # with --baseline: "c2ftp_baseline" after "c2ftp"
 DT = DEFAULT_SPEC.dt_s
 
 
-def score(s: SampleSet, groups: dict, specs: dict, seeds, threads, bundles=None) -> tuple[dict, dict]:
+def score(s: SampleSet, groups: dict, specs: dict, seeds, threads, bundles=None, lane_paths=None) -> tuple[dict, dict]:
     """Every model's metrics over ``groups`` (``bundles`` {label: bundle dir}, each at its own
-    default tau; default the shipped one as "c2ftp"); also seed 0's trajectories and the CTRA grid's."""
-    bundles = bundles or {"c2ftp": BUNDLE}
+    default tau; default the shipped one as "c2ftp"); also seed 0's trajectories and the CTRA grid's.
+    ``lane_paths`` (per window, scene_lanes.window_lane_paths): the first bundle once more with
+    them, as "c2ftp_lanes"."""
+    bundles = dict(bundles or {"c2ftp": BUNDLE})
+    with_lanes = {}
+    if lane_paths is not None:
+        with_lanes = {"c2ftp_lanes": next(iter(bundles.values()))}
     nfut = s.fut.shape[1]
     trajs = {"cv": constant_velocity(s.hist, nfut), "cv_grid": kinematic_grid(s.hist, nfut, DT, specs["cv_grid"]),
              **{m: ctra_grid(s.hist, nfut, DT, specs[m]) for m in ("ctra_grid", "ctra_issue", "ctra_turning")}}
     out = {name: group_metrics(t, s.fut, groups) for name, t in trajs.items()}
     keep = {"ctra_issue": trajs["ctra_issue"]}
-    for label, bundle in bundles.items():
+    for label, bundle in {**bundles, **with_lanes}.items():
         runs = []
         for sd in seeds:
             refined = predict_bundle(str(bundle), s, steps=None, k=20, seed=sd, show=False, threads=threads,
-                                     plausibility=False)["refined"]  # bent scenes: neighbours off their cells
+                                     plausibility=False,  # bent scenes: neighbours off their cells
+                                     lane_paths=lane_paths if label in with_lanes else None)["refined"]
             runs.append(group_metrics(refined, s.fut, groups))
             if sd == seeds[0]:
                 keep[label] = refined
         out[label] = mean_group_metrics(runs)
-    return {m: out[m] for m in tuple(bundles) + GRIDS}, keep
+    return {m: out[m] for m in tuple(bundles) + tuple(with_lanes) + GRIDS}, keep
 
 
 def tuned_specs(val: SampleSet) -> dict:
@@ -155,6 +163,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default=str(ROOT / "benchmarks/results/turning"))
     ap.add_argument("--bundle", default=str(BUNDLE), help="the bundle scored as c2ftp (default: the shipped one)")
     ap.add_argument("--baseline", default=None, help="another bundle scored beside it (c2ftp_baseline)")
+    ap.add_argument("--lane-paths", default=None, metavar="DIR", help="the CommonRoad scenes of the MONA split "
+                    "(e.g. ../shared/data/mona/east): its windows scored once more with their lane paths "
+                    "(c2ftp.evaluation.scene_lanes), as c2ftp_lanes")
     ap.add_argument("--bent", action="store_true", help="also each test split bent (every sample laid onto a "
                     "bent road: c2ftp.evaluation.turn_mix.bent_copy), scored with the first seed only")
     a = ap.parse_args(argv)
@@ -181,20 +192,32 @@ def main(argv=None) -> int:
         val = SampleSet.load(DATA_ROOT / d / "val.npz")
         sp = specs[name] = tuned_specs(val)
         groups, cls = class_groups(test)
-        res, keep = score(test, groups, sp, seeds, a.threads, bundles)
+        paths = lane_info = None
+        if a.lane_paths and name == "mona":
+            paths, lane_info = window_lane_paths(test, [a.lane_paths])
+        res, keep = score(test, groups, sp, seeds, a.threads, bundles, lane_paths=paths)
         rep["splits"][name] = {"test": f"{d}/test.npz", "windows": len(test), "of": full_n,
                                "subset": None if len(test) == full_n else f"seeded (rng 0) {len(test)} of {full_n}",
                                "counts": class_counts(cls), "specs": {m: g.to_dict() for m, g in sp.items()},
                                "domain_flags": flagged(test.hist, groups), "models": res,
+                               "lane_paths": None if lane_info is None else {"scenes": shown(a.lane_paths), **lane_info},
                                "seconds": time.time() - t0}
         md += table(f"{name} test ({len(test)}{'' if len(test) == full_n else f' of {full_n}, seeded subset'} windows)",
                     res, groups)
         md += [flag_line(rep["splits"][name]["domain_flags"]), ""]
+        if lane_info is not None:
+            md += [f"c2ftp_lanes: c2ftp with each window's lane paths from its scene ({shown(a.lane_paths)}; "
+                   f"c2ftp.evaluation.scene_lanes): {lane_info['with_paths']} of {lane_info['windows']} windows in a "
+                   f"lanelet, {lane_info['frame_mismatch']} frames not matching; the runtime's rule "
+                   "(c2ftp_runtime/lane_paths.py) fires where a moving target's lanes curve", ""]
         if name == "mona":
             turn = np.flatnonzero(cls == 1)
             for i in turn[np.linspace(0, turn.size - 1, 3).astype(int)] if turn.size else []:
                 cases.append((f"MONA test #{i} (turning)", test.hist[i], test.fut[i], keep["c2ftp"][i],
                               keep["ctra_issue"][i]))
+                if "c2ftp_lanes" in keep:
+                    cases.append((f"MONA test #{i}, with lane paths", test.hist[i], test.fut[i],
+                                  keep["c2ftp_lanes"][i], keep["ctra_issue"][i]))
         print(f"{name}: {len(test)} windows in {time.time() - t0:.0f} s", flush=True)
         if a.bent:
             bent = bent_copy(test)

@@ -534,3 +534,55 @@ def test_coarse_context_is_the_normed_sum_of_social_attention_and_own_motion():
         grid = torch.stack([grid_of(enc[:, :, t], cell, mask) for t in range(16)], dim=1)  # [B, T_h, 13, 3, D]
         want = dense.wave(grid.flatten(0, 1))[:, 6, 1].view(2, 16, -1)
         assert torch.allclose(dense.pool(enc * mask[..., None, None], cell, mask), want, atol=1e-5)
+
+
+def test_spline_matrix_is_the_natural_cubic_spline_by_hand():
+    """Knots at steps 0, 2, 4 with values (0, 1, 0): the natural spline on [0, 2] is the odd
+    cubic S(x) = a x + b x^3 in x / 2 with S(1) = 1, S'(1) = 0 (symmetry): a = 3/2, b = -1/2, so
+    S at step 1 is 0.75 - 0.0625 = 0.6875; a line's knots give the line back."""
+    from c2ftp.modules.coarse import spline_matrix
+    s = spline_matrix(4, 2)
+    assert s.shape == (4, 3)
+    assert torch.allclose(s @ torch.tensor([0.0, 1.0, 0.0]), torch.tensor([0.6875, 1.0, 0.6875, 0.0]))
+    s25 = spline_matrix(25, 5)
+    knots = torch.tensor([0.0, 5.0, 10.0, 15.0, 20.0, 25.0])
+    assert torch.allclose(s25 @ (0.3 * knots - 1.0), 0.3 * torch.arange(1.0, 26.0) - 1.0, atol=1e-5)
+    y = torch.tensor([0.0, 2.0, -1.0, 0.5, 3.0, 1.0])
+    v = s25 @ y
+    assert torch.allclose(v[4::5], y[1:], atol=1e-6)  # through every knot
+    full = torch.cat([y[:1], v])  # steps 0 .. 25: second differences continuous, ~0 at both ends
+    d2 = full[2:] - 2 * full[1:-1] + full[:-2]
+    assert (d2[1:] - d2[:-1]).abs().max() < 0.6 and abs(float(d2[0])) < 0.1 and abs(float(d2[-1])) < 0.1
+
+
+def test_a_strided_decoder_gives_its_knots_and_a_residual_that_starts_at_zero():
+    """dec_stride 5: 5 LSTM steps; the outputs at steps 5, 10, .. 25 are dec_out of those steps,
+    and between them the spline through 0 (means) or the first knot (spreads, correlation)."""
+    from c2ftp.modules.coarse import CoarseModule, spline_matrix
+    from c2ftp.modules.slots import dense_to_slots
+    from .test_model import tensors
+    torch.manual_seed(5)
+    c = CoarseModule(replace(EDGE.model, dec_stride=5)).eval()
+    seen = {}
+    c.dec_out.register_forward_hook(lambda mod, inp, out: seen.update(knots=out))
+    h, nb, m = tensors(2)
+    with torch.no_grad():
+        ctx = c.context(h, *dense_to_slots(nb, m))
+        w = torch.einsum("hfn,mn->mhf", c.U, c.mode_onehots).softmax(dim=1)
+        out = c.decode(ctx, w)
+    knots = seen["knots"].view(5, 6, 2, 5).permute(2, 1, 0, 3)  # [B, M, 5, 5]
+    assert out.shape == (2, 6, 25, 5) and seen["knots"].shape[0] == 5
+    assert torch.allclose(out[:, :, 4::5], knots, atol=1e-5)
+    start = torch.cat([torch.zeros_like(knots[:, :, :1, :2]), knots[:, :, :1, 2:]], -1)
+    want = torch.einsum("fk,bmkc->bmfc", spline_matrix(25, 5), torch.cat([start, knots], 2))
+    assert torch.allclose(out, want, atol=1e-5)
+    assert not torch.allclose(out[:, :, 0, :2], knots[:, :, 0, :2], atol=1e-3)  # the means start from 0
+
+
+def test_a_stride_that_does_not_divide_the_future_is_refused():
+    from c2ftp.config import ConfigError
+    from c2ftp.modules.coarse import CoarseModule
+    with pytest.raises(ConfigError, match="dec_stride=4; expected a divisor of the 25"):
+        CoarseModule(replace(EDGE.model, dec_stride=4))
+    with pytest.raises(ConfigError, match="dec_stride=0"):
+        CoarseModule(replace(EDGE.model, dec_stride=0))

@@ -55,8 +55,10 @@ def _outputs(*parts) -> dict:
 
 
 def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=True, threads=None,
-                   plausibility=True, providers=None, placement=None, noise=None, chunk: int = CHUNK):
-    """The runtime on every sample; target j draws from (seed, j) whatever ``chunk`` is."""
+                   plausibility=True, providers=None, placement=None, noise=None, chunk: int = CHUNK,
+                   lane_paths=None):
+    """The runtime on every sample; target j draws from (seed, j) whatever ``chunk`` is.
+    ``lane_paths``: None, or [len(s)] entries of target-frame polylines (scene_lanes.py)."""
     from c2ftp_runtime import Predictor
     p = Predictor(bundle, steps=steps, k=k, seed=seed, threads=threads, plausibility=plausibility,
                   providers=providers, placement=placement, noise=noise)
@@ -65,7 +67,7 @@ def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=Tru
     with progress(total=(n + chunk - 1) // chunk, desc="evaluate", disable=not show) as bar:
         for a in range(0, n, chunk):
             out = p.predict(s.hist[a:a + chunk], s.nbrs[a:a + chunk], s.nbrs_mask[a:a + chunk], seed=seed,
-                            first_target=a)
+                            first_target=a, lane_paths=None if lane_paths is None else lane_paths[a:a + chunk])
             refined.append(out.trajectories)
             samples.append(out.coarse_samples)
             means.append(out.coarse[np.arange(out.mode.size), out.mode, :, :2])

@@ -14,7 +14,7 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-from c2ftp.config import ModelConfig, check_model_config
+from c2ftp.config import ConfigError, ModelConfig, check_model_config
 from c2ftp.layers.attention import MultiHeadSelfAttention
 from c2ftp.layers.wave_mlp import WaveBlock
 from c2ftp.modules.kinematic_base import ctra_base
@@ -49,6 +49,37 @@ def constant_velocity(hist, num_fut_steps: int):
     k = torch.arange(1, num_fut_steps + 1, dtype=hist.dtype, device=hist.device)
     return hist[:, -1:, :] + k[None, :, None] * v[:, None, :]
 
+def spline_matrix(num_steps: int, stride: int) -> torch.Tensor:
+    """[num_steps, num_steps / stride + 1]: the natural cubic spline through knots at steps 0,
+    stride, 2 stride, .. num_steps, evaluated at steps 1 .. num_steps, as a linear map of the knot
+    values (column j: the spline through the j-th unit vector). Smooth to the second derivative,
+    so the decoder's 1 s steps give positions without jumps in acceleration."""
+    n = num_steps // stride  # intervals
+    x = torch.arange(n + 1, dtype=torch.float64) * stride
+    h = float(stride)
+    # second derivatives at the inner knots (natural: 0 at both ends): A m = (6 / h^2) D y
+    a = torch.zeros(n - 1, n - 1, dtype=torch.float64)
+    d = torch.zeros(n - 1, n + 1, dtype=torch.float64)
+    for i in range(n - 1):
+        a[i, i] = 4.0
+        if i > 0:
+            a[i, i - 1] = 1.0
+        if i < n - 2:
+            a[i, i + 1] = 1.0
+        d[i, i], d[i, i + 1], d[i, i + 2] = 1.0, -2.0, 1.0
+    mm = torch.zeros(n + 1, n + 1, dtype=torch.float64)
+    if n > 1:
+        mm[1:n] = torch.linalg.solve(a, d) * 6.0 / h ** 2  # [knots, knots]: y -> second derivatives
+    t = torch.arange(1, num_steps + 1, dtype=torch.float64)
+    k = torch.clamp((t / h).ceil().long() - 1, 0, n - 1)  # each step's interval
+    u = (x[k + 1] - t) / h
+    v = 1.0 - u
+    eye = torch.eye(n + 1, dtype=torch.float64)
+    s = (u[:, None] * eye[k] + v[:, None] * eye[k + 1]
+         + h ** 2 / 6.0 * ((u ** 3 - u)[:, None] * mm[k] + (v ** 3 - v)[:, None] * mm[k + 1]))
+    return s.float()
+
+
 class CoarseModule(nn.Module):
     def __init__(self, cfg: ModelConfig, spec: FeatureSpec = DEFAULT_SPEC):
         super().__init__()
@@ -67,10 +98,14 @@ class CoarseModule(nn.Module):
         self.lat_head = nn.Linear(d, cfg.num_lat)
         self.lon_head = nn.Linear(d, cfg.num_lon)
         n_man = cfg.num_lat + cfg.num_lon
-        self.U = nn.Parameter(torch.zeros(spec.num_hist_steps, spec.num_fut_steps, n_man))
+        if spec.num_fut_steps % cfg.dec_stride:
+            raise ConfigError(f"dec_stride={cfg.dec_stride}; expected a divisor of the {spec.num_fut_steps} future steps")
+        self.U = nn.Parameter(torch.zeros(spec.num_hist_steps, spec.num_fut_steps // cfg.dec_stride, n_man))
         self.dec_in = nn.Linear(d + n_man, cfg.dec_dim)
         self.dec = nn.LSTM(cfg.dec_dim, cfg.dec_dim)  # time-major (MotionEncoder)
         self.dec_out = nn.Linear(cfg.dec_dim, 5)
+        if cfg.dec_stride > 1:  # [T_f, knots + 1]: the future steps from the knots (spline_matrix)
+            self.register_buffer("spline", spline_matrix(spec.num_fut_steps, cfg.dec_stride), persistent=False)
         lat = torch.arange(cfg.num_modes) // cfg.num_lon
         lon = torch.arange(cfg.num_modes) % cfg.num_lon
         onehots = torch.cat([nn.functional.one_hot(lat, cfg.num_lat),
@@ -137,7 +172,7 @@ class CoarseModule(nn.Module):
         last = ctx[:, -1]
         p_lat = self.lat_head(last).softmax(-1)
         p_lon = self.lon_head(last).softmax(-1)
-        w = torch.einsum("hfn,mn->mhf", self.U, self.mode_onehots).softmax(dim=1)  # [M, T_h, T_f]
+        w = torch.einsum("hfn,mn->mhf", self.U, self.mode_onehots).softmax(dim=1)  # [M, T_h, T_f / stride]
         out = self.decode(ctx, w)  # [B, M, T_f, 5]
         sc = self.pos_scale
         mu = out[..., :2] * sc
@@ -154,16 +189,24 @@ class CoarseModule(nn.Module):
         dec_in([sum_h w[m, h, f] ctx_h, onehot_m]); the Linear is applied before the mixing, as
         sum_h w[m, h, f] (W_a ctx_h) + (W_b onehot_m + b) (the same map): T_h rows a target instead
         of M * T_f, and the mixing one GEMM. The LSTM's batch runs mode-major (row m * B + b),
-        time-major (T_f, M * B, dec)."""
+        time-major (T_f, M * B, dec). With ModelConfig.dec_stride s > 1 the LSTM takes T_f / s
+        steps (w [M, T_h, T_f / s]), each giving the 5 values at its last future step (a knot),
+        and the T_f steps are the natural cubic spline through the knots and a start (spline_matrix):
+        0 for the means' residuals, the first knot's value for the spreads and the correlation."""
         b, th, d = ctx.shape
         m, _, tf = w.shape
+        st = self.cfg.dec_stride
         w_ctx, w_mode = self.dec_in.weight[:, :d], self.dec_in.weight[:, d:]
         p = nn.functional.linear(ctx, w_ctx)  # [B, T_h, dec]
         mix = w.permute(2, 0, 1).reshape(tf * m, th)  # rows (f, m)
         x = (mix @ p.transpose(0, 1).reshape(th, -1)).view(tf, m, b, -1)  # [T_f, M, B, dec]
         x = x + nn.functional.linear(self.mode_onehots, w_mode, self.dec_in.bias)[None, :, None]
         h = self.dec(x.reshape(tf, m * b, -1))[0]  # [T_f, M * B, dec]
-        return self.dec_out(h).view(tf, m, b, 5).permute(2, 1, 0, 3)
+        out = self.dec_out(h).view(tf, m, b, 5).permute(2, 1, 0, 3)  # [B, M, T_f / s, 5]
+        if st == 1:
+            return out
+        start = torch.cat([torch.zeros_like(out[:, :, :1, :2]), out[:, :, :1, 2:]], dim=-1)
+        return torch.einsum("fk,bmkc->bmfc", self.spline, torch.cat([start, out], dim=2))
 
     def constant_velocity(self, hist):
         """[B, T_h, 2] -> [B, T_f, 2]: the last history displacement repeated (target frame)."""

@@ -3,7 +3,9 @@
 Issue 37's pilots found the turns the model misses begin after the prediction time (MONA's
 turning windows: median yaw rate now 0.011 rad/s), so no history-based prior can see them. The
 cue is the map. For every MONA window (val and test) this pilot rebuilds the target in its scene
-and asks the scene's c2ftp.data.commonroad.LaneMap for its lane paths (the lanelet containing it
+(now the product's c2ftp.evaluation.scene_lanes, which this pilot's lookup became; the .txt is
+from the pilot's own lookup, which skipped windows slower than 1 m/s over the last second, as
+the runtime's moving gate does) and asks the scene's c2ftp.data.commonroad.LaneMap for its lane paths (the lanelet containing it
 whose centre line runs closest to its heading, then every successor branch 80 m), and rolls the target out along each branch's centre line at its current speed and at a
 braking profile (arc lengths v t + a t^2 / 2, a in PROFILES_MPS2, never backwards). Those rollouts,
 in the target frame, replace the last m of the shipped bundle's K = 20 samples (the runtime's
@@ -30,56 +32,16 @@ from pathlib import Path
 
 import numpy as np
 
-from c2ftp.data.commonroad import LaneMap, _lanelets, _root, read_commonroad, scene_name
 from c2ftp.data.samples import SampleSet
+from c2ftp.evaluation.scene_lanes import window_lane_paths
 from c2ftp.metrics.kinematic_grid import miss_rate
 from c2ftp.metrics.motion import CLASSES, motion_classes
 from c2ftp.metrics.trajectory import min_ade_fde
 from c2ftp_runtime import DEFAULT_BUNDLE, LanePathMix, Predictor
-from c2ftp_runtime.frames import forward_from_heading, to_frame
 
 SCENES = Path("../shared/data/mona/east")
 PROFILES_MPS2 = (0.0, -1.0, -2.0, -3.0)
 CURVE_RAD = 0.3
-MOVING_MPS = 1.0
-DT_S = 0.2
-
-
-def window_paths(s: SampleSet):
-    """Per window: its lane paths in the target frame (None: no lanelet, or standing) and the check
-    of the rebuilt frame (max |hist - rebuilt history| over windows)."""
-    out, frame_err = [None] * len(s), []
-    scenes = {}
-    for f in sorted(SCENES.glob("*.xml")):
-        root = _root(f)
-        scenes[scene_name(root, f)] = f
-    for rec in np.unique(s.recording):
-        f = scenes.get(str(rec))
-        if f is None:
-            continue
-        lanes = LaneMap(_lanelets(_root(f), f))
-        tab = read_commonroad(f)
-        for i in np.flatnonzero(s.recording == rec):
-            vid, t = int(s.vehicle_id[i]), float(s.t_s[i])
-            mv = tab.vehicle_id == vid
-            tv = tab.t_s[mv]
-            k = int(np.argmin(np.abs(tv - t)))
-            if abs(tv[k] - t) > 1e-6:
-                continue
-            x, y, h = tab.x_m[mv][k], tab.y_m[mv][k], tab.heading_rad[mv][k]
-            fx, fy = (float(v[0]) for v in forward_from_heading(np.array([h])))
-            # the rebuilt frame must give the window's own history back
-            th = t - np.arange(15, -1, -1) * DT_S
-            hx = np.interp(th, tv, tab.x_m[mv]); hy = np.interp(th, tv, tab.y_m[mv])
-            lx, ly = to_frame(x, y, fx, fy, hx, hy)
-            frame_err.append(float(np.abs(np.stack([lx, ly], -1) - s.hist[i]).max()))
-            speed = float(np.hypot(*(s.hist[i, -1] - s.hist[i, -6])) / 1.0)
-            if speed < MOVING_MPS:
-                continue
-            world = lanes.paths(x, y, h)
-            if world:
-                out[i] = [np.stack(to_frame(x, y, fx, fy, p[:, 0], p[:, 1]), -1) for p in world]
-    return out, np.array(frame_err)
 
 
 def score(traj, s, cls):
@@ -105,14 +67,12 @@ def main(argv=None) -> None:
     splits = ("val", "test") if a.split == "both" else (a.split,)
     for split in splits:
         s = SampleSet.load(f"data/mona/{split}.npz")
-        paths, ferr = window_paths(s)
+        paths, info = window_lane_paths(s, [SCENES])
         cls = motion_classes(s.hist, s.fut)
-        have = np.array([q is not None for q in paths])
-        print(f"\nMONA {split}: {len(s)} windows, {int(have.sum())} with map paths; rebuilt-frame history "
-              f"error median {np.median(ferr):.3f} m, p99 {np.percentile(ferr, 99):.3f} m")
+        print(f"\nMONA {split}: {info}")
         for ci, c in enumerate(CLASSES):
             sel = cls == ci
-            n_paths = [len(q) for q, m_ in zip(paths, sel) if m_ and q is not None]
+            n_paths = [len(q) for q, m_ in zip(paths, sel) if m_ and q]
             print(f"  {c}: {int(sel.sum())} windows, {len(n_paths)} with paths, branching "
                   f"{np.mean(np.array(n_paths) >= 2) if n_paths else 0:.2f}")
         rules = {"curving": CURVE_RAD, "always": 0.0}  # min_turn_rad of the runtime's rule 2
