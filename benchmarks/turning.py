@@ -35,7 +35,7 @@ from c2ftp.evaluation.turn_mix import bent_copy
 from c2ftp.metrics.kinematic_grid import CtraSpec, choose_ctra, choose_grid, ctra_grid, kinematic_grid
 from c2ftp.metrics.motion import CLASSES, DEFINITION, class_counts, group_metrics, mean_group_metrics, motion_classes
 from c2ftp.metrics.trajectory import constant_velocity
-from c2ftp_runtime.domain import domain_flags
+from c2ftp_runtime.domain import MOVING_MPS, domain_flags, motion_now
 from c2ftp_runtime.featurize import DEFAULT_SPEC
 from c2ftp_runtime.io import atomic_write_json
 
@@ -94,8 +94,17 @@ def subset(s: SampleSet, n: int | None) -> SampleSet:
 
 
 def class_groups(s: SampleSet) -> tuple[dict, np.ndarray]:
+    """all, each motion class, and the turning windows split by their speed now (the lane paths'
+    moving gate, c2ftp_runtime.domain.MOVING_MPS: a car pulling away from a stop line into a turn
+    is below it)."""
     cls = motion_classes(s.hist, s.fut, DT)
-    return {"all": np.ones(len(s), bool), **{c: cls == i for i, c in enumerate(CLASSES)}}, cls
+    groups = {"all": np.ones(len(s), bool), **{c: cls == i for i, c in enumerate(CLASSES)}}
+    slow = motion_now(s.hist, DT)["speed"] < MOVING_MPS
+    turning = cls == CLASSES.index("turning")
+    if (turning & slow).any():
+        groups["turning, moving now"] = turning & ~slow
+        groups[f"turning, < {MOVING_MPS:g} m/s now"] = turning & slow
+    return groups, cls
 
 
 def flagged(hist, groups: dict) -> dict:
@@ -158,6 +167,8 @@ def plot(path: Path, cases: list) -> None:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--max-samples", type=int, default=None, help="a seeded subset (rng 0) of each test split")
+    ap.add_argument("--splits", default=",".join(SPLITS), help=f"comma-separated, of {list(SPLITS)}")
+    ap.add_argument("--no-synthetic", action="store_true", help="leave out the synthetic scenes")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", default=str(ROOT / "benchmarks/results/turning"))
@@ -170,6 +181,9 @@ def main(argv=None) -> int:
                     "bent road: c2ftp.evaluation.turn_mix.bent_copy), scored with the first seed only")
     a = ap.parse_args(argv)
     seeds = [int(x) for x in a.seeds.split(",")]
+    splits = [x for x in a.splits.split(",") if x]
+    if not splits or any(x not in SPLITS for x in splits):
+        ap.error(f"--splits {a.splits!r}; expected a comma-separated subset of {list(SPLITS)}")
     out = Path(a.out)
     bundles = {"c2ftp": Path(a.bundle), **({"c2ftp_baseline": Path(a.baseline)} if a.baseline else {})}
     from c2ftp_runtime import load_manifest
@@ -184,7 +198,8 @@ def main(argv=None) -> int:
           f"({taus}), K 20, mean over sampling seeds {seeds}; "
           "CV = the last step's velocity kept; cv_grid / ctra_grid = 20 samples each, tuned on the split's val.", ""]
     specs, cases = {}, []
-    for name, d in SPLITS.items():
+    for name in splits:
+        d = SPLITS[name]
         t0 = time.time()
         test = SampleSet.load(DATA_ROOT / d / "test.npz")
         full_n = len(test)
@@ -226,21 +241,24 @@ def main(argv=None) -> int:
             rep["splits"][f"{name} bent"] = {"windows": len(bent), "counts": class_counts(bcls), "models": bres,
                                              "sampling_seeds": seeds[:1], "bend": "turn_mix.bent_copy (seed 7)"}
             md += table(f"{name} test bent ({len(bent)} windows, seed {seeds[0]})", bres, bgroups)
-    syn, meta = turning_set()
-    groups, cls = class_groups(syn)
-    groups.update({f"kind={k}": meta["kind"] == k for k in ("circle", "turn90", "uturn", "straight", "standing")})
-    for off in sorted(set(meta["offset_s"][meta["kind"] == "turn90"])):
-        groups[f"turn90+uturn, turn starts {off:+g} s"] = (np.isin(meta["kind"], ("turn90", "uturn"))
-                                                           & (meta["offset_s"] == off))
-    res, keep = score(syn, groups, specs["mona"], seeds, a.threads, bundles)
-    rep["synthetic"] = {"module": "c2ftp/data/turning.py", "windows": len(syn), "counts": class_counts(cls),
-                        "grids": "MONA val's", "domain_flags": flagged(syn.hist, groups), "models": res}
-    md += table(f"synthetic scenes ({len(syn)} windows, c2ftp/data/turning.py)", res, groups)
-    md += [flag_line(rep["synthetic"]["domain_flags"]), ""]
-    for kind, off in (("turn90", 1.0), ("uturn", 0.0), ("circle", 0.0)):
-        i = int(np.flatnonzero((meta["kind"] == kind) & (meta["offset_s"] == off))[0])
-        cases.append((f"synthetic {syn.recording[i].removeprefix('synthetic/')}", syn.hist[i], syn.fut[i],
-                      keep["c2ftp"][i], keep["ctra_issue"][i]))
+    if not a.no_synthetic:
+        syn, meta = turning_set()
+        groups, cls = class_groups(syn)
+        groups.update({f"kind={k}": meta["kind"] == k for k in ("circle", "turn90", "uturn", "straight", "standing")})
+        for off in sorted(set(meta["offset_s"][meta["kind"] == "turn90"])):
+            groups[f"turn90+uturn, turn starts {off:+g} s"] = (np.isin(meta["kind"], ("turn90", "uturn"))
+                                                               & (meta["offset_s"] == off))
+        if "mona" not in specs:
+            specs["mona"] = tuned_specs(SampleSet.load(DATA_ROOT / SPLITS["mona"] / "val.npz"))
+        res, keep = score(syn, groups, specs["mona"], seeds, a.threads, bundles)
+        rep["synthetic"] = {"module": "c2ftp/data/turning.py", "windows": len(syn), "counts": class_counts(cls),
+                            "grids": "MONA val's", "domain_flags": flagged(syn.hist, groups), "models": res}
+        md += table(f"synthetic scenes ({len(syn)} windows, c2ftp/data/turning.py)", res, groups)
+        md += [flag_line(rep["synthetic"]["domain_flags"]), ""]
+        for kind, off in (("turn90", 1.0), ("uturn", 0.0), ("circle", 0.0)):
+            i = int(np.flatnonzero((meta["kind"] == kind) & (meta["offset_s"] == off))[0])
+            cases.append((f"synthetic {syn.recording[i].removeprefix('synthetic/')}", syn.hist[i], syn.fut[i],
+                          keep["c2ftp"][i], keep["ctra_issue"][i]))
     out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_json(out.with_suffix(".json"), rep)
     out.with_suffix(".md").write_text("\n".join(md))

@@ -8,20 +8,26 @@ The rule (``mix_lane_paths``, applied by the Predictor after the kinematic sampl
    can drive along from where it is (e.g. a map's lanelet and every successor branch, ~80 m),
    in the caller's frame for ``predict_tracks`` (moved into the target frame, frames.to_frame)
    or already in the target frame for ``predict``.
-2. It fires for a moving target (speed now >= domain.MOVING_MPS) with a path that turns by at
-   least ``min_turn_rad`` (the heading change from its first chord of STEP_M to its last,
-   wrapped, absolute: ``turn_rad``): lanes that do not curve leave the samples alone.
-3. Rollouts: each path in the order given, at each acceleration of ``accels_mps2`` in turn, from
-   the path's point nearest the target, at arc lengths v t + a t^2 / 2 (v its speed now; never
-   backwards: a braking rollout stops where the speed reaches 0) for t = dt .. T_f dt, clamped to
-   the path's end.
+2. It fires for a target with a path that turns by at least ``min_turn_rad`` (the heading
+   change from its first chord of STEP_M to its last, wrapped, absolute: ``turn_rad``): lanes
+   that do not curve leave the samples alone. A moving target (speed now >= domain.MOVING_MPS)
+   follows its paths at ``accels_mps2``; a slower one (a car waiting at a stop line) pulls away
+   along them at ``pull_away_mps2`` (none: it is left alone).
+3. Rollouts: each path in the order given, at each of the target's accelerations (rule 2) in
+   turn, from the path's point nearest the target, at arc lengths v t + a t^2 / 2 (v its speed
+   now; never backwards: a braking rollout stops where the speed reaches 0) for t = dt .. T_f dt,
+   clamped to the path's end.
 4. The first ``m = round(K * share)`` rollouts (fewer when there are fewer) replace the target's
    last m samples; rollouts in those places by turns.py are dropped from its kinematic count.
 5. ``Prediction.lane_path_samples`` [B] says how many of each target's samples came from this rule.
 
 The defaults were chosen on MONA's validation windows (lab/turning/map_paths_pilot.py: 8 of 20
 samples, accelerations 0 / -1 / -2 / -3 m/s^2, 0.3 rad): MONA test's turning windows 7.87 ->
-5.55 m minFDE at 5 s, the straight ones level.
+5.55 m minFDE at 5 s, the straight ones level. The pull-away accelerations are the quartiles and
+the 90th percentile (0.47 / 0.95 / 1.36 / 1.67, rounded: 0.5 / 1.0 / 1.4 / 1.7 m/s^2) of the
+constant accelerations that reach the 5 s arc length of MONA's training windows that start below
+MOVING_MPS and drive off (565 windows; validation holds no slow turning window,
+lab/turning/pull_away.py).
 """
 from __future__ import annotations
 
@@ -40,7 +46,8 @@ STEP_M = 1.0  # rule 2: the least chord a path's heading at either end is read f
 class LanePathMix:
     share: float = 0.4  # rule 4: of K
     min_turn_rad: float = 0.3  # rule 2
-    accels_mps2: tuple = (0.0, -1.0, -2.0, -3.0)  # rule 3
+    accels_mps2: tuple = (0.0, -1.0, -2.0, -3.0)  # rule 2: moving targets
+    pull_away_mps2: tuple = (0.5, 1.0, 1.4, 1.7)  # rule 2: targets below MOVING_MPS (empty: none)
 
     def __post_init__(self):
         if not 0.0 < self.share <= 1.0:
@@ -50,6 +57,9 @@ class LanePathMix:
         if not self.accels_mps2 or not all(np.isfinite(a) and a <= 0 for a in self.accels_mps2):
             raise InputError(f"lane paths: accels_mps2 {list(self.accels_mps2)}; expected at least one "
                              "acceleration <= 0 m/s^2 (a path is followed at the speed now or braking)")
+        if not all(np.isfinite(a) and a > 0 for a in self.pull_away_mps2):
+            raise InputError(f"lane paths: pull_away_mps2 {list(self.pull_away_mps2)}; expected accelerations "
+                             "> 0 m/s^2 (a slow target pulls away), or none")
 
 
 def check_path(path, what: str) -> np.ndarray:
@@ -164,9 +174,10 @@ def mix_lane_paths(traj: np.ndarray, hist: np.ndarray, paths, mix: LanePathMix, 
     out = traj
     for i in range(b):
         ps = paths[i]
-        if not ps or speed[i] < MOVING_MPS or max(turn_rad(p) for p in ps) < mix.min_turn_rad:
+        accels = mix.accels_mps2 if speed[i] >= MOVING_MPS else mix.pull_away_mps2  # rule 2
+        if not ps or not accels or max(turn_rad(p) for p in ps) < mix.min_turn_rad:
             continue
-        pairs = [(p, a) for p in ps for a in mix.accels_mps2][:m]  # only the rollouts that are kept
+        pairs = [(p, a) for p in ps for a in accels][:m]  # only the rollouts that are kept
         rolls = [rollout(p, float(speed[i]), a, t_f, dt_s) for p, a in pairs]
         if out is traj:
             out = traj.copy()

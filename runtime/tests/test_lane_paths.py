@@ -85,12 +85,27 @@ def test_mix_replaces_the_last_m_with_paths_in_order_and_each_acceleration():
     assert not np.array_equal(traj, out) and out is not traj
 
 
-def test_a_lane_that_does_not_curve_and_a_standing_target_leave_the_samples_alone():
+def test_a_lane_that_does_not_curve_leaves_the_samples_alone_and_a_standing_target_pulls_away():
     traj = np.random.default_rng(1).normal(size=(2, 20, T_F, 2)).astype(np.float32)
     straight = np.array([[0.0, -5.0], [0.0, 100.0]])
     hist = np.concatenate([moving_hist(), moving_hist(v=0.0)])
-    out, n, _ = mix_lane_paths(traj, hist, [[straight], [quarter_circle()]], LanePathMix(), DT)
-    assert out is traj and n.tolist() == [0, 0]
+    paths = [[straight], [quarter_circle()]]
+    out, n, _ = mix_lane_paths(traj, hist, paths, LanePathMix(pull_away_mps2=()), DT)
+    assert out is traj and n.tolist() == [0, 0]  # no pull-away: the standing car is left alone too
+    out, n, _ = mix_lane_paths(traj, hist, [[straight], [straight]], LanePathMix(), DT)
+    assert out is traj and n.tolist() == [0, 0]  # straight lanes: nobody
+    mix = LanePathMix()
+    out, n, _ = mix_lane_paths(traj, hist, paths, mix, DT)
+    assert n.tolist() == [0, 4] and mix.pull_away_mps2 == (0.5, 1.0, 1.4, 1.7)
+    np.testing.assert_array_equal(out[0], traj[0])
+    np.testing.assert_array_equal(out[1, :16], traj[1, :16])
+    for j, a in enumerate(mix.pull_away_mps2):  # from rest: a t^2 / 2 of arc, chord 2 R sin(s / 2R)
+        s_5 = 0.5 * a * (T_F * DT) ** 2
+        assert np.hypot(*out[1, 16 + j, -1]) == pytest.approx(2 * R * np.sin(s_5 / (2 * R)), abs=0.02)
+        s_1 = 0.5 * a * 1.0 ** 2
+        assert np.hypot(*out[1, 16 + j, 4]) == pytest.approx(s_1, abs=0.01)
+    with pytest.raises(InputError, match=r"pull_away_mps2 \[-1.0\]; expected accelerations > 0"):
+        LanePathMix(pull_away_mps2=(-1.0,))
 
 
 def test_kinematic_samples_beyond_the_lane_rollouts_keep_their_count():
@@ -126,11 +141,13 @@ def scene(rotate_rad=0.7, offset=(120.0, -40.0)):
 def test_predict_tracks_follows_a_world_frame_lane_and_reports_the_samples(predictor):
     tracks, lane = scene()
     plain = predictor.predict_tracks(**tracks, seed=3)
-    got = predictor.predict_tracks(**tracks, seed=3, lane_paths={5: [lane], 9: [lane], 77: [lane]})
+    x9, y9 = tracks["x_m"][-1], tracks["y_m"][-1]  # vehicle 9 now (its rows come last)
+    straight = np.array([[x9, y9], [x9 + 60.0, y9 + 60.0]])
+    got = predictor.predict_tracks(**tracks, seed=3, lane_paths={5: [lane], 9: [straight], 77: [lane]})
     i5, i9 = (int(np.flatnonzero(got.vehicle_ids == v)[0]) for v in (5, 9))
     m = min(round(predictor.k * LanePathMix().share), len(LanePathMix().accels_mps2))  # one path: 4 rollouts
     assert m == 4 and got.prediction.lane_path_samples.tolist() == [m if i == i5 else 0 for i in range(2)]
-    # vehicle 9 stands still: untouched; vehicle 5's first K - m are the model's, bit for bit
+    # vehicle 9's lane does not curve: untouched; vehicle 5's first K - m are the model's, bit for bit
     np.testing.assert_array_equal(got.prediction.trajectories[i9], plain.prediction.trajectories[i9])
     k = predictor.k
     np.testing.assert_array_equal(got.prediction.trajectories[i5, :k - m], plain.prediction.trajectories[i5, :k - m])
