@@ -93,11 +93,42 @@ def _points_at(arc, s: np.ndarray) -> np.ndarray:
     return starts[k] + (s - cum[k])[:, None] * dirs[k]
 
 
-def check_paths(ps, what: str) -> list[np.ndarray]:
-    """One target's entry (a list of polylines) -> checked float64 [P, 2] arrays."""
+def _offsets(paths: list) -> np.ndarray:
+    """[n + 1] start rows of n polylines stacked."""
+    return np.concatenate([[0], np.cumsum([len(p) for p in paths])]).astype(np.int64)
+
+
+def _entry(ps, what: str) -> list:
+    """One target's entry (a list of polylines) -> its float64 arrays, unchecked beyond the type."""
     if isinstance(ps, (str, dict, np.ndarray)) or not hasattr(ps, "__len__"):
         raise InputError(f"{what}: {type(ps).__name__}; expected a list of polylines [P, 2]")
-    return [check_path(p, f"{what}[{j}]") for j, p in enumerate(ps)]
+    return [np.asarray(p, dtype=np.float64) if not isinstance(p, str) else p for p in ps]
+
+
+def check_entries(entries: list) -> list[list[np.ndarray]]:
+    """[(what, one target's entry)] -> each entry's checked float64 [P, 2] arrays: check_path's
+    rule for every polyline, tested on all of them stacked at once; when that fails, check_path
+    names the first bad one (its target's ``what`` and index)."""
+    arrs = [_entry(ps, what) for what, ps in entries]
+    flat = [a for ps in arrs for a in ps]
+    if not flat:
+        return arrs
+    if all(isinstance(a, np.ndarray) and a.ndim == 2 and a.shape[1] == 2 and a.shape[0] >= 2 for a in flat):
+        pts = np.concatenate(flat)
+        off = _offsets(flat)
+        moved = np.any(pts[1:] != pts[:-1], axis=1)  # segment j joins rows j and j + 1
+        moved[off[1:-1] - 1] = False  # not the joins between polylines
+        if np.all(np.isfinite(pts)) and np.all(np.add.reduceat(moved, off[:-1]) > 0):
+            return arrs
+    for (what, ps), got in zip(entries, arrs):
+        for j, p in enumerate(got):
+            check_path(p, f"{what}[{j}]")  # raises for the first bad one
+    raise AssertionError("the stacked check failed where no single path does")  # pragma: no cover
+
+
+def check_paths(ps, what: str) -> list[np.ndarray]:
+    """One target's entry (a list of polylines) -> checked float64 [P, 2] arrays."""
+    return check_entries([(what, ps)])[0]
 
 
 def paths_per_target(lane_paths, b: int):
@@ -110,7 +141,11 @@ def paths_per_target(lane_paths, b: int):
         got = f"{len(lane_paths)} entries" if sized else type(lane_paths).__name__
         raise InputError(f"lane_paths: {got}; expected None or one entry per target ({b}): None or a list of "
                          "polylines [P, 2] (target frame, metres)")
-    return [None if ps is None else check_paths(ps, f"lane_paths[{i}]") for i, ps in enumerate(lane_paths)]
+    given = [i for i, ps in enumerate(lane_paths) if ps is not None]
+    out: list = [None] * b
+    for i, ps in zip(given, check_entries([(f"lane_paths[{i}]", lane_paths[i]) for i in given])):
+        out[i] = ps
+    return out
 
 
 def paths_in_frames(lane_paths, ids: np.ndarray, origin_xy: np.ndarray, forward_xy: np.ndarray):
@@ -122,28 +157,52 @@ def paths_in_frames(lane_paths, ids: np.ndarray, origin_xy: np.ndarray, forward_
     if not isinstance(lane_paths, dict):
         raise InputError(f"lane_paths: {type(lane_paths).__name__}; expected a dict {{vehicle id: [polylines "
                          "[P, 2] in the tracks' frame]}")
-    out = []
-    for v, o, f in zip(ids.tolist(), origin_xy, forward_xy):
-        ps = lane_paths.get(v)
-        out.append(None if ps is None else
-                   [np.stack(to_frame(o[0], o[1], f[0], f[1], p[:, 0], p[:, 1]), -1)
-                    for p in check_paths(ps, f"lane_paths[{v}]")])
+    out: list = [None] * ids.size
+    given = [(i, v) for i, v in enumerate(ids.tolist()) if lane_paths.get(v) is not None]
+    have = list(zip([i for i, _ in given], check_entries([(f"lane_paths[{v}]", lane_paths[v]) for _, v in given])))
+    flat = [p for _, ps in have for p in ps]
+    if not flat:
+        for i, ps in have:
+            out[i] = []
+        return out
+    pts = np.concatenate(flat)  # every path at once, each point with its own target's frame
+    whose = np.repeat(np.array([i for i, ps in have for _ in ps]), [len(p) for p in flat])
+    o, f = origin_xy[whose], forward_xy[whose]
+    moved = np.stack(to_frame(o[:, 0], o[:, 1], f[:, 0], f[:, 1], pts[:, 0], pts[:, 1]), -1)
+    pieces = np.split(moved, _offsets(flat)[1:-1])
+    k = 0
+    for i, ps in have:
+        out[i] = pieces[k:k + len(ps)]
+        k += len(ps)
     return out
 
 
+def turn_rads(paths: list) -> np.ndarray:
+    """Rule 2 for every polyline at once -> [len(paths)] radians: |heading at the end - heading
+    at the start|, wrapped to [-pi, pi) (a U-turn reads pi); the start's heading from its first
+    point to the first point at least STEP_M away, the end's from the last point at least STEP_M
+    before the end to the end (however densely the path is drawn); 0 for a path shorter than that."""
+    if not paths:
+        return np.zeros(0)
+    off = _offsets(paths)
+    pts = np.concatenate(paths)
+    lens = np.diff(off)
+    first, last = np.repeat(pts[off[:-1]], lens, axis=0), np.repeat(pts[off[1:] - 1], lens, axis=0)
+    row = np.arange(pts.shape[0])
+    far0 = np.hypot(pts[:, 0] - first[:, 0], pts[:, 1] - first[:, 1]) >= STEP_M
+    far1 = np.hypot(pts[:, 0] - last[:, 0], pts[:, 1] - last[:, 1]) >= STEP_M
+    i0 = np.minimum.reduceat(np.where(far0, row, pts.shape[0]), off[:-1])  # first far from the start
+    i1 = np.maximum.reduceat(np.where(far1, row, -1), off[:-1])  # last far from the end
+    ok = (i0 < off[1:]) & (i1 >= off[:-1])
+    i0, i1 = np.where(ok, i0, off[:-1]), np.where(ok, i1, off[:-1])
+    u, w = pts[i0] - pts[off[:-1]], pts[off[1:] - 1] - pts[i1]
+    a = np.arctan2(w[:, 1], w[:, 0]) - np.arctan2(u[:, 1], u[:, 0])
+    return np.where(ok, np.abs((a + np.pi) % (2 * np.pi) - np.pi), 0.0)
+
+
 def turn_rad(path: np.ndarray) -> float:
-    """Rule 2: |heading at the end - heading at the start| of a polyline, wrapped to [-pi, pi)
-    (a U-turn reads pi), radians: the start's heading from its first point to the first point
-    at least STEP_M away, the end's from the last point at least STEP_M before the end to the
-    end (however densely the path is drawn); 0 for a path shorter than that."""
-    d0 = np.hypot(path[:, 0] - path[0, 0], path[:, 1] - path[0, 1])
-    d1 = np.hypot(path[:, 0] - path[-1, 0], path[:, 1] - path[-1, 1])
-    far0, far1 = np.flatnonzero(d0 >= STEP_M), np.flatnonzero(d1 >= STEP_M)
-    if not far0.size or not far1.size:
-        return 0.0
-    u, w = path[far0[0]] - path[0], path[-1] - path[far1[-1]]
-    a = np.arctan2(w[1], w[0]) - np.arctan2(u[1], u[0])
-    return float(abs((a + np.pi) % (2 * np.pi) - np.pi))
+    """``turn_rads`` of one polyline."""
+    return float(turn_rads([path])[0])
 
 
 def rollout(path: np.ndarray, speed_mps: float, accel_mps2: float, num_steps: int, dt_s: float) -> np.ndarray:
@@ -172,11 +231,14 @@ def mix_lane_paths(traj: np.ndarray, hist: np.ndarray, paths, mix: LanePathMix, 
     m = min(k, max(1, int(round(k * mix.share))))
     speed = motion_now(hist, dt_s)["speed"]
     out = traj
-    for i in range(b):
+    given = [i for i in range(b) if paths[i] and (mix.accels_mps2 if speed[i] >= MOVING_MPS else mix.pull_away_mps2)]
+    if not given:
+        return out, counts, kin
+    turn = turn_rads([p for i in given for p in paths[i]])
+    most = np.maximum.reduceat(turn, _offsets([paths[i] for i in given])[:-1])  # each target's sharpest path
+    for i in np.asarray(given)[most >= mix.min_turn_rad].tolist():
         ps = paths[i]
         accels = mix.accels_mps2 if speed[i] >= MOVING_MPS else mix.pull_away_mps2  # rule 2
-        if not ps or not accels or max(turn_rad(p) for p in ps) < mix.min_turn_rad:
-            continue
         pairs = [(p, a) for p in ps for a in accels][:m]  # only the rollouts that are kept
         rolls = [rollout(p, float(speed[i]), a, t_f, dt_s) for p, a in pairs]
         if out is traj:
@@ -189,4 +251,4 @@ def mix_lane_paths(traj: np.ndarray, hist: np.ndarray, paths, mix: LanePathMix, 
 
 
 __all__ = ["LanePathMix", "mix_lane_paths", "paths_per_target", "paths_in_frames", "rollout", "turn_rad",
-           "check_path"]
+           "turn_rads", "check_path"]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from c2ftp_runtime import DEFAULT_BUNDLE, InputError, LanePathMix, Predictor
-from c2ftp_runtime.lane_paths import mix_lane_paths, rollout, turn_rad
+from c2ftp_runtime.lane_paths import mix_lane_paths, paths_in_frames, paths_per_target, rollout, turn_rad
 
 DT, T_F = 0.2, 25
 R, V = 20.0, 8.0
@@ -190,3 +190,59 @@ def test_scene_predictor_passes_lane_paths_and_reports_them_per_object(predictor
     out = sp.predict(seed=3, lane_paths={5: [lane]})
     assert out.of(5)["lane_path_samples"] == 4 and out.of(9)["lane_path_samples"] == 0
     assert sp.predict(seed=3).of(5)["lane_path_samples"] == 0
+
+
+def test_turns_of_many_paths_at_once_are_each_path_alone():
+    """turn_rads stacks every path: each one's turn is its own, whatever its neighbours (a path
+    under a metre reads 0 in the middle of the batch too)."""
+    from c2ftp_runtime.lane_paths import turn_rads
+    paths = [quarter_circle(), np.array([[0.0, 0.0], [0.0, 0.4], [0.1, 0.6]]), quarter_circle(left=False)[::7],
+             np.array([[5.0, 5.0], [5.0, 6.5]]), np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])]
+    got = turn_rads(paths)
+    alone = [turn_rads([p])[0] for p in paths]
+    np.testing.assert_array_equal(got, alone)
+    assert got[1] == 0.0 and got[3] == 0.0  # short / straight
+    assert got[0] == pytest.approx(np.pi / 2, abs=1.2 / R) and got[4] == pytest.approx(np.pi / 2, abs=1e-9)
+    assert turn_rads([]).shape == (0,)
+
+
+def test_each_targets_paths_move_into_its_own_frame():
+    """Three targets at different places and headings, each given the line ahead of it in the
+    caller's frame: each path reads (0, d) in its own target's frame."""
+    ids = np.array([3, 7, 11])
+    origin = np.array([[10.0, 0.0], [-5.0, 40.0], [0.0, -20.0]])
+    heads = np.radians([0.0, 90.0, 225.0])
+    fwd = np.stack([np.cos(heads), np.sin(heads)], -1)
+    d = np.array([0.0, 5.0, 30.0])
+    given = {int(v): [o + d[:, None] * f] for v, o, f in zip(ids, origin, fwd)}
+    given[99] = [np.zeros((2, 2))]  # not a target: ignored (and not checked)
+    out = paths_in_frames(given, ids, origin, fwd)
+    for ps in out:
+        np.testing.assert_allclose(ps[0], np.stack([np.zeros(3), d], -1), atol=1e-12)
+    assert paths_in_frames({7: given[7]}, ids, origin, fwd)[0] is None
+
+
+def test_a_bad_path_among_many_is_named_by_its_target_and_index():
+    ok = np.array([[0.0, 0.0], [0.0, 10.0]])
+    with pytest.raises(InputError, match=r"lane_paths\[1\]\[1\]: a path whose points all coincide"):
+        paths_per_target([[ok], [ok, np.ones((3, 2))], [ok]], 3)
+    # a still path followed by one elsewhere: the jump between them is no movement of either
+    with pytest.raises(InputError, match=r"lane_paths\[0\]\[0\]: a path whose points all coincide"):
+        paths_per_target([[np.zeros((2, 2)), ok + 5.0]], 1)
+    with pytest.raises(InputError, match=r"lane_paths\[2\]\[0\]: a path with non-finite points"):
+        paths_per_target([[ok], None, [np.array([[0.0, np.inf], [1.0, 1.0]])]], 3)
+    assert paths_per_target([None, [ok]], 2)[0] is None
+
+
+def test_one_curving_path_among_straight_ones_fires_for_its_target_alone():
+    """Rule 2 reads a target's sharpest path: [straight, curve] fires (both rolled out, in order),
+    [straight] next to it does not."""
+    traj = np.random.default_rng(2).normal(size=(3, 20, T_F, 2)).astype(np.float32)
+    straight = np.array([[0.0, -5.0], [0.0, 100.0]])
+    hist = np.concatenate([moving_hist(), moving_hist(), moving_hist()])
+    mix = LanePathMix(share=0.1, accels_mps2=(0.0,))  # m = 2
+    out, n, _ = mix_lane_paths(traj, hist, [[straight], [straight, quarter_circle()], None], mix, DT)
+    assert n.tolist() == [0, 2, 0]
+    np.testing.assert_array_equal(out[[0, 2]], traj[[0, 2]])
+    want = [rollout(p, V, 0.0, T_F, DT) for p in (straight, quarter_circle())]
+    np.testing.assert_allclose(out[1, 18:], np.array(want, np.float32), atol=1e-4)
