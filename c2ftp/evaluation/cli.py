@@ -66,8 +66,9 @@ def predict_bundle(bundle, s: SampleSet, steps: int, k: int, seed: int, show=Tru
     n = len(s)
     with progress(total=(n + chunk - 1) // chunk, desc="evaluate", disable=not show) as bar:
         for a in range(0, n, chunk):
+            lanes = {} if lane_paths is None else {"lane_paths": lane_paths[a:a + chunk]}
             out = p.predict(s.hist[a:a + chunk], s.nbrs[a:a + chunk], s.nbrs_mask[a:a + chunk], seed=seed,
-                            first_target=a, lane_paths=None if lane_paths is None else lane_paths[a:a + chunk])
+                            first_target=a, **lanes)
             refined.append(out.trajectories)
             samples.append(out.coarse_samples)
             means.append(out.coarse[np.arange(out.mode.size), out.mode, :, :2])
