@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import threading
+import time
 import weakref
 from concurrent.futures import ThreadPoolExecutor
 
@@ -48,20 +49,32 @@ class Workers:
     def map(self, fn, items: list) -> list:
         """[fn(0, items[0]), fn(1, items[1]), ...] with fn(w, .) of part w on worker w
         (len(items) <= n); the first exception of a part is raised after every part ended."""
+        return self.map_timed(fn, items)[0]
+
+    def map_timed(self, fn, items: list) -> tuple[list, float]:
+        """``map``, and the least share of a core any part got while it ran (its thread's CPU
+        time / its wall time; ~1 on free cores, ~0.5 where two parts share one): 1.0 for one part."""
         if len(items) > self.n:
             raise ValueError(f"{len(items)} parts for {self.n} workers")
         if len(items) == 1:
-            return [fn(0, items[0])]
+            return [fn(0, items[0])], 1.0
+
+        def timed(w, it):
+            c0, t0 = time.thread_time(), time.perf_counter()
+            out = fn(w, it)
+            return out, (time.thread_time() - c0) / max(time.perf_counter() - t0, 1e-9)
+
         ex = self._executor()
-        futs = [ex.submit(fn, w, it) for w, it in enumerate(items[1:], 1)]
+        futs = [ex.submit(timed, w, it) for w, it in enumerate(items[1:], 1)]
         try:
-            first = fn(0, items[0])
+            first = timed(0, items[0])
         finally:
             done = [f.exception() for f in futs]  # waits for every part
         for e in done:
             if e is not None:
                 raise e
-        return [first] + [f.result() for f in futs]
+        got = [first] + [f.result() for f in futs]
+        return [r for r, _ in got], min(share for _, share in got)
 
     def close(self) -> None:
         with self._lock:
@@ -109,12 +122,19 @@ class SplitChooser:
     tick made p99 1.5 x p50 on two threads). The current way's cost is measured at every call,
     so a choice that gets slower (another process takes a core) flips without a probe. On a
     machine whose other cores are busy, splitting only adds the parts' per-call overheads and
-    hand-offs; there it stops. The outputs are the same either way (bit for bit)."""
+    hand-offs; there it stops. While splitting is the choice and the class's last split call
+    gave every part at least ``free_share`` of a core (Workers.map_timed: no part waited for one),
+    a due probe is skipped: what a probe would find out, that a core is taken, shows in the
+    parts' share without one (measured on 2 cores: 0.96-1.00 free, 0.42-0.51 with a busy
+    process). The outputs are the same either way (bit for bit)."""
 
-    def __init__(self, probe: int = 16, alpha: float = 0.15, margin: float = 0.05, max_probe: int = 512):
+    def __init__(self, probe: int = 16, alpha: float = 0.15, margin: float = 0.05, max_probe: int = 512,
+                 free_share: float = 0.8):
         self.probe, self.alpha, self.margin = int(probe), float(alpha), float(margin)
         self.max_probe = max(int(max_probe), self.probe)
+        self.free_share = float(free_share)
         self._cost: dict = {}  # (class, split) -> ms per target
+        self._share: dict = {}  # class -> the last split call's least share of a core of its parts
         self._count: dict = {}  # class -> calls
         self._plan: dict = {}  # class -> (the choice, the call to probe at, the interval)
         self._lock = threading.Lock()
@@ -135,21 +155,27 @@ class SplitChooser:
             if choice != best:  # the choice changed (or was first made): probe after the shortest interval
                 choice, at, every = best, k + self.probe, self.probe
             probe = k >= at
-            if probe:
+            if probe and best and self._share.get(c, 0.0) >= self.free_share:
+                probe, at = False, k + every  # every part had its core: nothing for a probe to find
+            elif probe:
                 every = min(2 * every, self.max_probe)
                 at = k + every
             self._plan[c] = (choice, at, every)
         return (not best) if probe else best
 
-    def record(self, b: int, split: bool, wall_ms: float, work: float | None = None) -> None:
+    def record(self, b: int, split: bool, wall_ms: float, work: float | None = None,
+               share: float | None = None) -> None:
         """One call of b targets, split or not, in wall_ms; ``work``: its work in target units
         (default b), so that calls given different steps compare (a scene budget grants more
-        steps after faster ticks, which made the faster way look slower per target)."""
+        steps after faster ticks, which made the faster way look slower per target); ``share``:
+        a split call's least share of a core of its parts (Workers.map_timed; None: unknown)."""
         key = (self.size_class(b), bool(split))
         v = wall_ms / max(1e-9, float(b if work is None else work))
         with self._lock:
             old = self._cost.get(key)
             self._cost[key] = v if old is None else old + self.alpha * (v - old)
+            if split:
+                self._share[key[0]] = 0.0 if share is None else float(share)
 
     def state(self) -> dict:
         with self._lock:

@@ -344,19 +344,24 @@ class Predictor:
         else:  # a target's graph work ~ 1 + SLOT_WORK * S (measured)
             w = 1.0 + SLOT_WORK * np.maximum(counts[order], 1)
             pieces = [order[a:z] for a, z in split_weighted(w, n_parts)]
-        res = self._workers.map(lambda w_, idx: self._graphs(w_, idx, counts[idx], hist, nbrs, nbrs_mask), pieces)
+        refined = steps > 0  # the targets whose reverse steps read the context
+        res, share = self._workers.map_timed(lambda w_, idx: self._graphs(w_, idx, counts[idx], hist, nbrs, nbrs_mask,
+                                                                          refined), pieces)
         t1 = time.perf_counter()
         cpu = {"coarse": 0.0, "context": 0.0, "estimator": 0.0}
         if len(res) == 1 and len(res[0][0]) == 1:  # one group: the targets in order
             _, gauss, probs, chi = res[0][0][0]
         else:
-            g0, p0, x0 = res[0][0][0][1:4]
+            g0, p0 = res[0][0][0][1:3]
+            x0 = next((x for groups, _, _ in res for _, _, _, x in groups if x is not None), None)
             gauss = np.empty((b,) + g0.shape[1:], g0.dtype)
             probs = np.empty((b,) + p0.shape[1:], p0.dtype)
-            chi = np.empty((b,) + x0.shape[1:], x0.dtype)
+            chi = None if x0 is None else np.zeros((b,) + x0.shape[1:], x0.dtype)
             for groups, _, _ in res:
                 for idx, g, pr, x in groups:
-                    gauss[idx], probs[idx], chi[idx] = g, pr, x
+                    gauss[idx], probs[idx] = g, pr
+                    if x is not None:
+                        chi[idx] = x
         for _, tc, tx in res:
             cpu["coarse"] += tc
             cpu["context"] += tx
@@ -373,8 +378,9 @@ class Predictor:
                 pieces = [order]
             else:
                 pieces = [order[a:z] for a, z in split_weighted(1.0 + steps[order], n_parts)]
-            res = self._workers.map(lambda w_, idx: self._refine(w_, idx, steps[idx], samples, chi, rng_seed,
-                                                                 first_target), pieces)
+            res, share_r = self._workers.map_timed(lambda w_, idx: self._refine(w_, idx, steps[idx], samples, chi,
+                                                                                rng_seed, first_target), pieces)
+            share = min(share, share_r)
             if len(res) == 1 and order is live and live.size == b:
                 traj, cpu["estimator"] = res[0][1], res[0][2]
             else:
@@ -399,7 +405,7 @@ class Predictor:
         t3 = time.perf_counter()
         wall = (t3 - t0) * 1e3
         if len(self.parts(b)) > 1 and self.adaptive:
-            self._chooser.record(b, split, wall, b + STEP_WORK * float(steps.sum()))
+            self._chooser.record(b, split, wall, b + STEP_WORK * float(steps.sum()), share=share if split else None)
         timing = {"wall_ms": wall, "graphs_ms": (t1 - t0) * 1e3, "samples_ms": (t2 - t1) * 1e3,
                   "steps_ms": (t3 - t2) * 1e3, "target_steps": float(steps.sum()), "parts": float(n_parts),
                   **{f"{k}_cpu_ms": v * 1e3 for k, v in cpu.items()}}
@@ -407,9 +413,11 @@ class Predictor:
                           coarse_samples=samples, steps=steps.copy(), kinematic=kinematic,
                           lane_path_samples=lane_counts, timing=timing)
 
-    def _graphs(self, w: int, idx: np.ndarray, counts: np.ndarray, hist, nbrs, nbrs_mask):
+    def _graphs(self, w: int, idx: np.ndarray, counts: np.ndarray, hist, nbrs, nbrs_mask, refined: np.ndarray):
         """Worker w's coarse and context graphs over targets ``idx`` (ascending ``counts``), one
-        call per occupied-cell count: [(idx_g, gauss, probs, context)], seconds in each graph."""
+        call per occupied-cell count: [(idx_g, gauss, probs, context)], seconds in each graph.
+        The context graph runs only for the targets with reverse steps (``refined``, [B] bool):
+        the others' context rows are zeros, or None for a group without one."""
         coarse, context, _ = self.sessions[w]
         out, tc, tx = [], 0.0, 0.0
         groups = [idx] if counts[0] == counts[-1] else np.split(idx, np.flatnonzero(counts[1:] != counts[:-1]) + 1)
@@ -418,7 +426,14 @@ class Predictor:
             t0 = time.perf_counter()
             gauss, probs = coarse.run(feeds, check=False)
             t1 = time.perf_counter()
-            (chi,) = context.run(ctx_feeds, check=False)  # once per prediction
+            keep = refined[g]
+            chi = None
+            if keep.all():
+                (chi,) = context.run(ctx_feeds, check=False)  # once per prediction
+            elif keep.any():
+                (sub,) = context.run({k: v[keep] for k, v in ctx_feeds.items()}, check=False)
+                chi = np.zeros((g.size,) + sub.shape[1:], sub.dtype)
+                chi[keep] = sub
             tx += time.perf_counter() - t1
             tc += t1 - t0
             out.append((g, gauss, probs, chi))

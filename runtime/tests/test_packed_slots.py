@@ -106,6 +106,28 @@ def test_per_target_steps_are_each_targets_own(predictor, inputs):
     assert np.array_equal(uniform.trajectories, predictor.predict(h, nb, m, seed=9).trajectories)
 
 
+def test_the_context_graph_runs_only_for_targets_with_reverse_steps(inputs, monkeypatch):
+    """Targets at tau = 0 (their coarse samples: a scene budget's lowest tier) never read the
+    denoiser context, so the context graph does not run for them (rows counted on 2 workers)."""
+    p = Predictor(PLAIN, steps=2, k=4, threads=2, adaptive=False)
+    rows = []
+    for ss in p.sessions:
+        run = ss[1].run
+        monkeypatch.setattr(ss[1], "run", lambda feeds, check=True, _run=run: (rows.append(len(feeds["hist"])),
+                                                                              _run(feeds, check))[1])
+    h, nb, m = inputs
+    b = h.shape[0]
+    p.predict(h, nb, m, steps=0)
+    assert rows == []
+    steps = np.arange(b) % 3  # a third at 0
+    out = p.predict(h, nb, m, steps=steps, seed=5)
+    assert sum(rows) == int((steps > 0).sum())
+    np.testing.assert_array_equal(out.trajectories[steps == 0], out.coarse_samples[steps == 0])
+    rows.clear()
+    p.predict(h, nb, m)
+    assert sum(rows) == b
+
+
 def test_a_call_reports_its_phases(predictor, inputs):
     out = predictor.predict(*(x[:20] for x in inputs), steps=2)
     t = out.timing

@@ -116,6 +116,48 @@ def test_the_chooser_splits_while_splitting_measures_faster_and_probes_less_whil
     assert [k for k, v in picks.items() if not v] == [55, 63]  # intervals 4, 8 again
 
 
+def test_the_chooser_skips_probes_while_every_split_part_has_its_core():
+    """Split chosen (faster): while the split calls' parts each got >= free_share of a core, no
+    probe of the whole way; once a part had to wait for a core (share 0.5), the due probe runs."""
+    c = SplitChooser(probe=4, alpha=0.25, max_probe=16)
+    c.split(40)
+    c.record(40, True, 8.0, share=0.97)
+    c.split(40)
+    c.record(40, False, 20.0)
+    picks = {k: c.split(40) for k in range(3, 60)}
+    assert all(picks.values())  # no probe in 57 calls
+    c.record(40, True, 8.0, share=0.5)  # another process took a core
+    picks = {k: c.split(40) for k in range(60, 80)}
+    assert [k for k, v in picks.items() if not v] == [63, 71]  # the probes due at once, then 8 on
+    c.record(40, True, 8.0)  # a split call of unknown share counts as contended
+    assert [k for k in range(80, 100) if not c.split(40)] == [87]
+
+
+def test_map_timed_reads_each_parts_share_of_a_core():
+    """A part that sleeps uses no CPU: the call's least share is near 0; parts that compute read
+    well above it; one part is 1.0 by definition."""
+    import time
+
+    def work(w, kind):
+        if kind == "sleep":
+            time.sleep(0.05)
+        else:
+            t = time.perf_counter()
+            while time.perf_counter() - t < 0.05:
+                pass
+        return w
+
+    wk = Workers(2)
+    got, share = wk.map_timed(work, ["spin", "sleep"])
+    assert got == [0, 1] and share < 0.3
+    got, share = wk.map_timed(work, ["sleep", "spin"])
+    assert share < 0.3
+    _, share = wk.map_timed(work, ["spin", "spin"])
+    assert share > 0.3
+    assert wk.map_timed(work, ["sleep"]) == ([0], 1.0)
+    wk.close()
+
+
 def test_the_chooser_leaves_a_way_that_got_slower_without_waiting_for_a_probe():
     c = SplitChooser(probe=4, alpha=1.0)
     c.split(40)
