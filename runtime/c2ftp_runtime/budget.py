@@ -16,7 +16,9 @@ The rule (ScenePredictor(budget_ms=...), applied at every predict):
 5. The other objects share what is left evenly, nearest to the ego first (by id without an
    ego): each gets floor(left / their number) steps (at most tau), the nearest ones one more
    while some is left; down to 0 (their coarse samples).
-6. Before any tick was measured, everyone gets the full tau (that tick seeds the model).
+6. Before any tick was measured, the priority objects get the full tau and the others one step:
+   that tick seeds both parts of the model at little cost (a first tick at the full tau for
+   everyone was the slowest of a dense replay, ~2 x the budget).
 
 The steps each object got are in ScenePrediction.steps (and the plan in .budget).
 """
@@ -81,6 +83,7 @@ class StepBudget:
             prio |= dist <= self.near_m
         steps = np.full(b, self.tau, np.int64)
         if not self.measured:  # rule 6
+            steps[~prio] = min(1, self.tau)
             return Plan(steps=steps, planned_ms=None, priority=int(prio.sum()))
         per_target, per_step = self.costs()
         afford = (self.budget_ms * (1.0 - self.margin) - per_target * b) / max(per_step, 1e-9)  # rule 4

@@ -116,7 +116,8 @@ class SplitChooser:
     """Whether to split a call, by measurement: per size class (targets rounded down to a
     power of two) it keeps the recent wall ms per unit of work of split and unsplit calls (an
     exponential average) and splits when that was faster by ``margin`` (5 %), trying the other
-    way once first and then again after ``probe`` calls of the class, the interval doubling
+    way once first (split first; the whole way once a split part waited for a core, below) and
+    then again after ``probe`` calls of the class, the interval doubling
     (up to ``max_probe``) while the choice holds and back to ``probe`` when it changes. A probe
     is one slow call of the class (in a 10 Hz replay of a dense scene, a fixed probe every 16th
     tick made p99 1.5 x p50 on two threads). The current way's cost is measured at every call,
@@ -148,8 +149,10 @@ class SplitChooser:
         with self._lock:
             k = self._count[c] = self._count.get(c, 0) + 1
             on, off = self._cost.get((c, True)), self._cost.get((c, False))
-            if on is None or off is None:
-                return on is None
+            if on is None:
+                return True  # split first
+            if off is None:  # the whole way once, unless the split's parts each had their core
+                return self._share.get(c, 0.0) >= self.free_share
             best = on <= off * (1.0 - self.margin)
             choice, at, every = self._plan.get(c, (None, 0, self.probe))
             if choice != best:  # the choice changed (or was first made): probe after the shortest interval

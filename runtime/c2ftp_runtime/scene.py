@@ -256,8 +256,10 @@ class ScenePredictor:
                 plan.append(bud.plan(ids_, xy, ego_xy, priority_ids))
                 return plan[0].steps
             kw = {"steps": budgeted} if bud is not None else {}
+            if lane_paths is not None:  # (a predictor of an older runtime, as the benchmarks run it, has none)
+                kw["lane_paths"] = lane_paths
             tracks = self.predictor.predict_resampled(r, with_lanes=lane is not None, with_headings=heading is not None,
-                                                      seed=seed, lane_paths=lane_paths, **kw)
+                                                      seed=seed, **kw)
             pos = {int(v): i for i, v in enumerate(r.present_ids)}
             got = getattr(tracks.prediction, "steps", None)  # (a predictor without per-target steps: its tau)
             steps[[pos[int(v)] for v in tracks.vehicle_ids]] = self.predictor.steps if got is None else got

@@ -16,10 +16,12 @@ def drive(sp, ids, t1=3.0, dt=0.1, gap_x=4.0):
         sp.update(float(t), ids, gap_x * np.arange(ids.size), 10.0 * t + np.zeros(ids.size))
 
 
-def test_nothing_measured_gives_everyone_the_full_tau():
-    b = StepBudget(30.0, tau=10)
-    p = b.plan(np.arange(5), np.zeros((5, 2)), ego_xy=(0.0, 0.0))
-    assert p.steps.tolist() == [10] * 5 and p.planned_ms is None and p.priority == 5
+def test_nothing_measured_gives_the_priority_the_full_tau_and_the_rest_one_step():
+    b = StepBudget(30.0, tau=10, near_m=5.0)
+    p = b.plan(np.arange(5), np.array([[0, 0], [0, 3], [0, 9], [0, 40], [4, 0.0]]), ego_xy=(0.0, 0.0))
+    assert p.steps.tolist() == [10, 10, 1, 1, 10] and p.planned_ms is None and p.priority == 3
+    assert b.plan(np.arange(2), np.zeros((2, 2))).steps.tolist() == [1, 1]  # no ego: one step each
+    assert StepBudget(30.0, tau=0).plan(np.arange(2), np.zeros((2, 2))).steps.tolist() == [0, 0]
 
 
 def test_priority_first_then_the_rest_share_nearest_first():
@@ -66,7 +68,7 @@ def test_scene_predictor_reports_each_objects_steps_within_its_budget():
     sp = ScenePredictor(predictor=p, budget_ms=1e-3, near_m=5.0)  # nothing but the priority can be afforded
     drive(sp, [1, 2, 3, 4])
     first = sp.predict(ego_xy=(0.0, 30.0))
-    assert first.steps.tolist() == [4] * 4 and first.budget["planned_ms"] is None  # rule 6
+    assert first.steps.tolist() == [4, 4, 1, 1] and first.budget["planned_ms"] is None  # rule 6
     sp.update(3.1, [1, 2, 3, 4], [0.0, 4.0, 8.0, 12.0], [31.0] * 4)
     out = sp.predict(ego_xy=(0.0, 31.0), priority_ids=[4])
     assert out.steps.tolist() == [4, 4, 0, 4]  # 1 and 2 within 5 m of the ego, 4 marked, 3 left at tau 0

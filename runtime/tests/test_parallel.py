@@ -133,6 +133,17 @@ def test_the_chooser_skips_probes_while_every_split_part_has_its_core():
     assert [k for k in range(80, 100) if not c.split(40)] == [87]
 
 
+def test_the_chooser_tries_the_whole_way_only_once_a_split_part_waited_for_a_core():
+    c = SplitChooser(probe=4)
+    assert c.split(40) is True
+    c.record(40, True, 8.0, share=0.95)
+    assert [c.split(40) for _ in range(30)] == [True] * 30  # never measured whole: nothing suggests it
+    c.record(40, True, 16.0, share=0.5)
+    assert c.split(40) is False  # now once
+    c.record(40, False, 10.0)
+    assert c.split(40) is True  # 0.2 ms / target split against 0.25 whole
+
+
 def test_map_timed_reads_each_parts_share_of_a_core():
     """A part that sleeps uses no CPU: the call's least share is near 0; parts that compute read
     well above it; one part is 1.0 by definition."""
@@ -172,6 +183,7 @@ def test_the_chooser_leaves_a_way_that_got_slower_without_waiting_for_a_probe():
 def test_an_adaptive_predictor_gives_the_same_bits_either_way(pair, inputs):
     one, _ = pair
     p = Predictor(DEFAULT_BUNDLE, steps=3, k=6, threads=2, max_batch=40)
+    p._chooser.free_share = 2.0  # no part ever reads as having its core: the whole way is tried too
     a = tuple(x[:33] for x in inputs)
     want = one.predict(*a, seed=1)
     parts = set()
