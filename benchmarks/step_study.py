@@ -9,8 +9,14 @@ targets (1 thread, median of --calls calls).
         --plot models/edge/step_study.png [--baseline OTHER_BUNDLE]
 
 --baseline times another bundle beside it in the same run (latency only). Writes the JSON
-(every number), a markdown table on stdout (--markdown FILE too) and a plot of minFDE@5s,
-jerk and latency against tau.
+(every number), markdown tables on stdout (--markdown FILE too: per tau, and refined / coarse by
+horizon) and a plot of minFDE@5s, jerk and latency against tau.
+
+    python benchmarks/step_study.py --bundle B --attach models/edge/step_study_1_8.json \\
+        [--names metric/test=ngsim_metric,commonroad/test=commonroad,mona/test=mona]
+
+writes a study's accuracy into the bundle's manifest metrics and its model card (the step study
+by horizon per split).
 """
 from __future__ import annotations
 
@@ -74,6 +80,41 @@ def latency(bundles: dict, taus, targets, calls: int, inputs) -> list[dict]:
     return rows
 
 
+def by_horizon(acc: dict) -> str:
+    """Per split, each tau's minADE and minFDE at 1-5 s over the coarse samples' (tau 0)."""
+    out = []
+    for split, rows in acc.items():
+        base = next((r for r in rows if r["tau"] == 0), None)
+        if base is None:
+            continue
+        out += [f"**{split}** by horizon (n = {rows[0]['n']}, seeds {rows[0]['seeds']}): refined / coarse", "",
+                "| tau | minADE 1 / 2 / 3 / 4 / 5 s | minFDE 1 / 2 / 3 / 4 / 5 s |", "|---|---|---|"]
+        for r in rows:
+            if r["tau"]:
+                out.append(f"| {r['tau']} | " + " | ".join(" / ".join(f"{v / b:.3f}" for v, b in zip(r[k], base[k]))
+                                                        for k in ("minADE", "minFDE")) + " |")
+        out.append("")
+    return "\n".join(out)
+
+
+def attach(bundle: str, study: Path, names: str) -> None:
+    """--attach: a step study's accuracy into the bundle's manifest metrics and model card
+    (export.bundle.attach_metrics), under the names given as STUDY_SPLIT=METRICS_SPLIT pairs."""
+    import json
+
+    from c2ftp_export.bundle import attach_metrics
+    acc = json.loads(study.read_text())["accuracy"]
+    pairs = dict(x.split("=", 1) for x in names.split(",") if x)
+    unknown = sorted(set(pairs) - set(acc))
+    if unknown:
+        raise SystemExit(f"--names: {unknown} not in {study} (its splits: {sorted(acc)})")
+    extra = {dst: {"step_study": {"seeds": acc[src][0]["seeds"], "n": acc[src][0]["n"], "source": str(study),
+                                  "rows": [{k: r[k] for k in ("tau", "minADE", "minFDE", "mr_2m", "jerk")}
+                                           for r in acc[src]]}} for src, dst in pairs.items()}
+    attach_metrics(bundle, extra)
+    print(f"attached the step study of {sorted(pairs)} to {bundle} (manifest metrics, MODEL_CARD.md)")
+
+
 def markdown(acc: dict, lat: list[dict]) -> str:
     out = []
     for split, rows in acc.items():
@@ -131,18 +172,27 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--bundle", required=True)
     ap.add_argument("--baseline", default=None, help="another bundle timed beside it (latency)")
-    ap.add_argument("--data", nargs="+", required=True, help="prepared splits (.npz)")
+    ap.add_argument("--data", nargs="+", default=None, help="prepared splits (.npz); required unless --attach")
     ap.add_argument("--taus", default="0,1,2,3,5,10,15")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--max-n", type=int, default=None, help="a seeded subset of at most this many samples per split")
     ap.add_argument("--targets", default="1,32")
     ap.add_argument("--calls", type=int, default=30)
-    ap.add_argument("--json", required=True)
+    ap.add_argument("--json", default=None, help="the study's JSON (required unless --attach)")
     ap.add_argument("--plot", default=None)
     ap.add_argument("--markdown", default=None)
+    ap.add_argument("--attach", default=None, metavar="JSON", help="write this step study's accuracy into --bundle's "
+                    "manifest metrics and model card (with --names) and stop")
+    ap.add_argument("--names", default="metric/test=ngsim_metric,commonroad/test=commonroad,mona/test=mona",
+                    help="for --attach: STUDY_SPLIT=METRICS_SPLIT pairs")
     ap.add_argument("--latency-from", default=None,
                     help="a step-study JSON whose accuracy to keep: time the latency only (on a quiet machine)")
     a = ap.parse_args(argv)
+    if a.attach:
+        attach(a.bundle, Path(a.attach), a.names)
+        return 0
+    if not a.data or not a.json:
+        ap.error("--data and --json are required (unless --attach)")
     taus = [int(t) for t in a.taus.split(",")]
     seeds = [int(s) for s in a.seeds.split(",")]
     acc = {}
@@ -161,7 +211,7 @@ def main(argv=None) -> int:
     sha = {r: g["sha256"] for r, g in load_manifest(a.bundle).graphs.items()}
     atomic_write_json(Path(a.json), {"bundle": a.bundle, "graphs_sha256": sha, "baseline": a.baseline,
                                      "accuracy": acc, "latency": lat})
-    md = markdown(acc, lat)
+    md = markdown(acc, lat) + "\n\n" + by_horizon(acc)
     print(md)
     if a.markdown:
         atomic_write_bytes(Path(a.markdown), (md + "\n").encode())

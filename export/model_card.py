@@ -10,6 +10,28 @@ def _table(models: dict) -> str:
     return "\n".join(rows)
 
 
+def _step_study(rep: dict) -> list[str]:
+    """A split's step study by horizon (metrics[split]["step_study"]: {"seeds", "rows": [{"tau",
+    "minADE" [5], "minFDE" [5]}]}, benchmarks/step_study.py --attach): each tau's minADE and
+    minFDE at 1-5 s over its coarse samples' (tau 0); [] without one."""
+    st = rep.get("step_study")
+    if not st:
+        return []
+    rows = st["rows"]
+    base = next((r for r in rows if r["tau"] == 0), None)
+    if base is None:
+        return []
+    out = [f"Step study (the shipped loop at each tau, sampling seeds {st.get('seeds')}): refined / coarse "
+           "samples, minADE and minFDE at 1 / 2 / 3 / 4 / 5 s (below 1: the loop helps):", "",
+           "| tau | minADE ratio | minFDE ratio |", "|---|---|---|"]
+    for r in rows:
+        if r["tau"] == 0:
+            continue
+        cells = [" / ".join(f"{v / b:.3f}" for v, b in zip(r[k], base[k])) for k in ("minADE", "minFDE")]
+        out.append(f"| {r['tau']} | {cells[0]} | {cells[1]} |")
+    return out + [""]
+
+
 def _refinement(m: dict) -> str:
     d = m.get("diffusion", {})
     parts = []
@@ -76,7 +98,7 @@ def model_card(m: dict) -> str:
     if met:
         for src, rep in met.items():
             parts += [f"### {src} (n = {rep.get('n_samples')}, tau = {rep.get('steps')}, K = {rep.get('k')})", "",
-                      _table(rep.get("models", {})), ""]
+                      _table(rep.get("models", {})), "", *_step_study(rep)]
     else:
         parts += ["No metrics were recorded for this bundle.", ""]
     parts += ["## Latency", "",

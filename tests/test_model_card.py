@@ -66,3 +66,37 @@ def test_card_says_what_happens_after_the_loop_in_words():
     assert "0 for steps 1-10 (2 s: the coarse samples), 1 at step 25." in card
     assert "yaw rate now reaches 0.08 rad/s, 20% of its samples are constant-turn-rate rollouts" in card
     assert "validation splits of ngsim, mona at tau = 5 (sampling seeds [0, 1, 2])" in card
+
+
+def test_card_shows_a_step_study_by_horizon_as_ratios_to_the_coarse_samples():
+    rows = [{"tau": 0, "minADE": [0.1, 0.2, 0.4, 0.5, 1.0], "minFDE": [0.2, 0.4, 0.8, 1.0, 2.0]},
+            {"tau": 5, "minADE": [0.1, 0.19, 0.38, 0.5, 0.9], "minFDE": [0.22, 0.4, 0.76, 1.0, 1.5]}]
+    rep = {"n_samples": 10, "steps": 5, "k": 20, "models": {}, "step_study": {"seeds": [0, 1], "rows": rows}}
+    card = model_card(manifest(metrics={"mona": rep}))
+    assert "sampling seeds [0, 1]): refined / coarse samples" in card
+    assert "| 5 | 1.000 / 0.950 / 0.950 / 1.000 / 0.900 | 1.100 / 1.000 / 0.950 / 1.000 / 0.750 |" in card
+    assert "| 0 |" not in card  # the coarse samples are the denominator, not a row
+    assert "Step study" not in model_card(manifest(metrics={"mona": {**rep, "step_study": None}}))
+
+
+def test_attach_metrics_rewrites_the_manifest_and_card_and_keeps_the_graphs(tmp_path):
+    import shutil
+
+    import pytest
+
+    from c2ftp_export.bundle import attach_metrics
+    from c2ftp_runtime import DEFAULT_BUNDLE, InputError, load_manifest
+    b = tmp_path / "bundle"
+    shutil.copytree(DEFAULT_BUNDLE, b)
+    before = load_manifest(b)
+    rows = [{"tau": 0, "minADE": [1.0] * 5, "minFDE": [2.0] * 5}, {"tau": 3, "minADE": [0.9] * 5, "minFDE": [2.2] * 5}]
+    got = attach_metrics(b, {"mona": {"step_study": {"seeds": [0], "rows": rows}}})
+    assert got.metrics["mona"]["step_study"]["rows"] == rows
+    assert got.metrics["mona"]["models"] == before.metrics["mona"]["models"]  # merged, not replaced
+    assert got.metrics["commonroad"] == before.metrics["commonroad"]
+    assert {k: g["sha256"] for k, g in got.graphs.items()} == {k: g["sha256"] for k, g in before.graphs.items()}
+    card = (b / "MODEL_CARD.md").read_text()
+    assert "| 3 | 0.900 / 0.900 / 0.900 / 0.900 / 0.900 | 1.100 / 1.100 / 1.100 / 1.100 / 1.100 |" in card
+    with pytest.raises(InputError, match=r"no metrics for splits \['highD'\]; expected some of \['commonroad', 'mona'"):
+        attach_metrics(b, {"highD": {"step_study": {}}})
+    assert load_manifest(b).metrics["mona"]["step_study"]["rows"] == rows  # the refused call left it as it was
