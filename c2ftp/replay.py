@@ -151,8 +151,8 @@ def replay(tracks: TrackTable, predictor, recording: str | None = None, rate_hz:
             bar.update(1)
             paths = None
             if lanes is not None and k % every == 0:
-                paths = {int(v): lanes.paths(float(xv), float(yv), float(hv))
-                         for v, xv, yv, hv in zip(ids, x, y, head) if np.isfinite(hv)}
+                known = np.isfinite(head)
+                paths = dict(zip(ids[known].tolist(), lanes.paths_many(x[known], y[known], head[known])))
             t_a = time.perf_counter()
             if ids.size:
                 sp.update(ts, ids, x, y, heading_rad=head if np.any(~np.isnan(head)) else None,

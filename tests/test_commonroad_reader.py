@@ -262,3 +262,22 @@ def test_lane_map_paths_follow_every_successor_from_the_vehicles_projection(tmp_
     assert lm.lanelet_of(10.0, 0.5, 0.0) == 1 and lm.lanelet_of(10.0, 4.0, np.pi) == 4
     assert lm.paths(10.0, 0.5, np.pi) == [] and lm.paths(10.0, 40.0, 0.0) == []
     assert lane_map([f], "no such scene") is None
+
+
+def test_lane_map_finds_many_vehicles_lanes_at_once_as_one_by_one():
+    """LaneMap.paths_many (one lanelet pass for all) gives each vehicle exactly its paths alone,
+    on a real MONA scene's vehicles at one time, a point outside every lanelet among them."""
+    import numpy as np
+
+    from c2ftp.data.commonroad import lane_map, read_commonroad
+    from tests.conftest import SHARED, need
+    f = need(SHARED / "data" / "mona" / "east") / "C-DEU_MONAEast-2_1200_T-1279.xml"
+    t = read_commonroad(f)
+    lm = lane_map([f], str(t.recording[0]))
+    now = np.flatnonzero(np.abs(t.t_s - 8.0) < 1e-6)
+    x, y, h = (np.append(v[now], extra) for v, extra in ((t.x_m, 1e6), (t.y_m, 1e6), (t.heading_rad, 0.0)))
+    many = lm.paths_many(x, y, h)
+    assert len(many) == x.size and many[-1] == [] and sum(bool(p) for p in many) >= 0.9 * now.size
+    for i in range(x.size):
+        alone = lm.paths(float(x[i]), float(y[i]), float(h[i]))
+        assert len(alone) == len(many[i]) and all(np.array_equal(a, b) for a, b in zip(alone, many[i]))

@@ -288,18 +288,30 @@ class LaneMap:
         self._geometry = _geometry(lanelets)
         self._centres = {lid: (ll["left"] + ll["right"]) / 2.0 for lid, ll in lanelets.items()}
 
+    def lanelets_of(self, x, y, heading_rad) -> np.ndarray:
+        """Rule 1 for many vehicles at once (arrays [N]): their lanelet ids [N], -1 for none."""
+        x, y, h = (np.atleast_1d(np.asarray(v, dtype=np.float64)) for v in (x, y, heading_rad))
+        lid, score, _, _ = _containing(self._geometry, x, y, h)
+        return np.where(score > 0, lid, -1)
+
     def lanelet_of(self, x: float, y: float, heading_rad: float):
         """Rule 1: the lanelet id, or None."""
-        lid, score, _, _ = _containing(self._geometry, np.array([x], float), np.array([y], float),
-                                       np.array([heading_rad], float))
-        return int(lid[0]) if score[0] > 0 else None
+        lid = int(self.lanelets_of(x, y, heading_rad)[0])
+        return lid if lid >= 0 else None
 
     def paths(self, x: float, y: float, heading_rad: float) -> list[np.ndarray]:
         """Rule 2 for a vehicle at (x, y) heading ``heading_rad`` (radians from +x): [] when it
         is in no lanelet."""
-        lid = self.lanelet_of(x, y, heading_rad)
-        if lid is None:
-            return []
+        return self.paths_many([x], [y], [heading_rad])[0]
+
+    def paths_many(self, x, y, heading_rad) -> list[list[np.ndarray]]:
+        """``paths`` of many vehicles (arrays [N]), their lanelets found in one pass (rule 1)."""
+        lids = self.lanelets_of(x, y, heading_rad)
+        return [self._paths_from(int(lid), float(xv), float(yv)) if lid >= 0 else []
+                for lid, xv, yv in zip(lids, np.atleast_1d(x), np.atleast_1d(y))]
+
+    def _paths_from(self, lid: int, x: float, y: float) -> list[np.ndarray]:
+        """Rule 2 from lanelet ``lid`` for a vehicle at (x, y)."""
         starts, dirs, lengths = self._geometry["lanelets"][lid][1]
         rx, ry = x - starts[:, 0], y - starts[:, 1]
         along = np.clip(rx * dirs[:, 0] + ry * dirs[:, 1], 0, lengths)

@@ -48,6 +48,7 @@ def window_lane_paths(s: SampleSet, files) -> tuple[list, dict]:
             continue
         lanes = LaneMap(_lanelets(_root(f), f))
         tab = read_commonroad(f)
+        here = []  # (window, x, y, heading, forward) of the windows whose frame matched
         for i in np.flatnonzero(s.recording == rec):
             vid, t = int(s.vehicle_id[i]), float(s.t_s[i])
             mv = np.flatnonzero(tab.vehicle_id == vid)
@@ -65,6 +66,11 @@ def window_lane_paths(s: SampleSet, files) -> tuple[list, dict]:
             if np.abs(np.stack([lx, ly], -1) - s.hist[i]).max() > FRAME_TOL_M:
                 counts["frame_mismatch"] += 1
                 continue
-            out[i] = [np.stack(to_frame(x, y, fx, fy, p[:, 0], p[:, 1]), -1) for p in lanes.paths(x, y, h)]
+            here.append((i, x, y, h, fx, fy))
+        if not here:
+            continue
+        _, xs, ys, hs, _, _ = (np.array(c) for c in zip(*here))
+        for (i, x, y, _, fx, fy), ps in zip(here, lanes.paths_many(xs, ys, hs)):  # rule 4, one lookup pass
+            out[i] = [np.stack(to_frame(x, y, fx, fy, p[:, 0], p[:, 1]), -1) for p in ps]
             counts["with_paths"] += bool(out[i])
     return out, counts
