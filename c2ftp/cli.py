@@ -208,6 +208,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--split", default="test", choices=["test", "all", "train", "val"],
                    help="with --source: which split of the files' samples (default test)")
     s.add_argument("--no-plausibility", action="store_true", help="skip the unit / frame sanity checks")
+    s.add_argument("--lane-paths", default=None, metavar="DIR",
+                   help="CommonRoad scenes the samples were cut from (e.g. ../shared/data/mona/east): each sample "
+                        "gets its lane paths from its scene's lanelets (c2ftp.evaluation.scene_lanes; bundle mode)")
     s.add_argument("--seeds", type=int_list, default=None,
                    help="comma-separated sampling seeds (e.g. 0,1,2): mean and spread over them")
     s.add_argument("--grid-val", default=None,

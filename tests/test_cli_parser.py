@@ -34,7 +34,8 @@ def test_evaluate_export_bench_replay_demo_inspect_defaults():
     assert e == {"command": "evaluate", "checkpoint": None, "bundle": "b", "data": ["x.npz"], "source": None, "paths": [],
                  "steps": None, "k": None, "seed": 0, "json": None, "plot": None, "vlstm": None, "wta": None,
                  "placement": None, "noise": None, "threads": None, "split": "test", "no_plausibility": False,
-                 "seeds": None, "grid_val": None}
+                 "lane_paths": None, "seeds": None, "grid_val": None}
+    assert parsed("evaluate", "--bundle", "b", "--data", "x.npz", "--lane-paths", "scenes")["lane_paths"] == "scenes"
     assert parsed("evaluate", "--checkpoint", "r", "--seeds", "0,1,2")["seeds"] == [0, 1, 2]
     assert parsed("export", "--checkpoint", "r", "--out", "o") == {
         "command": "export", "checkpoint": "r", "out": "o", "check": False, "metrics": None, "data": None,

@@ -171,11 +171,13 @@ def test_bundle_mode_hands_its_options_to_the_runtime_and_scores_a_given_vlstm(t
     rep = ev.evaluate(args(*base, "--threads", "1", "--no-plausibility", "--placement", "top_mode",
                            "--noise", "independent"), show=False)
     (a, kw), = seen
-    assert a[5] is False and kw == {"threads": 1, "plausibility": False, "placement": "top_mode", "noise": "independent"}
+    assert a[5] is False and kw == {"threads": 1, "plausibility": False, "placement": "top_mode", "noise": "independent",
+                                    "lane_paths": None}
     assert rep["notes"]["vlstm"].startswith("skipped: no --vlstm checkpoint given")
     assert capsys.readouterr().err.strip() == "vlstm baseline " + rep["notes"]["vlstm"]
     ev.evaluate(args(*base), show=True)
-    assert seen[-1][0][5] is True and seen[-1][1] == {"threads": None, "plausibility": True, "placement": None, "noise": None}
+    assert seen[-1][0][5] is True and seen[-1][1] == {"threads": None, "plausibility": True, "placement": None, "noise": None,
+                                                  "lane_paths": None}
     vlstm_ckpt(tmp_path / "v.pt")
     rep = ev.evaluate(args(*base, "--vlstm", str(tmp_path / "v.pt")), show=False)
     s = SampleSet.load(npz / "test.npz")
@@ -226,3 +228,38 @@ def test_bundle_evaluation_progress_wta_peer_plot_and_provenance(tiny_bundle, np
     assert "wta_mlp" in rep["models"] and rep["evaluated"]["bundle"]["dir"] == str(bundle)
     idx = ev.pick_cases(s.fut)
     assert np.array_equal(drawn[0]["nbrs"], s.nbrs[idx]) and np.array_equal(drawn[0]["nbrs_mask"], s.nbrs_mask[idx])
+
+
+def test_lane_paths_from_the_samples_scenes_reach_the_runtime(tmp_path):
+    """--lane-paths: each sample's lanes from the real MONA scene it was cut from
+    (scene_lanes.window_lane_paths) go to the runtime; the report is the runtime's output with
+    them, says how many samples had a lanelet, and a torch checkpoint or a folder without the
+    samples' scenes is refused by name."""
+    from c2ftp.data.commonroad import read_commonroad
+    from c2ftp.data.samples import build_recording
+    from c2ftp.data.tracks import DataFormatError
+    from c2ftp.evaluation.scene_lanes import window_lane_paths
+    from c2ftp_runtime import DEFAULT_BUNDLE
+    from tests.conftest import SHARED, need
+    f = need(SHARED / "data" / "mona" / "east") / "C-DEU_MONAEast-2_1200_T-1279.xml"
+    t = read_commonroad(f)
+    s = build_recording(str(t.recording[0]), t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane, heading_rad=t.heading_rad)
+    s = s.subset(np.arange(0, len(s), max(1, len(s) // 120)))
+    np.savez(tmp_path / "mona.npz", **s.arrays())
+    base = ("--bundle", str(DEFAULT_BUNDLE), "--data", str(tmp_path / "mona.npz"), "--steps", "1", "--threads", "1")
+    rep = ev.evaluate(args(*base, "--lane-paths", str(f.parent)), show=False)
+    plain = ev.evaluate(args(*base), show=False)
+    paths, info = window_lane_paths(s, [f.parent])
+    want = ev.predict_bundle(DEFAULT_BUNDLE, s, 1, 20, 0, False, threads=1, lane_paths=paths)["refined"]
+    _, fde = min_ade_fde(want, s.fut)
+    assert rep["models"]["c2ftp"]["minFDE"] == pytest.approx(fde)
+    assert rep["models"]["c2ftp"]["minFDE"] != plain["models"]["c2ftp"]["minFDE"]  # some lanes curve here
+    assert rep["models"]["cv"] == plain["models"]["cv"]
+    assert rep["evaluated"]["lane_paths"] == {"scenes": str(f.parent), **info} and "lane_paths" not in plain["evaluated"]
+    with pytest.raises(DataFormatError, match="--lane-paths goes with --bundle"):
+        ev.evaluate(args("--checkpoint", "run", "--data", str(tmp_path / "mona.npz"), "--lane-paths", str(f.parent)),
+                    show=False)
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "empty" / "other.xml").write_text(f.read_text().replace(str(t.recording[0]).split("/")[-1], "ZZZ"))
+    with pytest.raises(DataFormatError, match="none of the .* samples' recordings is a scene there"):
+        ev.evaluate(args(*base, "--lane-paths", str(tmp_path / "empty")), show=False)

@@ -158,6 +158,8 @@ def resolve_steps_k(a) -> tuple[int, int]:
 def evaluate(a, show=True) -> dict:
     import copy
     a = copy.copy(a)
+    if a.checkpoint and getattr(a, "lane_paths", None):
+        raise DataFormatError("--lane-paths goes with --bundle (the runtime follows the lanes; the torch model does not)")
     if a.checkpoint:  # before its K is read from the checkpoint (torch)
         from c2ftp.extras import need_torch
         need_torch("evaluate --checkpoint")
@@ -166,6 +168,13 @@ def evaluate(a, show=True) -> dict:
     if len(s) == 0:
         raise DataFormatError("no samples to evaluate")
     vlstm, note = None, None
+    lane_paths = lane_info = None
+    if getattr(a, "lane_paths", None):
+        from .scene_lanes import window_lane_paths
+        lane_paths, lane_info = window_lane_paths(s, [a.lane_paths])
+        if not lane_info["in_scenes"]:
+            raise DataFormatError(f"--lane-paths {a.lane_paths}: none of the {len(s)} samples' recordings is a "
+                                  f"scene there; expected the CommonRoad files the samples were prepared from")
     if a.checkpoint:
         out = predict_checkpoint(a.checkpoint, s, a.steps, a.k, a.seed, show, placement=a.placement,
                                  noise=a.noise)
@@ -177,7 +186,7 @@ def evaluate(a, show=True) -> dict:
     else:
         out = predict_bundle(a.bundle, s, a.steps, a.k, a.seed, show, threads=a.threads,
                              plausibility=not a.no_plausibility,
-                             placement=a.placement, noise=a.noise)
+                             placement=a.placement, noise=a.noise, lane_paths=lane_paths)
         if a.vlstm:
             try:
                 vlstm = predict_vlstm(a.vlstm, s)
@@ -199,6 +208,8 @@ def evaluate(a, show=True) -> dict:
                        coarse=(out["gauss"], out["probs"]), labels=(s.lat, s.lon), wta=wta)
     rep["evaluated"] = {"samples": len(s), "split": (a.split if a.source else "as given"),
                         "inputs": [str(p) for p in (a.data or a.paths)], "sampling_seed": a.seed}
+    if lane_info is not None:
+        rep["evaluated"]["lane_paths"] = {"scenes": str(a.lane_paths), **lane_info}
     if a.bundle:  # which graphs the numbers are of
         from c2ftp_runtime.manifest import load_manifest
         m = load_manifest(a.bundle)
@@ -228,6 +239,10 @@ def run_evaluate(a) -> None:
     if len(seeds) > 1:
         print(f"sampling seeds {seeds}: the table shows their mean; the JSON has the spread")
     print(f"evaluated {ev['samples']} samples (split: {ev['split']}) of {', '.join(ev['inputs'])}")
+    if "lane_paths" in ev:
+        lp = ev["lane_paths"]
+        print(f"with lane paths from {lp['scenes']}: {lp['with_paths']} of {lp['windows']} samples in a lanelet "
+              f"({lp['frame_mismatch']} whose frame did not match their scene)")
     print(markdown(rep))
     print("\nchecks: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in summary_ok(rep).items()))
     print(f"\n{PAPER_NOTE}; the data differ (ours: a few hundred US-101 vehicles).")
