@@ -21,8 +21,9 @@ def _step_study(rep: dict) -> list[str]:
     base = next((r for r in rows if r["tau"] == 0), None)
     if base is None:
         return []
-    out = [f"Step study (the shipped loop at each tau, sampling seeds {st.get('seeds')}): refined / coarse "
-           "samples, minADE and minFDE at 1 / 2 / 3 / 4 / 5 s (below 1: the loop helps):", "",
+    out = [f"Step study (sampling seeds {st.get('seeds')}): the output at each tau (the loop, its weight per "
+           "step and the kinematic samples after it) over the coarse samples it starts from, minADE and minFDE at "
+           "1 / 2 / 3 / 4 / 5 s (below 1: better than the coarse samples):", "",
            "| tau | minADE ratio | minFDE ratio |", "|---|---|---|"]
     for r in rows:
         if r["tau"] == 0:

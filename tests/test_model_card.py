@@ -73,7 +73,7 @@ def test_card_shows_a_step_study_by_horizon_as_ratios_to_the_coarse_samples():
             {"tau": 5, "minADE": [0.1, 0.19, 0.38, 0.5, 0.9], "minFDE": [0.22, 0.4, 0.76, 1.0, 1.5]}]
     rep = {"n_samples": 10, "steps": 5, "k": 20, "models": {}, "step_study": {"seeds": [0, 1], "rows": rows}}
     card = model_card(manifest(metrics={"mona": rep}))
-    assert "sampling seeds [0, 1]): refined / coarse samples" in card
+    assert "Step study (sampling seeds [0, 1]): the output at each tau" in card
     assert "| 5 | 1.000 / 0.950 / 0.950 / 1.000 / 0.900 | 1.100 / 1.000 / 0.950 / 1.000 / 0.750 |" in card
     assert "| 0 |" not in card  # the coarse samples are the denominator, not a row
     assert "Step study" not in model_card(manifest(metrics={"mona": {**rep, "step_study": None}}))
