@@ -26,11 +26,11 @@ class ModelConfig:
     attn_head_dim: int = 48
     wave_mlp_ratio: int = 4
     dec_dim: int = 64
-    # the decoder LSTM's step covers this many future steps: 1 is the paper's one LSTM step per
-    # future step; s > 1 runs T_f / s steps, each giving the 5 values at its last future step,
-    # with the steps between on a natural cubic spline (CoarseModule.decode; issue 38's pilot of a
+    # the future steps the decoder LSTM steps at (knots): () is the paper's one LSTM step per
+    # future step; e.g. (5, 10, 15, 20, 25) runs 5 steps, each giving the 5 values at its knot,
+    # the steps between on a natural cubic spline (CoarseModule.decode; issue 38's pilot of a
     # cheaper decoder, lab/levers/decoder_pilot)
-    dec_stride: int = 1
+    dec_knots: tuple = ()
     num_lat: int = 3
     num_lon: int = 2
     # social pooling: "dense" runs the Wave-MLP block (BatchNorm) on all 13 x 3 cells as the
@@ -136,8 +136,8 @@ def check_model_config(mc: ModelConfig) -> None:
     if not 0.0 <= mc.base_yaw_deadzone_rad_s <= BASE_MAX_YAW_RATE_RAD_S:
         raise ConfigError(f"base_yaw_deadzone_rad_s={mc.base_yaw_deadzone_rad_s}; expected 0 .. "
                           f"{BASE_MAX_YAW_RATE_RAD_S} rad/s (the base's yaw-rate limit)")
-    if not (isinstance(mc.dec_stride, int) and mc.dec_stride >= 1):
-        raise ConfigError(f"dec_stride={mc.dec_stride!r}; expected a positive integer (future steps per decoder step)")
+    if not all(isinstance(k, int) and not isinstance(k, bool) for k in mc.dec_knots):
+        raise ConfigError(f"dec_knots={list(mc.dec_knots)}; expected integer future steps")
     if mc.social not in SOCIAL_KINDS:
         raise ConfigError(f"social={mc.social!r}; expected one of {SOCIAL_KINDS}")
     if mc.eps_kind not in ESTIMATOR_KINDS:

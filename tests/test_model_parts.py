@@ -541,10 +541,13 @@ def test_spline_matrix_is_the_natural_cubic_spline_by_hand():
     cubic S(x) = a x + b x^3 in x / 2 with S(1) = 1, S'(1) = 0 (symmetry): a = 3/2, b = -1/2, so
     S at step 1 is 0.75 - 0.0625 = 0.6875; a line's knots give the line back."""
     from c2ftp.modules.coarse import spline_matrix
-    s = spline_matrix(4, 2)
+    s = spline_matrix(4, (2, 4))
     assert s.shape == (4, 3)
     assert torch.allclose(s @ torch.tensor([0.0, 1.0, 0.0]), torch.tensor([0.6875, 1.0, 0.6875, 0.0]))
-    s25 = spline_matrix(25, 5)
+    # uneven knots 0, 1, 3 through (0, 1, 0): M_1 = -1.5 from 6 M_1 = 6 (-1/2 - 1); on [1, 3]
+    # S = 1 + t'/2 - 0.75 t'^2 + 0.125 t'^3 (t' = t - 1: S(3) = 0, S''(3) = 0), so S(2) = 0.875
+    assert torch.allclose(spline_matrix(3, (1, 3)) @ torch.tensor([0.0, 1.0, 0.0]), torch.tensor([1.0, 0.875, 0.0]))
+    s25 = spline_matrix(25, (5, 10, 15, 20, 25))
     knots = torch.tensor([0.0, 5.0, 10.0, 15.0, 20.0, 25.0])
     assert torch.allclose(s25 @ (0.3 * knots - 1.0), 0.3 * torch.arange(1.0, 26.0) - 1.0, atol=1e-5)
     y = torch.tensor([0.0, 2.0, -1.0, 0.5, 3.0, 1.0])
@@ -556,13 +559,14 @@ def test_spline_matrix_is_the_natural_cubic_spline_by_hand():
 
 
 def test_a_strided_decoder_gives_its_knots_and_a_residual_that_starts_at_zero():
-    """dec_stride 5: 5 LSTM steps; the outputs at steps 5, 10, .. 25 are dec_out of those steps,
-    and between them the spline through 0 (means) or the first knot (spreads, correlation)."""
+    """dec_knots (2, 5, 10, 15, 20, 25): 6 LSTM steps; the outputs at those steps are dec_out of
+    them, and between them the spline through 0 (means) or the first knot (spreads, correlation)."""
     from c2ftp.modules.coarse import CoarseModule, spline_matrix
     from c2ftp.modules.slots import dense_to_slots
     from .test_model import tensors
     torch.manual_seed(5)
-    c = CoarseModule(replace(EDGE.model, dec_stride=5)).eval()
+    knots = (2, 5, 10, 15, 20, 25)
+    c = CoarseModule(replace(EDGE.model, dec_knots=knots)).eval()
     seen = {}
     c.dec_out.register_forward_hook(lambda mod, inp, out: seen.update(knots=out))
     h, nb, m = tensors(2)
@@ -570,19 +574,20 @@ def test_a_strided_decoder_gives_its_knots_and_a_residual_that_starts_at_zero():
         ctx = c.context(h, *dense_to_slots(nb, m))
         w = torch.einsum("hfn,mn->mhf", c.U, c.mode_onehots).softmax(dim=1)
         out = c.decode(ctx, w)
-    knots = seen["knots"].view(5, 6, 2, 5).permute(2, 1, 0, 3)  # [B, M, 5, 5]
-    assert out.shape == (2, 6, 25, 5) and seen["knots"].shape[0] == 5
-    assert torch.allclose(out[:, :, 4::5], knots, atol=1e-5)
-    start = torch.cat([torch.zeros_like(knots[:, :, :1, :2]), knots[:, :, :1, 2:]], -1)
-    want = torch.einsum("fk,bmkc->bmfc", spline_matrix(25, 5), torch.cat([start, knots], 2))
+    at = seen["knots"].view(6, 6, 2, 5).permute(2, 1, 0, 3)  # [B, M, 6 knots, 5]
+    assert out.shape == (2, 6, 25, 5) and seen["knots"].shape[0] == 6 and c.U.shape[1] == 6
+    assert torch.allclose(out[:, :, [k - 1 for k in knots]], at, atol=1e-5)
+    start = torch.cat([torch.zeros_like(at[:, :, :1, :2]), at[:, :, :1, 2:]], -1)
+    want = torch.einsum("fk,bmkc->bmfc", spline_matrix(25, knots), torch.cat([start, at], 2))
     assert torch.allclose(out, want, atol=1e-5)
-    assert not torch.allclose(out[:, :, 0, :2], knots[:, :, 0, :2], atol=1e-3)  # the means start from 0
+    assert not torch.allclose(out[:, :, 0, :2], at[:, :, 0, :2], atol=1e-3)  # the means start from 0
 
 
-def test_a_stride_that_does_not_divide_the_future_is_refused():
+def test_knots_that_are_not_increasing_future_steps_ending_at_the_last_are_refused():
     from c2ftp.config import ConfigError
     from c2ftp.modules.coarse import CoarseModule
-    with pytest.raises(ConfigError, match="dec_stride=4; expected a divisor of the 25"):
-        CoarseModule(replace(EDGE.model, dec_stride=4))
-    with pytest.raises(ConfigError, match="dec_stride=0"):
-        CoarseModule(replace(EDGE.model, dec_stride=0))
+    for bad in ((5, 10, 20), (0, 25), (10, 5, 25), (5, 5, 25), (5, 26)):
+        with pytest.raises(ConfigError, match=r"dec_knots=\[.*\]; expected increasing future steps in 1..25 ending at 25"):
+            CoarseModule(replace(EDGE.model, dec_knots=bad))
+    with pytest.raises(ConfigError, match="expected integer future steps"):
+        CoarseModule(replace(EDGE.model, dec_knots=(2.5, 25)))

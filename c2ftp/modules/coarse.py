@@ -49,34 +49,36 @@ def constant_velocity(hist, num_fut_steps: int):
     k = torch.arange(1, num_fut_steps + 1, dtype=hist.dtype, device=hist.device)
     return hist[:, -1:, :] + k[None, :, None] * v[:, None, :]
 
-def spline_matrix(num_steps: int, stride: int) -> torch.Tensor:
-    """[num_steps, num_steps / stride + 1]: the natural cubic spline through knots at steps 0,
-    stride, 2 stride, .. num_steps, evaluated at steps 1 .. num_steps, as a linear map of the knot
-    values (column j: the spline through the j-th unit vector). Smooth to the second derivative,
-    so the decoder's 1 s steps give positions without jumps in acceleration."""
-    n = num_steps // stride  # intervals
-    x = torch.arange(n + 1, dtype=torch.float64) * stride
-    h = float(stride)
-    # second derivatives at the inner knots (natural: 0 at both ends): A m = (6 / h^2) D y
-    a = torch.zeros(n - 1, n - 1, dtype=torch.float64)
-    d = torch.zeros(n - 1, n + 1, dtype=torch.float64)
-    for i in range(n - 1):
-        a[i, i] = 4.0
-        if i > 0:
-            a[i, i - 1] = 1.0
-        if i < n - 2:
-            a[i, i + 1] = 1.0
-        d[i, i], d[i, i + 1], d[i, i + 2] = 1.0, -2.0, 1.0
-    mm = torch.zeros(n + 1, n + 1, dtype=torch.float64)
-    if n > 1:
-        mm[1:n] = torch.linalg.solve(a, d) * 6.0 / h ** 2  # [knots, knots]: y -> second derivatives
-    t = torch.arange(1, num_steps + 1, dtype=torch.float64)
-    k = torch.clamp((t / h).ceil().long() - 1, 0, n - 1)  # each step's interval
-    u = (x[k + 1] - t) / h
-    v = 1.0 - u
+def spline_matrix(num_steps: int, knots) -> torch.Tensor:
+    """[num_steps, len(knots) + 1]: the natural cubic spline through values at step 0 and at the
+    future steps ``knots`` (increasing, the last = num_steps), evaluated at steps 1 .. num_steps,
+    as a linear map of those values (column j: the spline through the j-th unit vector). Smooth
+    to the second derivative, so a decoder stepping at the knots gives positions without jumps
+    in acceleration. With x_0 = 0 < x_1 < .. < x_n the knots, h_i = x_{i+1} - x_i, the second
+    derivatives M (M_0 = M_n = 0, natural) solve, for i = 1 .. n-1,
+    h_{i-1} M_{i-1} + 2 (h_{i-1} + h_i) M_i + h_i M_{i+1} = 6 ((y_{i+1} - y_i) / h_i - (y_i - y_{i-1}) / h_{i-1})."""
+    x = torch.tensor([0, *[int(k) for k in knots]], dtype=torch.float64)
+    n = x.numel() - 1  # intervals
+    h = x[1:] - x[:-1]
     eye = torch.eye(n + 1, dtype=torch.float64)
-    s = (u[:, None] * eye[k] + v[:, None] * eye[k + 1]
-         + h ** 2 / 6.0 * ((u ** 3 - u)[:, None] * mm[k] + (v ** 3 - v)[:, None] * mm[k + 1]))
+    mm = torch.zeros(n + 1, n + 1, dtype=torch.float64)  # y -> second derivatives
+    if n > 1:
+        a = torch.zeros(n - 1, n - 1, dtype=torch.float64)
+        d = torch.zeros(n - 1, n + 1, dtype=torch.float64)
+        for i in range(1, n):
+            a[i - 1, i - 1] = 2.0 * (h[i - 1] + h[i])
+            if i > 1:
+                a[i - 1, i - 2] = h[i - 1]
+            if i < n - 1:
+                a[i - 1, i] = h[i]
+            d[i - 1] = 6.0 * ((eye[i + 1] - eye[i]) / h[i] - (eye[i] - eye[i - 1]) / h[i - 1])
+        mm[1:n] = torch.linalg.solve(a, d)
+    t = torch.arange(1, num_steps + 1, dtype=torch.float64)
+    k = torch.clamp(torch.searchsorted(x, t, right=False) - 1, 0, n - 1)  # each step's interval (x_k, x_k+1]
+    hk = h[k][:, None]
+    u, v = (x[k + 1][:, None] - t[:, None]), (t[:, None] - x[k][:, None])  # distances to the ends
+    s = (mm[k] * u ** 3 / (6 * hk) + mm[k + 1] * v ** 3 / (6 * hk)
+         + (eye[k] / hk - mm[k] * hk / 6) * u + (eye[k + 1] / hk - mm[k + 1] * hk / 6) * v)
     return s.float()
 
 
@@ -98,14 +100,17 @@ class CoarseModule(nn.Module):
         self.lat_head = nn.Linear(d, cfg.num_lat)
         self.lon_head = nn.Linear(d, cfg.num_lon)
         n_man = cfg.num_lat + cfg.num_lon
-        if spec.num_fut_steps % cfg.dec_stride:
-            raise ConfigError(f"dec_stride={cfg.dec_stride}; expected a divisor of the {spec.num_fut_steps} future steps")
-        self.U = nn.Parameter(torch.zeros(spec.num_hist_steps, spec.num_fut_steps // cfg.dec_stride, n_man))
+        knots = tuple(cfg.dec_knots)
+        tf = spec.num_fut_steps
+        if knots and (list(knots) != sorted(set(knots)) or knots[0] < 1 or knots[-1] != tf):
+            raise ConfigError(f"dec_knots={list(knots)}; expected increasing future steps in 1..{tf} ending at {tf} "
+                              "(or none: a decoder step per future step)")
+        self.U = nn.Parameter(torch.zeros(spec.num_hist_steps, len(knots) or tf, n_man))
         self.dec_in = nn.Linear(d + n_man, cfg.dec_dim)
         self.dec = nn.LSTM(cfg.dec_dim, cfg.dec_dim)  # time-major (MotionEncoder)
         self.dec_out = nn.Linear(cfg.dec_dim, 5)
-        if cfg.dec_stride > 1:  # [T_f, knots + 1]: the future steps from the knots (spline_matrix)
-            self.register_buffer("spline", spline_matrix(spec.num_fut_steps, cfg.dec_stride), persistent=False)
+        if knots:  # [T_f, knots + 1]: the future steps from the knots (spline_matrix)
+            self.register_buffer("spline", spline_matrix(tf, knots), persistent=False)
         lat = torch.arange(cfg.num_modes) // cfg.num_lon
         lon = torch.arange(cfg.num_modes) % cfg.num_lon
         onehots = torch.cat([nn.functional.one_hot(lat, cfg.num_lat),
@@ -189,13 +194,13 @@ class CoarseModule(nn.Module):
         dec_in([sum_h w[m, h, f] ctx_h, onehot_m]); the Linear is applied before the mixing, as
         sum_h w[m, h, f] (W_a ctx_h) + (W_b onehot_m + b) (the same map): T_h rows a target instead
         of M * T_f, and the mixing one GEMM. The LSTM's batch runs mode-major (row m * B + b),
-        time-major (T_f, M * B, dec). With ModelConfig.dec_stride s > 1 the LSTM takes T_f / s
-        steps (w [M, T_h, T_f / s]), each giving the 5 values at its last future step (a knot),
-        and the T_f steps are the natural cubic spline through the knots and a start (spline_matrix):
-        0 for the means' residuals, the first knot's value for the spreads and the correlation."""
+        time-major (T_f, M * B, dec). With ModelConfig.dec_knots the LSTM takes one step per knot
+        (w [M, T_h, knots]), each giving the 5 values at its knot's future step, and the T_f steps
+        are the natural cubic spline through the knots and a start (spline_matrix): 0 for the
+        means' residuals, the first knot's value for the spreads and the correlation."""
         b, th, d = ctx.shape
         m, _, tf = w.shape
-        st = self.cfg.dec_stride
+        knotted = bool(self.cfg.dec_knots)
         w_ctx, w_mode = self.dec_in.weight[:, :d], self.dec_in.weight[:, d:]
         p = nn.functional.linear(ctx, w_ctx)  # [B, T_h, dec]
         mix = w.permute(2, 0, 1).reshape(tf * m, th)  # rows (f, m)
@@ -203,7 +208,7 @@ class CoarseModule(nn.Module):
         x = x + nn.functional.linear(self.mode_onehots, w_mode, self.dec_in.bias)[None, :, None]
         h = self.dec(x.reshape(tf, m * b, -1))[0]  # [T_f, M * B, dec]
         out = self.dec_out(h).view(tf, m, b, 5).permute(2, 1, 0, 3)  # [B, M, T_f / s, 5]
-        if st == 1:
+        if not knotted:
             return out
         start = torch.cat([torch.zeros_like(out[:, :, :1, :2]), out[:, :, :1, 2:]], dim=-1)
         return torch.einsum("fk,bmkc->bmfc", self.spline, torch.cat([start, out], dim=2))

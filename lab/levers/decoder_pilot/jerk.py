@@ -1,5 +1,5 @@
 """The stride pilot's smoothness check: the coarse mode means' jerk (third differences of
-position over dt^3, m/s^3) per future step, dec64 vs dec_stride 5 (chunk boundaries after steps 5,
+position over dt^3, m/s^3) per future step, dec64 vs a knotted decoder (knots after steps 5,
 10, 15, 20), NGSIM / MONA val subsets (3,000 each, lab.common.val_subsets).
 
     python -m lab.levers.decoder_pilot.jerk runs/dec64_s0 runs/stride5_s0 ...
