@@ -62,9 +62,19 @@ class LanePathMix:
                              "> 0 m/s^2 (a slow target pulls away), or none")
 
 
+def _as_points(path):
+    """A polyline as float64, or None where it is no array of numbers (a string, ragged rows)."""
+    if isinstance(path, str):
+        return None
+    try:
+        return np.asarray(path, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+
+
 def check_path(path, what: str) -> np.ndarray:
     """One polyline -> float64 [P, 2], or InputError naming ``what`` and the expectation."""
-    p = np.asarray(path, dtype=np.float64) if not isinstance(path, str) else None
+    p = _as_points(path)
     if p is None or p.ndim != 2 or p.shape[1] != 2 or p.shape[0] < 2:
         shape = None if p is None else list(p.shape)
         raise InputError(f"{what}: a path of shape {shape}; expected a polyline [P >= 2, 2] of x, y metres")
@@ -102,7 +112,7 @@ def _entry(ps, what: str) -> list:
     """One target's entry (a list of polylines) -> its float64 arrays, unchecked beyond the type."""
     if isinstance(ps, (str, dict, np.ndarray)) or not hasattr(ps, "__len__"):
         raise InputError(f"{what}: {type(ps).__name__}; expected a list of polylines [P, 2]")
-    return [np.asarray(p, dtype=np.float64) if not isinstance(p, str) else p for p in ps]
+    return [_as_points(p) for p in ps]
 
 
 def check_entries(entries: list) -> list[list[np.ndarray]]:
@@ -120,8 +130,8 @@ def check_entries(entries: list) -> list[list[np.ndarray]]:
         moved[off[1:-1] - 1] = False  # not the joins between polylines
         if np.all(np.isfinite(pts)) and np.all(np.add.reduceat(moved, off[:-1]) > 0):
             return arrs
-    for (what, ps), got in zip(entries, arrs):
-        for j, p in enumerate(got):
+    for what, ps in entries:
+        for j, p in enumerate(ps):
             check_path(p, f"{what}[{j}]")  # raises for the first bad one
     raise AssertionError("the stacked check failed where no single path does")  # pragma: no cover
 

@@ -232,6 +232,8 @@ def test_a_bad_path_among_many_is_named_by_its_target_and_index():
     with pytest.raises(InputError, match=r"lane_paths\[2\]\[0\]: a path with non-finite points"):
         paths_per_target([[ok], None, [np.array([[0.0, np.inf], [1.0, 1.0]])]], 3)
     assert paths_per_target([None, [ok]], 2)[0] is None
+    with pytest.raises(InputError, match=r"lane_paths\[0\]\[1\]: a path of shape None; expected a polyline"):
+        paths_per_target([[ok, [[0.0, 0.0], [1.0]]]], 1)  # ragged rows: no array of numbers
 
 
 def test_one_curving_path_among_straight_ones_fires_for_its_target_alone():
