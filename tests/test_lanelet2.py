@@ -133,23 +133,25 @@ def test_bad_maps_are_refused_naming_what_was_expected(tmp_path):
         read_lanelet2(tmp_path / "broken.osm")
 
 
-def test_paths_now_gives_each_vehicle_its_lanes_at_its_latest_row(tmp_path):
-    """Vehicle 1 drives up the approach at 8 m/s (no tracker heading: its motion over the last
-    second), vehicle 2 has a heading but stands off the road, vehicle 3 left before now; the
-    result goes to predict_tracks as it is, and 1's paths fork as from its own position."""
+def test_the_predictor_looks_the_lanes_up_from_its_own_frames(tmp_path):
+    """predict_tracks(lane_paths=lanes.for_targets): vehicle 1 drives up the approach at 8 m/s
+    (no tracker heading: the featurizer's direction of motion), vehicle 2 stands off the road;
+    the map is asked at each target's origin and direction, 1's paths fork as from its own
+    position, 2 gets none, and 1's samples follow them."""
+    from c2ftp_runtime import DEFAULT_BUNDLE, Predictor
     o, _ = junction(tmp_path)
     lanes = lanelet2_map(o.write(tmp_path / "map.osm_xy"))
     t = np.round(np.arange(0.0, 3.01, 0.1), 2)
-    rows = [(1, ti, 0.2, 5.0 + 8.0 * ti, np.nan) for ti in t] + [(2, ti, 40.0, 0.0, 0.0) for ti in t]
-    rows += [(3, ti, 0.0, 1.0, np.pi / 2) for ti in t[:5]]
-    vid, ts, xs, ys, hs = (np.array(c) for c in zip(*rows))
-    got = lanes.paths_now(vid.astype(int), ts, xs, ys, hs)
-    assert sorted(got) == [1, 2] and got[2] == []
+    rows = [(1, ti, 0.2, 5.0 + 8.0 * ti) for ti in t] + [(2, ti, 40.0, 3.0 * ti) for ti in t]
+    vid, ts, xs, ys = (np.array(c) for c in zip(*rows))
+    seen = {}
+
+    def spy(ids, origin_xy, forward_xy):
+        seen.update(lanes.for_targets(ids, origin_xy, forward_xy))
+        return seen
+    tp = Predictor(DEFAULT_BUNDLE, steps=1, threads=1).predict_tracks(vid.astype(int), ts, xs, ys, lane_paths=spy)
+    assert sorted(seen) == [1, 2] and seen[2] == []
     want = lanes.paths(0.2, 5.0 + 8.0 * 3.0, np.pi / 2)
-    assert len(got[1]) == 2 and all(np.array_equal(a, b) for a, b in zip(got[1], want))
-    assert lanes.paths_now(vid.astype(int), ts, xs, ys, hs, t_now=0.2)[3] != []  # at 0.2 s vehicle 3 is there
-    from c2ftp_runtime import DEFAULT_BUNDLE, Predictor
-    tp = Predictor(DEFAULT_BUNDLE, steps=1, threads=1).predict_tracks(vid, ts, xs, ys, lane_paths=got)
-    assert tp.prediction.lane_path_samples[list(tp.vehicle_ids).index(1)] > 0
-    with pytest.raises(DataFormatError, match="expected 1-D arrays of one length"):
-        lanes.paths_now(vid, ts[:-1], xs, ys)
+    assert len(seen[1]) == 2 and all(np.allclose(a, b, atol=1e-6) for a, b in zip(seen[1], want))
+    counts = dict(zip(tp.vehicle_ids.tolist(), tp.prediction.lane_path_samples.tolist()))
+    assert counts[1] > 0 and counts[2] == 0

@@ -310,38 +310,14 @@ class LaneMap:
         return [self._paths_from(int(lid), float(xv), float(yv)) if lid >= 0 else []
                 for lid, xv, yv in zip(lids, np.atleast_1d(x), np.atleast_1d(y))]
 
-    def paths_now(self, vehicle_id, t_s, x_m, y_m, heading_rad=None, t_now: float | None = None,
-                  motion_s: float = 1.0) -> dict:
-        """{vehicle id: its paths} at each vehicle's row at ``t_now`` (default: the latest time),
-        for ``Predictor.predict_tracks(..., lane_paths=)`` on the same tracks (1-D arrays of equal
-        length). The heading: the row's ``heading_rad`` where given and finite, else the vehicle's
-        direction of motion over the last ``motion_s`` seconds (no paths while it has not moved)."""
-        vid, t, x, y = (np.asarray(a) for a in (vehicle_id, t_s, x_m, y_m))
-        h = np.full(t.shape, np.nan) if heading_rad is None else np.asarray(heading_rad, dtype=np.float64)
-        if not (vid.shape == t.shape == x.shape == y.shape == h.shape and vid.ndim == 1):
-            raise DataFormatError(f"paths_now: arrays of shapes {[a.shape for a in (vid, t, x, y, h)]}; expected "
-                                  "1-D arrays of one length")
-        now = float(np.max(t)) if t_now is None else float(t_now)
-        ids, xs, ys, hs = [], [], [], []
-        for v in np.unique(vid[np.abs(t - now) < 1e-6]):
-            mine = np.flatnonzero(vid == v)
-            k = mine[np.argmin(np.abs(t[mine] - now))]
-            head = h[k]
-            if not np.isfinite(head):
-                back = mine[(t[mine] <= now - motion_s + 1e-6)]
-                if back.size:
-                    j = back[np.argmax(t[back])]
-                    dx, dy = x[k] - x[j], y[k] - y[j]
-                    head = np.arctan2(dy, dx) if np.hypot(dx, dy) > 0.5 else np.nan
-            ids.append(v.item())
-            xs.append(float(x[k]))
-            ys.append(float(y[k]))
-            hs.append(float(head))
-        known = np.isfinite(hs)
-        found = self.paths_many(np.array(xs)[known], np.array(ys)[known], np.array(hs)[known]) if known.any() else []
-        out = {v: [] for v in ids}
-        out.update(zip(np.array(ids, dtype=object)[known].tolist(), found))
-        return out
+    def for_targets(self, vehicle_ids, origin_xy, forward_xy) -> dict:
+        """{vehicle id: its paths} from each target's position and direction of travel as the
+        runtime's featurizer took them (``predict_tracks(..., lane_paths=lanes.for_targets)``: the
+        predictor calls it with its targets' frames, so the lanes are looked up where and in the
+        direction the prediction is made)."""
+        o, f = np.asarray(origin_xy, dtype=np.float64), np.asarray(forward_xy, dtype=np.float64)
+        found = self.paths_many(o[:, 0], o[:, 1], np.arctan2(f[:, 1], f[:, 0]))
+        return dict(zip(np.asarray(vehicle_ids).tolist(), found))
 
     def _paths_from(self, lid: int, x: float, y: float) -> list[np.ndarray]:
         """Rule 2 from lanelet ``lid`` for a vehicle at (x, y)."""

@@ -527,7 +527,7 @@ class Predictor:
 
     def predict_tracks(self, vehicle_id, t_s, x_m, y_m, lane=None, seed: int | None = None,
                        heading_rad=None, t_now: float | None = None, max_gap_s: float | None = None,
-                       min_history_s: float | None = None, lane_paths: dict | None = None) -> TrackPrediction:
+                       min_history_s: float | None = None, lane_paths=None) -> TrackPrediction:
         """Raw tracks of a scene -> predictions for every vehicle present at ``t_now`` (default:
         the latest row) with enough history, by the data pipeline's featurizer rules
         (docs/FRAMES.md) after resampling onto the model's grid (resample.py: any rate, any
@@ -542,7 +542,9 @@ class Predictor:
         and every present vehicle left out for too short a history. ``lane_paths``: {vehicle id:
         [polylines [P, 2] in the same frame]} of the lanes each vehicle can drive along (a map's
         lane centre lines ahead, every branch): where one curves, some of its samples follow them
-        (lane_paths.py; vehicles not predicted are ignored).
+        (lane_paths.py; vehicles not predicted are ignored); or a function (vehicle_ids [B],
+        origin_xy [B, 2], forward_xy [B, 2]) -> that dict, called with the targets' frames (e.g.
+        c2ftp.data.commonroad.LaneMap.for_targets: the map looked up where the frames are).
         """
         arrays = check_track_arrays(vehicle_id, t_s, x_m, y_m, lane, heading_rad)
         rule = self.resample_rule(max_gap_s, min_history_s)
@@ -564,7 +566,7 @@ class Predictor:
                                       lane_paths=lane_paths)
 
     def predict_resampled(self, r: Resampled, with_lanes: bool = True, with_headings: bool = True,
-                          seed: int | None = None, steps=None, lane_paths: dict | None = None) -> TrackPrediction:
+                          seed: int | None = None, steps=None, lane_paths=None) -> TrackPrediction:
         """Predictions from tracks already on the grid (resample.resample_tracks; at least one
         vehicle with enough history): what predict_tracks and ScenePredictor run. ``steps``:
         as predict's, or a function (vehicle_ids [B], origin_xy [B, 2]) -> steps [B] of the
@@ -582,6 +584,8 @@ class Predictor:
             check_tracks(r.vehicle_id, r.t_s, r.x_m, r.y_m, lanes, f.origin_xy, f.forward_xy, target_lane)
         if callable(steps):
             steps = steps(ids, f.origin_xy)
+        if callable(lane_paths):
+            lane_paths = lane_paths(ids, f.origin_xy, f.forward_xy)
         p = self.predict(f.hist, f.nbrs, f.nbrs_mask, seed=seed, steps=steps,
                          lane_paths=paths_in_frames(lane_paths, ids, f.origin_xy, f.forward_xy))
         pos = {int(v): i for i, v in enumerate(r.present_ids)}

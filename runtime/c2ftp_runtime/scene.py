@@ -223,11 +223,12 @@ class ScenePredictor:
                     del getattr(tr, name)[:cut]
 
     def predict(self, t_s: float | None = None, seed: int | None = None, ego_xy=None,
-                priority_ids=None, lane_paths: dict | None = None) -> ScenePrediction:
+                priority_ids=None, lane_paths=None) -> ScenePrediction:
         """Predictions for every object present at ``t_s`` (default: the latest update; at most
         ``max_gap_s`` before it). With a budget: ``ego_xy`` (x, y in the updates' frame) and
         ``priority_ids`` say which objects get the full tau (budget.py). ``lane_paths``: {object id:
-        [polylines [P, 2] in the updates' frame]} of the lanes it can drive along (lane_paths.py)."""
+        [polylines [P, 2] in the updates' frame]} of the lanes it can drive along (lane_paths.py), or
+        a function of the targets' frames (Predictor.predict_tracks')."""
         t0 = time.perf_counter()
         with self._lock:
             update_ms, self._update_ms = self._update_ms, 0.0
