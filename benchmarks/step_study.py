@@ -99,10 +99,10 @@ def by_horizon(acc: dict) -> str:
 
 def attach(bundle: str, study: Path, names: str) -> None:
     """--attach: a step study's accuracy into the bundle's manifest metrics and model card
-    (export.bundle.attach_metrics), under the names given as STUDY_SPLIT=METRICS_SPLIT pairs."""
+    (export.rewrite.attach_metrics), under the names given as STUDY_SPLIT=METRICS_SPLIT pairs."""
     import json
 
-    from c2ftp_export.bundle import attach_metrics
+    from c2ftp_export.rewrite import attach_metrics
     acc = json.loads(study.read_text())["accuracy"]
     pairs = dict(x.split("=", 1) for x in names.split(",") if x)
     unknown = sorted(set(pairs) - set(acc))

@@ -168,29 +168,3 @@ def export_bundle(run_dir: Path, out: Path, metrics: dict | None = None,
         atomic_write_json(tmp / MANIFEST_FILE, manifest.to_json())
         (tmp / "MODEL_CARD.md").write_text(model_card(manifest.to_json()))
     return manifest
-
-
-def attach_metrics(bundle_dir, extra: dict) -> Manifest:
-    """Merge {split: {key: value}} (e.g. a step study) into a bundle's manifest metrics and
-    rewrite its model card, in place and atomically; the graphs are untouched and the bundle is
-    read back checked. A split the manifest has no metrics for is refused, naming those it has."""
-    import dataclasses
-    import shutil
-
-    from c2ftp_runtime.errors import InputError
-    from c2ftp_runtime.manifest import load_manifest
-    b = Path(bundle_dir)
-    m = load_manifest(b)
-    missing = sorted(set(extra) - set(m.metrics))
-    if missing:
-        raise InputError(f"{b}: no metrics for splits {missing}; expected some of {sorted(m.metrics)}")
-    metrics = {k: {**v, **extra.get(k, {})} for k, v in m.metrics.items()}
-    new = dataclasses.replace(m, metrics=metrics)
-    new.check(str(b / MANIFEST_FILE))
-    with atomic_dir(b) as tmp:
-        for f in b.iterdir():
-            if f.is_file() and f.name not in (MANIFEST_FILE, "MODEL_CARD.md"):
-                shutil.copy2(f, tmp / f.name)
-        atomic_write_json(tmp / MANIFEST_FILE, new.to_json())
-        (tmp / "MODEL_CARD.md").write_text(model_card(new.to_json()))
-    return load_manifest(b)

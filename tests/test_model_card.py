@@ -84,7 +84,7 @@ def test_attach_metrics_rewrites_the_manifest_and_card_and_keeps_the_graphs(tmp_
 
     import pytest
 
-    from c2ftp_export.bundle import attach_metrics
+    from c2ftp_export.rewrite import attach_metrics
     from c2ftp_runtime import DEFAULT_BUNDLE, InputError, load_manifest
     b = tmp_path / "bundle"
     shutil.copytree(DEFAULT_BUNDLE, b)

@@ -9,12 +9,10 @@ future step (blend.py) and the kinematic samples for turning histories (turn_mix
 from __future__ import annotations
 
 import dataclasses
-import shutil
 from pathlib import Path
 
 from c2ftp.data.samples import SampleSet
-from c2ftp_runtime.io import atomic_dir, atomic_write_bytes, atomic_write_json
-from c2ftp_runtime.manifest import FORMAT_VERSION, MANIFEST_FILE, load_manifest, schedule_from
+from c2ftp_runtime.manifest import FORMAT_VERSION, load_manifest, schedule_from
 
 from . import blend, turn_mix
 
@@ -61,15 +59,8 @@ def write_bundle(src: Path, out: Path, settings: dict, note: dict, metrics: dict
     new = dataclasses.replace(m, format_version=FORMAT_VERSION, diffusion=diff, turns=turns,
                               provenance={**m.provenance, "calibration": note}, metrics=metrics or {})
     new.check()
-    with atomic_dir(Path(out)) as tmp:
-        for f in Path(src).iterdir():
-            if f.is_file() and f.name != MANIFEST_FILE:
-                shutil.copy2(f, tmp / f.name)
-        atomic_write_json(tmp / MANIFEST_FILE, new.to_json())
-        if (tmp / "MODEL_CARD.md").exists():
-            from c2ftp_export.model_card import model_card
-            atomic_write_bytes(tmp / "MODEL_CARD.md", model_card(new.to_json()).encode())
-    load_manifest(out)  # reads back, hashes and schedules checked
+    from c2ftp_export.rewrite import rewrite_manifest
+    rewrite_manifest(src, out, new)  # reads back, hashes and schedules checked
 
 
 def run_calibrate(a) -> None:
