@@ -81,19 +81,15 @@ def latency(bundles: dict, taus, targets, calls: int, inputs) -> list[dict]:
 
 
 def by_horizon(acc: dict) -> str:
-    """Per split, each tau's minADE and minFDE at 1-5 s over the coarse samples' (tau 0)."""
+    """Per split, each tau's minADE and minFDE at 1-5 s over the coarse samples' (tau 0): the
+    model card's table (export/model_card.py step_study_table)."""
+    from c2ftp_export.model_card import step_study_table
     out = []
     for split, rows in acc.items():
-        base = next((r for r in rows if r["tau"] == 0), None)
-        if base is None:
-            continue
-        out += [f"**{split}** by horizon (n = {rows[0]['n']}, seeds {rows[0]['seeds']}): refined / coarse", "",
-                "| tau | minADE 1 / 2 / 3 / 4 / 5 s | minFDE 1 / 2 / 3 / 4 / 5 s |", "|---|---|---|"]
-        for r in rows:
-            if r["tau"]:
-                out.append(f"| {r['tau']} | " + " | ".join(" / ".join(f"{v / b:.3f}" for v, b in zip(r[k], base[k]))
-                                                        for k in ("minADE", "minFDE")) + " |")
-        out.append("")
+        table = step_study_table(rows)
+        if table:
+            out += [f"**{split}** by horizon (n = {rows[0]['n']}, seeds {rows[0]['seeds']}): refined / coarse", "",
+                    *table, ""]
     return "\n".join(out)
 
 

@@ -10,27 +10,30 @@ def _table(models: dict) -> str:
     return "\n".join(rows)
 
 
-def _step_study(rep: dict) -> list[str]:
-    """A split's step study by horizon (metrics[split]["step_study"]: {"seeds", "rows": [{"tau",
-    "minADE" [5], "minFDE" [5]}]}, benchmarks/step_study.py --attach): each tau's minADE and
-    minFDE at 1-5 s over its coarse samples' (tau 0); [] without one."""
-    st = rep.get("step_study")
-    if not st:
-        return []
-    rows = st["rows"]
+def step_study_table(rows: list) -> list[str]:
+    """A step study's rows ([{"tau", "minADE" [5], "minFDE" [5]}], tau 0 the coarse samples) as a
+    table of each tau's minADE and minFDE at 1-5 s over tau 0's; [] without tau 0."""
     base = next((r for r in rows if r["tau"] == 0), None)
     if base is None:
         return []
-    out = [f"Step study (sampling seeds {st.get('seeds')}): the output at each tau (the loop, its weight per "
-           "step and the kinematic samples after it) over the coarse samples it starts from, minADE and minFDE at "
-           "1 / 2 / 3 / 4 / 5 s (below 1: better than the coarse samples):", "",
-           "| tau | minADE ratio | minFDE ratio |", "|---|---|---|"]
+    out = ["| tau | minADE 1 / 2 / 3 / 4 / 5 s | minFDE 1 / 2 / 3 / 4 / 5 s |", "|---|---|---|"]
     for r in rows:
-        if r["tau"] == 0:
-            continue
-        cells = [" / ".join(f"{v / b:.3f}" for v, b in zip(r[k], base[k])) for k in ("minADE", "minFDE")]
-        out.append(f"| {r['tau']} | {cells[0]} | {cells[1]} |")
-    return out + [""]
+        if r["tau"]:
+            out.append(f"| {r['tau']} | " + " | ".join(" / ".join(f"{v / b:.3f}" for v, b in zip(r[k], base[k]))
+                                                    for k in ("minADE", "minFDE")) + " |")
+    return out
+
+
+def _step_study(rep: dict) -> list[str]:
+    """A split's step study by horizon (metrics[split]["step_study"]: {"seeds", "rows"},
+    benchmarks/step_study.py --attach) as step_study_table; [] without one."""
+    st = rep.get("step_study")
+    table = step_study_table(st["rows"]) if st else []
+    if not table:
+        return []
+    return [f"Step study (sampling seeds {st.get('seeds')}): the output at each tau (the loop, its weight per "
+            "step and the kinematic samples after it) over the coarse samples it starts from, minADE and minFDE at "
+            "1 / 2 / 3 / 4 / 5 s (below 1: better than the coarse samples):", "", *table, ""]
 
 
 def _refinement(m: dict) -> str:
