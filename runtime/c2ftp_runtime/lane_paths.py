@@ -241,15 +241,14 @@ def mix_lane_paths(traj: np.ndarray, hist: np.ndarray, paths, mix: LanePathMix, 
     m = min(k, max(1, int(round(k * mix.share))))
     speed = motion_now(hist, dt_s)["speed"]
     out = traj
-    given = [i for i in range(b) if paths[i] and (mix.accels_mps2 if speed[i] >= MOVING_MPS else mix.pull_away_mps2)]
+    accels = [mix.accels_mps2 if v >= MOVING_MPS else mix.pull_away_mps2 for v in speed]  # rule 2
+    given = [i for i in range(b) if paths[i] and accels[i]]
     if not given:
         return out, counts, kin
     turn = turn_rads([p for i in given for p in paths[i]])
     most = np.maximum.reduceat(turn, _offsets([paths[i] for i in given])[:-1])  # each target's sharpest path
     for i in np.asarray(given)[most >= mix.min_turn_rad].tolist():
-        ps = paths[i]
-        accels = mix.accels_mps2 if speed[i] >= MOVING_MPS else mix.pull_away_mps2  # rule 2
-        pairs = [(p, a) for p in ps for a in accels][:m]  # only the rollouts that are kept
+        pairs = [(p, a) for p in paths[i] for a in accels[i]][:m]  # only the rollouts that are kept
         rolls = [rollout(p, float(speed[i]), a, t_f, dt_s) for p, a in pairs]
         if out is traj:
             out = traj.copy()
