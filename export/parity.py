@@ -10,6 +10,7 @@ import torch
 from c2ftp.training import checkpoint
 from c2ftp_runtime.errors import InputError
 from c2ftp_runtime.predictor import Predictor
+from c2ftp_runtime.sideways import SidewaysMix
 from c2ftp_runtime.sampling import draw_samples, standard_normal
 
 REL_FLOOR = 1e-3  # relative error is |a - b| / max(|a|, REL_FLOOR)
@@ -73,7 +74,8 @@ def parity(run_dir: Path, bundle_dir: Path, hist, nbrs, nbrs_mask, steps=(3, 10,
         (eps_o,) = pred.estimator.run({"y": y, "context": chi.numpy(), "beta": beta})
         rep["graphs"]["estimator"] = compare(eps_t, eps_o)
         for tau in steps:
-            p_tau = Predictor(bundle_dir, steps=tau, k=k, seed=seed)
+            # the loop alone: the runtime's sideways rule off (a plain export mixes no turns)
+            p_tau = Predictor(bundle_dir, steps=tau, k=k, seed=seed, sideways_mix=SidewaysMix.off())
             out = p_tau.predict(hist, nbrs, nbrs_mask)
             mode = probs.argmax(-1)
             # the runtime's sample chain (sampling.draw_samples) on torch's coarse outputs: the

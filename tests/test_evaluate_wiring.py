@@ -118,7 +118,7 @@ def test_a_checkpoint_without_torch_names_the_option(hide_import):
         ev.evaluate(args("--checkpoint", "run", "--data", "x.npz"), show=False)
 
 
-def test_the_checks_line_and_the_papers_note_are_printed(tiny_bundle, npz, capsys):
+def test_the_checks_line_and_the_papers_note_are_printed(tiny_bundle, npz, capsys, monkeypatch):
     from c2ftp.evaluation.report import PAPER_NOTE, summary_ok
     _, bundle = tiny_bundle
     a = args("--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4")
@@ -126,8 +126,11 @@ def test_the_checks_line_and_the_papers_note_are_printed(tiny_bundle, npz, capsy
     said = capsys.readouterr().out
     ok = summary_ok(ev.evaluate(a, show=False))
     assert "checks: " + ", ".join(f"{k} {'yes' if v else 'NO'}" for k, v in ok.items()) in said
-    assert any(ok.values()) and not all(ok.values())  # both words are exercised
     assert PAPER_NOTE in said
+    # both words (an untrained bundle's checks on random walks need not mix them)
+    monkeypatch.setattr(ev, "summary_ok", lambda rep: {"first": True, "second": False})
+    assert main(["evaluate", "--bundle", str(bundle), "--data", str(npz / "test.npz"), "--steps", "3", "--k", "4"]) == 0
+    assert "checks: first yes, second NO" in capsys.readouterr().out
 
 
 def test_a_checkpoint_run_scores_its_own_vanilla_lstm_and_shows_progress(npz, tmp_path, capsys):

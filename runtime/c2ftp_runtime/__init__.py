@@ -12,6 +12,7 @@ from .predictor import Prediction, Predictor, TrackPrediction
 from .resample import ResampleRule, resample_tracks
 from .scene import ScenePrediction, ScenePredictor
 from .scheduler import Scheduler
+from .sideways import SidewaysMix
 
 # the shipped edge bundle (format in its manifest.json); c2ftp-runtime's wheel carries it
 DEFAULT_BUNDLE = _Path(__file__).resolve().parent / "bundles" / "c2ftp-edge"
@@ -28,5 +29,5 @@ def default_bundle() -> _Path:
 __all__ = ["DEFAULT_BUNDLE", "default_bundle", "backend", "backend_info", "BundleError", "C2FTPError", "InputError", "DEFAULT_SPEC", "FeatureSpec",
            "featurize_scene", "FORMAT_VERSION", "load_manifest", "Prediction", "Predictor",
            "TrackPrediction", "Scheduler", "ResampleRule", "resample_tracks", "ScenePredictor",
-           "ScenePrediction", "LanePathMix"]
+           "ScenePrediction", "LanePathMix", "SidewaysMix"]
 __version__ = "0.2.0"

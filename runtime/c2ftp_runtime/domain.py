@@ -40,6 +40,14 @@ TRAIN_SPEED_MAX_MPS = 23.99
 
 MOVING_MPS = 2.0  # a target at least this fast over the last second has a direction to judge
 MAX_HEADING_OFF_RAD = np.pi / 2  # its motion more than this from the frame's +y: heading against motion
+# ``sideways``: the last second's displacement at least SIDEWAYS_MIN_M long and more than
+# SIDEWAYS_MIN_OFF_RAD from the frame's heading axis (+y or -y). A car moves along its heading,
+# so this is a track's position jump or a wrong heading. On the training splits together no
+# window moves so (0 of 78,317; at 0.3 m, 2; the most sideways one with a displacement of at
+# least 1 m is 46 degrees off); NGSIM US-101 test has 22 (a standing car's lateral jumps of
+# 1-2 m in 0.2 s), CommonRoad and MONA test none.
+SIDEWAYS_MIN_M = 0.5
+SIDEWAYS_MIN_OFF_RAD = np.pi / 3
 
 
 def window_steps(dt_s: float = DT_S, window_s: float = WINDOW_S) -> int:
@@ -90,6 +98,7 @@ def domain_flags(hist: np.ndarray, dt_s: float = DT_S) -> dict:
     - ``heading_vs_motion``: moving (>= MOVING_MPS) with its last second's motion more than
       90 degrees from the frame's +y (the heading the frame was built from points against
       the motion: a flipped tracker heading, or reversing);
+    - ``sideways``: ``moves_sideways`` (its last second's motion across its heading);
     - ``any``: one of them.
     """
     hist = np.asarray(hist, np.float64)
@@ -100,9 +109,19 @@ def domain_flags(hist: np.ndarray, dt_s: float = DT_S) -> dict:
     off = np.abs(wrap(np.arctan2(d1[:, 1], d1[:, 0]) - np.pi / 2))
     flags = {"yaw_rate": np.abs(m["yaw_rate"]) > TRAIN_YAW_RATE_P999_RAD_S,
              "speed": m["speed"] > TRAIN_SPEED_P999_MPS,
-             "heading_vs_motion": (m["speed"] >= MOVING_MPS) & (off > MAX_HEADING_OFF_RAD)}
-    flags["any"] = flags["yaw_rate"] | flags["speed"] | flags["heading_vs_motion"]
+             "heading_vs_motion": (m["speed"] >= MOVING_MPS) & (off > MAX_HEADING_OFF_RAD),
+             "sideways": moves_sideways(hist, dt_s)}
+    flags["any"] = flags["yaw_rate"] | flags["speed"] | flags["heading_vs_motion"] | flags["sideways"]
     return flags
+
+
+def moves_sideways(hist: np.ndarray, dt_s: float = DT_S) -> np.ndarray:
+    """hist [B, T, 2] (target frame) -> [B] bool: the last second's displacement is at least
+    SIDEWAYS_MIN_M long and its direction more than SIDEWAYS_MIN_OFF_RAD from the frame's heading
+    axis (|dx| > tan(SIDEWAYS_MIN_OFF_RAD) |dy|, forwards or backwards)."""
+    d = displacement(np.asarray(hist, np.float64), -1, window_steps(dt_s))
+    return (np.hypot(d[:, 0], d[:, 1]) >= SIDEWAYS_MIN_M) & \
+        (np.abs(d[:, 0]) > np.tan(SIDEWAYS_MIN_OFF_RAD) * np.abs(d[:, 1]))
 
 
 def training_ranges(hists, dt_s: float = DT_S, q: float = 99.9) -> dict:
@@ -122,4 +141,4 @@ def training_ranges(hists, dt_s: float = DT_S, q: float = 99.9) -> dict:
             f"speed_p{q:g}_mps": float(np.percentile(speed, q)), "speed_max_mps": float(speed.max())}
 
 
-__all__ = ["domain_flags", "motion_now", "training_ranges", "displacement", "direction", "wrap"]
+__all__ = ["domain_flags", "moves_sideways", "motion_now", "training_ranges", "displacement", "direction", "wrap"]

@@ -20,6 +20,7 @@ from .resample import TOO_SHORT, Resampled, ResampleRule, resample_tracks
 from .plausibility import check_inputs, check_tracks
 from .parallel import SplitChooser, Workers, runs, split_even, split_weighted, usable_cores
 from .session import Session, check_providers
+from .sideways import SidewaysMix, mix_sideways
 from .turns import mix_in
 
 
@@ -161,7 +162,7 @@ class Predictor:
                  plausibility: bool = True, providers=None, placement: str | None = None,
                  noise: str | None = None, max_gap_s: float = DEFAULT_MAX_GAP_S,
                  min_history_s: float = DEFAULT_MIN_HISTORY_S, adaptive: bool = True,
-                 lane_path_mix: LanePathMix | None = None):
+                 lane_path_mix: LanePathMix | None = None, sideways_mix: SidewaysMix | None = None):
         self.bundle_dir = Path(bundle_dir)
         m = self.manifest = load_manifest(self.bundle_dir, verify_hashes)
         d = m.diffusion
@@ -187,6 +188,9 @@ class Predictor:
         if lane_path_mix is not None and not isinstance(lane_path_mix, LanePathMix):
             raise InputError(f"lane_path_mix={lane_path_mix!r}; expected a LanePathMix or None (its defaults)")
         self.lane_path_mix = LanePathMix() if lane_path_mix is None else lane_path_mix  # lane_paths.py
+        if sideways_mix is not None and not isinstance(sideways_mix, SidewaysMix):
+            raise InputError(f"sideways_mix={sideways_mix!r}; expected a SidewaysMix or None (its defaults)")
+        self.sideways_mix = SidewaysMix() if sideways_mix is None else sideways_mix  # sideways.py
         if threads is not None and (not _is_int(threads) or threads < 1):
             raise InputError(f"threads={threads!r}; expected a positive integer or None (the default, "
                              f"{default_threads()} here)")
@@ -392,7 +396,9 @@ class Predictor:
             if self.refine_blend is not None:  # the refinement's weight per step (manifest, 1.7)
                 t_, s_ = _flat(traj), _flat(samples)
                 t_[live] = s_[live] + self._blend_flat * (t_[live] - s_[live])
-        traj, kinematic = mix_in(traj, hist, self.manifest.turns, self.spec.dt_s)
+        model = traj
+        traj, kinematic = mix_in(model, hist, self.manifest.turns, self.spec.dt_s)
+        traj, kinematic = mix_sideways(traj, model, hist, self.sideways_mix, self.spec.dt_s, kinematic)
         lane_counts = np.zeros(b, np.int64)
         if lane_paths is not None:
             traj, lane_counts, kinematic = mix_lane_paths(traj, hist, lane_paths, self.lane_path_mix, self.spec.dt_s,

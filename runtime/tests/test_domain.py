@@ -43,12 +43,15 @@ def test_domain_flags_yaw_rate_speed_and_heading_against_motion():
                   line(5.0, -np.pi / 2), line(1.0, -np.pi / 2), line(5.0, np.pi / 2 + np.radians(80)),
                   np.zeros((16, 2))])
     f = domain_flags(h)
-    assert set(f) == {"yaw_rate", "speed", "heading_vs_motion", "any"} and all(v.shape == (8,) for v in f.values())
+    assert set(f) == {"yaw_rate", "speed", "heading_vs_motion", "sideways", "any"}
+    assert all(v.shape == (8,) for v in f.values())
     assert f["yaw_rate"].tolist() == [False, True, False, False, False, False, False, False]
     assert f["speed"].tolist() == [False, False, False, True, False, False, False, False]
     # backwards at 5 m/s: flagged; at 1 m/s (below MOVING_MPS), or 80 degrees off: not
     assert f["heading_vs_motion"].tolist() == [False, False, False, False, True, False, False, False]
-    assert f["any"].tolist() == [False, True, False, True, True, False, False, False]
+    # 80 degrees off the heading axis moves sideways; straight backwards does not
+    assert f["sideways"].tolist() == [False, False, False, False, False, False, True, False]
+    assert f["any"].tolist() == [False, True, False, True, True, False, True, False]
     assert MOVING_MPS == 2.0
     with pytest.raises(ValueError, match="expected"):
         domain_flags(np.zeros((2, 5, 2)))

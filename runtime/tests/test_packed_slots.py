@@ -15,6 +15,7 @@ from bundle_edits import PLAIN
 from c2ftp_runtime import InputError, Predictor
 from c2ftp_runtime import backends as bk
 from c2ftp_runtime.sampling import draw_samples
+from c2ftp_runtime.sideways import SidewaysMix
 from c2ftp_runtime.synthetic import scene_inputs
 
 
@@ -36,7 +37,9 @@ def sparse_inputs():
 
 @pytest.fixture(scope="module", params=[1, 2])
 def predictor(request):
-    return Predictor(PLAIN, steps=3, k=5, threads=request.param, max_batch=24, adaptive=False)
+    # the graphs' loop against padded_reference: the sideways rule (random walks move sideways) off
+    return Predictor(PLAIN, steps=3, k=5, threads=request.param, max_batch=24, adaptive=False,
+                     sideways_mix=SidewaysMix.off())
 
 
 def padded_reference(p, h, nb, m, seed, first=0):
@@ -109,7 +112,7 @@ def test_per_target_steps_are_each_targets_own(predictor, inputs):
 def test_the_context_graph_runs_only_for_targets_with_reverse_steps(inputs, monkeypatch):
     """Targets at tau = 0 (their coarse samples: a scene budget's lowest tier) never read the
     denoiser context, so the context graph does not run for them (rows counted on 2 workers)."""
-    p = Predictor(PLAIN, steps=2, k=4, threads=2, adaptive=False)
+    p = Predictor(PLAIN, steps=2, k=4, threads=2, adaptive=False, sideways_mix=SidewaysMix.off())
     rows = []
     for ss in p.sessions:
         run = ss[1].run

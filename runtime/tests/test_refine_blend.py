@@ -8,7 +8,10 @@ import pytest
 
 from bundle_edits import bundle_copy, edit_manifest
 from c2ftp_runtime import BundleError, Predictor, load_manifest
+from c2ftp_runtime.sideways import SidewaysMix
 from c2ftp_runtime.synthetic import scene_inputs
+
+OFF = SidewaysMix.off()
 
 
 def with_blend(tmp_path, w, version="1.7", name="b"):
@@ -37,13 +40,14 @@ def test_a_malformed_blend_is_refused_naming_the_field(tmp_path, w, why):
 
 
 def test_the_predictor_blends_each_step_between_the_coarse_and_the_refined_sample(tmp_path):
+    # the blend of the loop's samples: the sideways rule (random walks move sideways) off
     x = scene_inputs(5, seed=3)
-    plain = Predictor(with_blend(tmp_path, None, name="plain"), steps=3).predict(*x)
+    plain = Predictor(with_blend(tmp_path, None, name="plain"), steps=3, sideways_mix=OFF).predict(*x)
     w = np.linspace(0.0, 1.0, 25)
-    got = Predictor(with_blend(tmp_path, w.tolist(), name="ramp"), steps=3).predict(*x)
+    got = Predictor(with_blend(tmp_path, w.tolist(), name="ramp"), steps=3, sideways_mix=OFF).predict(*x)
     assert np.array_equal(got.coarse_samples, plain.coarse_samples)
     want = plain.coarse_samples + w.astype(np.float32)[None, None, :, None] * (plain.trajectories - plain.coarse_samples)
     assert np.allclose(got.trajectories, want, atol=1e-6)
     assert np.array_equal(got.trajectories[:, :, 0], plain.coarse_samples[:, :, 0])  # w = 0: the coarse sample exactly
-    zero = Predictor(with_blend(tmp_path, [0.0] * 25, name="zero"), steps=3).predict(*x)
+    zero = Predictor(with_blend(tmp_path, [0.0] * 25, name="zero"), steps=3, sideways_mix=OFF).predict(*x)
     assert np.array_equal(zero.trajectories, plain.coarse_samples)

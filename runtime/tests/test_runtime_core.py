@@ -16,6 +16,7 @@ from c2ftp_runtime import DEFAULT_BUNDLE
 
 from c2ftp_runtime import BundleError, InputError, Predictor
 from c2ftp_runtime.philox import target_normal
+from c2ftp_runtime.sideways import SidewaysMix
 
 from c2ftp_runtime.synthetic import scene_inputs
 
@@ -52,7 +53,7 @@ def context_of(pred, h, nb, m):
 @pytest.mark.parametrize("tau", [3, 10])
 def test_deterministic_loop_equals_independent_reimplementation(tau):
     h, nb, m = scene_inputs(3, seed=1)
-    p = Predictor(PLAIN, steps=tau, seed=4)
+    p = Predictor(PLAIN, steps=tau, seed=4, sideways_mix=SidewaysMix.off())  # the loop alone
     out = p.predict(h, nb, m)
     ref = independent_loop(PLAIN, p, out.coarse_samples, context_of(p, h, nb, m), tau, 0.0, 4)
     assert np.max(np.abs(out.trajectories - ref)) < 1e-4
@@ -69,7 +70,7 @@ def test_eta_positive_loop_equals_independent_reimplementation(tmp_path):
             tab["c"] = [eta * float(np.sqrt(d["betas"][t])) for t in tab["t"]]
     edit_manifest(b, set_eta)
     h, nb, m = scene_inputs(2, seed=2)
-    p = Predictor(b, steps=10, seed=7)
+    p = Predictor(b, steps=10, seed=7, sideways_mix=SidewaysMix.off())  # the loop alone
     out = p.predict(h, nb, m)
     ref = independent_loop(b, p, out.coarse_samples, context_of(p, h, nb, m), 10, eta, 7)
     assert np.max(np.abs(out.trajectories - ref)) < 1e-4
