@@ -78,11 +78,14 @@ def test_parity_loop_summary_is_the_worst_taus_max_abs(monkeypatch):
         def run(self, feeds):
             return self.out
 
+    rules = []
+
     class Pred:
         placement, noise = "top_mode", "independent"
 
-        def __init__(self, bundle, steps, k, seed):
+        def __init__(self, bundle, steps, k, seed, sideways_mix=None):
             self.steps = steps
+            rules.append(sideways_mix)
             self.coarse = Session((gauss.numpy(), probs.numpy()))
             self.context = Session((chi.numpy(),))
             self.estimator = Session((np.zeros((n, k, t, 2), np.float32),))
@@ -103,3 +106,5 @@ def test_parity_loop_summary_is_the_worst_taus_max_abs(monkeypatch):
     assert rep["max_abs_loop_m"] == pytest.approx(0.5)
     assert all(r["modes_agree"] for r in rep["loop"].values())
     assert all(g["max_abs"] == 0.0 for g in rep["graphs"].values())
+    # each tau's loop runs with the runtime's sideways rule off (the graphs' loop alone)
+    assert len(rules) == 4 and all(r is not None and r.accels_mps2 == () for r in rules[1:])

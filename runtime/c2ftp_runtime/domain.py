@@ -44,8 +44,8 @@ MAX_HEADING_OFF_RAD = np.pi / 2  # its motion more than this from the frame's +y
 # SIDEWAYS_MIN_OFF_RAD from the frame's heading axis (+y or -y). A car moves along its heading,
 # so this is a track's position jump or a wrong heading. On the training splits together no
 # window moves so (0 of 78,317; at 0.3 m, 2; the most sideways one with a displacement of at
-# least 1 m is 46 degrees off); NGSIM US-101 test has 22 (a standing car's lateral jumps of
-# 1-2 m in 0.2 s), CommonRoad and MONA test none.
+# least 1 m is 46 degrees off); NGSIM US-101 test has 22 (three standing cars whose track
+# moves 0.5-2 m across the road in a second), CommonRoad and MONA test none.
 SIDEWAYS_MIN_M = 0.5
 SIDEWAYS_MIN_OFF_RAD = np.pi / 3
 

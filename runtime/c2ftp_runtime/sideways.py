@@ -1,8 +1,8 @@
 """Samples along the heading for a target whose history moves sideways (domain.moves_sideways):
 a car moves along its heading, so a last second across it is a track's position jump (NGSIM
-US-101 test: a standing car's centre jumping 1-2 m aside in 0.2 s) or a wrong heading. The
-model never saw such a history (no training window, domain.py) and extrapolates it: 1.8 sent
-those NGSIM cars ~20 m across the road in 5 s (docs/RESULTS.md, "Turning").
+US-101 test: standing cars whose track moves 0.5-2 m across the road in a second) or a wrong
+heading. The model never saw such a history (no training window, domain.py) and extrapolates
+it: 1.8 sent those NGSIM cars ~20 m across the road in 5 s (docs/RESULTS.md, "Turning").
 
 The rule (``mix_sideways``, applied by the Predictor after turns.py, before lane_paths.py):
 
