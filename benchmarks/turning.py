@@ -117,7 +117,8 @@ def flagged(hist, groups: dict) -> dict:
 def flag_line(fl: dict) -> str:
     return ("out of the training domain (c2ftp_runtime.domain.domain_flags): " + "; ".join(
         f"{g} {v['any']} of {v['n']} (yaw rate {v['yaw_rate']}, speed {v['speed']}, heading vs motion "
-        f"{v['heading_vs_motion']})" for g, v in fl.items() if g in ("all", "straight", "turning", "standing")))
+        f"{v['heading_vs_motion']}, sideways {v.get('sideways', 0)})" for g, v in fl.items()
+        if g in ("all", "straight", "turning", "standing")))
 
 
 def table(title: str, res: dict, groups) -> list[str]:
