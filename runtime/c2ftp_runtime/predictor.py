@@ -78,7 +78,8 @@ class Prediction:
     coarse_samples: np.ndarray  # [B, K, 25, 2] float32, the K samples before refinement
     steps: np.ndarray | None = None  # [B] int64, the reverse steps each target got (0: coarse samples)
     # [B] int64: how many of each target's K trajectories (its last ones) are kinematic rollouts
-    # of its turning history rather than the model's (turns.py; 0 for bundles without the rule)
+    # rather than the model's: of its turning history (turns.py; 0 for bundles without the rule)
+    # or along its heading where its history moves sideways (sideways.py)
     kinematic: np.ndarray | None = None
     # [B] int64: how many of its last trajectories follow the caller's lane paths (lane_paths.py)
     lane_path_samples: np.ndarray | None = None
