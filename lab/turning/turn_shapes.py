@@ -36,29 +36,26 @@ k = 20; n = int(round(k*mix.share)); a, sc = mix.pairs(); j = np.arange(n) % a.s
 idx = np.flatnonzero(tr)
 print("fired", idx.size, "of", len(s), "kinds", np.unique(meta["kind"][idx], return_counts=True))
 base = fde(out.trajectories, s.fut)
-for decay in (None, 3.0, 2.0, 1.5, 1.0):
+
+
+def report(label, accels, scales, decay):
+    """The bundle's samples with the fired targets' turn samples as (accels x scales) rollouts."""
+    a2, sc2 = np.repeat(np.asarray(accels), len(scales)), np.tile(np.asarray(scales), len(accels))
+    j2 = np.arange(n) % a2.size
     t = out.trajectories.copy()
-    acc = np.broadcast_to(a[j], (idx.size, n)); om = yaw[idx, None]*sc[j][None]
-    t[idx, k-n:] = roll_decay(s.hist[idx], acc, om, 25, decay)
+    t[idx, k - n:] = roll_decay(s.hist[idx], np.broadcast_to(a2[j2], (idx.size, n)), yaw[idx, None] * sc2[j2][None],
+                                25, decay)
     e = fde(t, s.fut)
-    line = f"decay {decay}: all turning {e[cls==1].mean():.2f} (shipped {base[cls==1].mean():.2f})"
+    line = f"{label}: all turning {e[cls == 1].mean():.2f} (shipped {base[cls == 1].mean():.2f})"
     for kind in ("circle", "turn90", "uturn"):
-        m = (meta["kind"]==kind)
-        line += f" | {kind} {e[m].mean():.2f}"
+        line += f" | {kind} {e[meta['kind'] == kind].mean():.2f}"
     for off in (-1.0, 0.0):
-        m = np.isin(meta["kind"], ["turn90","uturn"]) & (meta["offset_s"]==off)
-        line += f" | off {off} {e[m].mean():.2f}"
+        line += f" | off {off} {e[np.isin(meta['kind'], ['turn90', 'uturn']) & (meta['offset_s'] == off)].mean():.2f}"
     print(line)
+
+
+for decay in (None, 3.0, 2.0, 1.5, 1.0):
+    report(f"decay {decay}", mix.accels, mix.omega_scales, decay)
 print("omega scales")
 for scales in ((1.0, 0.5, 1.5), (1.0, 1.5, 2.0), (1.0, 2.0, 3.0), (1.0, 1.5, 2.5)):
-    sc2 = np.tile(np.asarray(scales), 2); a2 = np.repeat(np.asarray((-1.0, 0.0)), 3); j2 = np.arange(n) % 6
-    t = out.trajectories.copy()
-    acc = np.broadcast_to(a2[j2], (idx.size, n)); om = yaw[idx, None]*sc2[j2][None]
-    t[idx, k-n:] = roll_decay(s.hist[idx], acc, om, 25, None)
-    e = fde(t, s.fut)
-    line = f"scales {scales}: all turning {e[cls==1].mean():.2f}"
-    for kind in ("circle", "turn90", "uturn"):
-        m = (meta["kind"]==kind); line += f" | {kind} {e[m].mean():.2f}"
-    for off in (-1.0,):
-        m = np.isin(meta["kind"], ["turn90","uturn"]) & (meta["offset_s"]==off); line += f" | off {off} {e[m].mean():.2f}"
-    print(line)
+    report(f"scales {scales}", mix.accels, scales, None)
