@@ -39,6 +39,14 @@ TESTS = {
     "runtime/c2ftp_runtime/synthetic.py": ["runtime/tests/test_inspect_sources.py", "runtime/tests/test_runtime_core.py", "tests/test_bites.py"],
     "runtime/c2ftp_runtime/_sources.py": ["runtime/tests/test_inspect_sources.py", "runtime/tests/test_native_guard.py"],
     "runtime/c2ftp_runtime/errors.py": ["runtime/tests/test_runtime_core.py", "tests/test_cli_errors.py"],
+    # the kinematic and turning rules: their own tests (known circles, lines, jumps by construction)
+    "runtime/c2ftp_runtime/domain.py": ["runtime/tests/test_domain.py", "runtime/tests/test_sideways.py",
+                                        "runtime/tests/test_turns.py"],
+    "runtime/c2ftp_runtime/kinematics.py": ["tests/test_ctra_grid.py", "tests/test_kinematic_base.py",
+                                            "runtime/tests/test_turns.py", "runtime/tests/test_sideways.py"],
+    "runtime/c2ftp_runtime/turns.py": ["runtime/tests/test_turns.py", "runtime/tests/test_sideways.py"],
+    "runtime/c2ftp_runtime/sideways.py": ["runtime/tests/test_sideways.py"],
+    "runtime/c2ftp_runtime/lane_paths.py": ["runtime/tests/test_lane_paths.py", "tests/test_scene_lanes.py"],
     # c2ftp: data
     "c2ftp/data/augment.py": ["tests/test_augment.py"],
     "c2ftp/data/samples.py": ["tests/test_samples_build.py", "tests/test_batches.py", "tests/test_bites.py", "tests/test_featurize.py", "tests/test_readers.py"],
