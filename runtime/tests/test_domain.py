@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from c2ftp_runtime import DEFAULT_BUNDLE, InputError, Predictor, ScenePredictor
-from c2ftp_runtime.domain import (MOVING_MPS, TRAIN_SPEED_P999_MPS, TRAIN_YAW_RATE_P999_RAD_S, domain_flags,
-                                  motion_now, training_ranges)
+from c2ftp_runtime.domain import (MOVING_MPS, TRAIN_SPEED_P999_MPS, TRAIN_YAW_RATE_P999_RAD_S, direction,
+                                  domain_flags, motion_now, moves_sideways, training_ranges, window_steps, wrap)
 from c2ftp_runtime.plausibility import check_heading_motion
 
 DT = 0.2
@@ -57,11 +57,73 @@ def test_domain_flags_yaw_rate_speed_and_heading_against_motion():
         domain_flags(np.zeros((2, 5, 2)))
 
 
+def test_motion_at_another_sample_rate_and_window():
+    """dt 0.1 s: the windows are 10 steps (a 1 s chord), the history 31 steps; a 0.5 s window
+    reads the last 5 steps. A car at 6 m/s whose last 0.5 s turned sideways at 4 m/s."""
+    t = np.arange(-30, 1) * 0.1
+    h = np.stack([np.zeros_like(t), 6.0 * t], -1)
+    side = h.copy()
+    side[-5:] = side[-6] + np.stack([4.0 * 0.1 * np.arange(1, 6), np.zeros(5)], -1)
+    side -= side[-1]
+    m = motion_now(np.stack([h, side]), 0.1)
+    assert m["speed"][0] == pytest.approx(6.0) and m["yaw_rate"][0] == pytest.approx(0.0, abs=1e-12)
+    # last second: 0.5 s at 6 m/s ahead, then 0.5 s at 4 m/s aside
+    assert m["speed"][1] == pytest.approx(np.hypot(2.0, 3.0))
+    assert m["accel"][1] == pytest.approx(np.hypot(2.0, 3.0) - 6.0)
+    half = motion_now(np.stack([h, side]), 0.1, window_s=0.5)
+    assert half["speed"][1] == pytest.approx(4.0)  # the last 0.5 s alone, per second
+    assert half["yaw_rate"][1] == pytest.approx(-np.pi / 2 / 0.5)  # from +y to +x in 0.5 s
+    assert half["accel"][1] == pytest.approx((4.0 - 6.0) / 0.5)
+    f = domain_flags(np.stack([h, side]), 0.1)
+    assert f["sideways"].tolist() == [False, False]  # over 1 s: 2 m aside, 3 m ahead (34 degrees)
+    assert moves_sideways(np.stack([h, side]), 0.1).tolist() == [False, False]
+    assert moves_sideways(np.stack([h, side])[:, ::2], 0.2).tolist() == [False, False]
+    assert window_steps(0.1) == 10 and window_steps(0.2, 0.5) == 2 and window_steps(0.5, 0.2) == 1
+    assert window_steps(0.2, 0.2) == 1
+
+
+def test_exact_boundaries_of_the_flags():
+    # each exactly at its bound: speed at the training bound is in range, 2.0 m/s backwards is moving,
+    # a motion exactly 90 degrees off the heading is not against it, 0.5 m aside moves sideways
+    h = np.stack([line(TRAIN_SPEED_P999_MPS), line(MOVING_MPS, -np.pi / 2), line(5.0, 0.0), line(0.5, 0.0),
+                  line(0.4999, 0.0), line(1.0)])
+    f = domain_flags(h)
+    assert f["speed"].tolist() == [False] * 6
+    assert f["heading_vs_motion"].tolist() == [False, True, False, False, False, False]
+    assert f["sideways"].tolist() == [False, False, True, True, False, False]
+    # a 1.0 m displacement has a direction (MIN_DIRECTION_M inclusive); 0.999 m has none
+    d = direction(np.array([[0.0, 1.0], [0.0, 0.999]]))
+    assert d[0] == pytest.approx(np.pi / 2) and np.isnan(d[1])
+    # the shape rule: 2 windows + 1 steps at least (11 at dt 0.2), 2-D points
+    domain_flags(np.zeros((1, 11, 2)))
+    for bad in (np.zeros((1, 10, 2)), np.zeros((1, 16, 3)), np.zeros((16, 2))):
+        with pytest.raises(ValueError, match=r"expected \[B, T >= 11, 2\]"):
+            domain_flags(bad)
+
+
+def test_wrap_into_minus_pi_to_pi():
+    assert wrap(np.array([1.5 * np.pi, -1.5 * np.pi, np.pi, 0.25, 5 * np.pi / 2])) == pytest.approx(
+        [-0.5 * np.pi, 0.5 * np.pi, -np.pi, 0.25, 0.5 * np.pi])
+
+
 def test_training_ranges_of_known_histories():
     hs = [np.stack([arc(20.0, 8.0), arc(40.0, 8.0, left=False)]), np.stack([line(12.0), np.zeros((16, 2))])]
     out = training_ranges(hs, q=100)
     assert out["windows"] == 4 and out["yaw_defined"] == 3  # the car at rest has no yaw rate
     assert out["yaw_rate_max_rad_s"] == pytest.approx(0.4) and out["speed_max_mps"] == pytest.approx(12.0)
+    # a yaw rate needs both seconds to have a direction: pulling away (still until 1 s ago), stopping
+    # (still for the last second), and a car whose last step alone moved (1.2 m in 0.2 s) have none
+    pull = np.stack([np.zeros(16), 3.0 * np.maximum(T_H, -1.0)], -1)
+    stop = np.stack([np.zeros(16), 3.0 * (np.minimum(T_H, -1.0) + 1.0)], -1)
+    step = np.zeros((16, 2))
+    step[:-1, 1] = -1.2
+    turn = arc(10.0, 6.0)  # 0.6 rad/s, the largest of these
+    out = training_ranges([np.stack([pull, stop, step, turn, arc(20.0, 8.0)])], q=100)
+    assert out["windows"] == 5 and out["yaw_defined"] == 2
+    assert out["yaw_rate_max_rad_s"] == pytest.approx(0.6)
+    assert out["speed_max_mps"] == pytest.approx(max(20 * np.sin(0.3), 40 * np.sin(0.2), 3.0))
+    q50 = training_ranges([np.stack([turn, arc(20.0, 8.0), line(5.0)])], q=50)
+    assert q50["yaw_rate_p50_rad_s"] == pytest.approx(0.4) and q50["speed_p50_mps"] == pytest.approx(20 * np.sin(0.3))
 
 
 # --- the flipped heading ----------------------------------------------------------------

@@ -76,6 +76,27 @@ def test_the_default_accelerations_stand_and_pull_away_on_a_share_of_k():
         assert not out[0, :k - n].any()
 
 
+def test_the_speed_along_the_heading_is_the_last_seconds():
+    # 6 m/s ahead the second before, then 0.4 m/s ahead and 1.5 m aside: the rollouts start at 0.4 m/s
+    hist = last_second(1.5, 0.4, before=(0.0, 6.0))[None]
+    zeros = np.zeros((1, 20, T_F, 2), np.float32)
+    out, _ = mix_sideways(zeros, zeros, hist, SidewaysMix(), DT, np.zeros(1, np.int64))
+    np.testing.assert_allclose(out[0, 15, :, 1], 0.4 * DT * np.arange(1, T_F + 1), atol=1e-5)
+
+
+def test_another_sample_rate_reads_its_own_second():
+    # dt 0.1: the last 5 steps (0.5 s) go 1 m aside, the 5 before 3 m ahead: over the second the
+    # motion is 18 degrees off the heading (not sideways); a 0.2 s reading of 5 steps would be
+    t = np.arange(-30, 1) * 0.1
+    h = np.stack([np.zeros_like(t), 6.0 * np.minimum(t, -0.5)], -1)
+    h[-5:, 0] = 0.2 * np.arange(1, 6)
+    h -= h[-1]
+    zeros = np.zeros((1, 20, 50, 2), np.float32)
+    out, kin = mix_sideways(zeros, zeros, h[None], SidewaysMix(), 0.1, np.zeros(1, np.int64))
+    assert kin.tolist() == [0] and out is zeros
+    assert moves_sideways(h[None], 0.2).tolist() == [True]
+
+
 def test_a_turning_sideways_history_loses_its_turn_samples():
     # 3 m/s ahead, then a second 2.5 m across (moving: turns.py judges it) reads a yaw rate of ~pi/2 per second
     hist = np.stack([last_second(2.5, 0.0, before=(0.0, 3.0)), last_second(0.0, 3.0, before=(0.0, 3.0))])
@@ -104,6 +125,7 @@ def test_bad_settings_are_refused():
         SidewaysMix(accels_mps2=(0.0, -1.0))
     with pytest.raises(InputError, match="accels_mps2"):
         SidewaysMix(accels_mps2=(float("nan"),))
+    assert SidewaysMix(share=1.0).share == 1.0  # all of K may be given to the rule
     for bad in (0.0, 1.5, float("nan")):
         with pytest.raises(InputError, match=r"share .*expected a share of K in \(0, 1\]"):
             SidewaysMix(share=bad)
