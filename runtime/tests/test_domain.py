@@ -80,6 +80,12 @@ def test_motion_at_another_sample_rate_and_window():
     assert moves_sideways(np.stack([h, side])[:, ::2], 0.2).tolist() == [False, False]
     assert window_steps(0.1) == 10 and window_steps(0.2, 0.5) == 2 and window_steps(0.5, 0.2) == 1
     assert window_steps(0.2, 0.2) == 1
+    fast = np.stack([np.zeros_like(t), (TRAIN_SPEED_P999_MPS + 1.0) * t], -1)[None]
+    assert domain_flags(fast, 0.1)["speed"].tolist() == [True]  # read over 10 steps of 0.1 s
+    # reversing 3 m/s a second, then 5 m/s ahead for two: not against its heading now
+    rev = np.stack([np.zeros_like(t), np.where(t < -2.0, -10.0 - 3.0 * (t + 2.0), 5.0 * t)], -1)
+    assert domain_flags(rev[None], 0.1)["heading_vs_motion"].tolist() == [False]
+    assert domain_flags(rev[None, ::2], 0.2)["heading_vs_motion"].tolist() == [False]
 
 
 def test_exact_boundaries_of_the_flags():
@@ -122,6 +128,15 @@ def test_training_ranges_of_known_histories():
     assert out["windows"] == 5 and out["yaw_defined"] == 2
     assert out["yaw_rate_max_rad_s"] == pytest.approx(0.6)
     assert out["speed_max_mps"] == pytest.approx(max(20 * np.sin(0.3), 40 * np.sin(0.2), 3.0))
+    # moving 2 s to 1 s ago, standing, then 1.2 m in the last step: both seconds have a direction
+    # (the last one read from its own end, not a step earlier); two seconds of exactly 1 m: too
+    jump = np.zeros((16, 2))
+    jump[:15, 1] = -1.2 - 4.0 * np.clip(10 - np.arange(15), 0, 5) * DT  # 4 m/s from -2 s to -1 s
+    assert np.allclose([jump[15, 1] - jump[10, 1], jump[10, 1] - jump[5, 1], jump[14, 1] - jump[9, 1]], [1.2, 4.0, 0.8])
+    out = training_ranges([np.stack([jump, line(1.0)])], q=100)
+    assert out["yaw_defined"] == 2
+    fast = np.stack([np.zeros(31), 5.0 * np.arange(-30, 1) * 0.1], -1)[None]  # dt 0.1: 5 m/s
+    assert training_ranges([fast], dt_s=0.1, q=100)["speed_max_mps"] == pytest.approx(5.0)
     q50 = training_ranges([np.stack([turn, arc(20.0, 8.0), line(5.0)])], q=50)
     assert q50["yaw_rate_p50_rad_s"] == pytest.approx(0.4) and q50["speed_p50_mps"] == pytest.approx(20 * np.sin(0.3))
 
