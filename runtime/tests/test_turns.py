@@ -88,3 +88,45 @@ def test_the_predictor_mixes_by_the_bundles_rule_and_says_how_many(tmp_path):
     assert np.array_equal(got.trajectories[0, :15], plain.trajectories[0, :15])
     assert np.array_equal(got.trajectories[1:], plain.trajectories[1:])
     assert not np.allclose(got.trajectories[0, 15:], plain.trajectories[0, 15:])
+
+
+def test_the_rules_own_checks_name_the_bad_value():
+    for kw, msg in (({"min_yaw_rate_rad_s": 0.0, "share": 0.2}, r"min_yaw_rate_rad_s 0\.0; expected a positive rad/s"),
+                    ({"min_yaw_rate_rad_s": float("nan"), "share": 0.2}, r"min_yaw_rate_rad_s nan"),
+                    ({"min_yaw_rate_rad_s": 0.1, "share": 0.0}, r"share 0\.0; expected a share of K in \(0, 1\]"),
+                    ({"min_yaw_rate_rad_s": 0.1, "share": 0.2, "accels": ()},
+                     r"accels \[\] / omega_scales \[1\.0, 0\.5, 1\.5\]; expected at least one of each"),
+                    ({"min_yaw_rate_rad_s": 0.1, "share": 0.2, "omega_scales": ()},
+                     r"accels \[-1\.0, 0\.0\] / omega_scales \[\]")):
+        with pytest.raises(ValueError, match=msg):
+            TurnMix(**kw).check("here")
+    TurnMix(0.1, 1.0).check()  # all of K may be given
+
+
+def test_the_rule_to_json_and_back():
+    r = TurnMix(0.05, 0.25, (-2.0, 0.5), (1.0, 2.0))
+    d = r.to_json()
+    assert d == {"min_yaw_rate_rad_s": 0.05, "share": 0.25, "accels": [-2.0, 0.5], "omega_scales": [1.0, 2.0]}
+    assert TurnMix.from_json(d) == r
+    assert TurnMix.from_json({"min_yaw_rate_rad_s": 0.05, "share": 0.25}) == TurnMix(0.05, 0.25)  # defaults
+    assert TurnMix.from_json({"min_yaw_rate_rad_s": 0.05, "share": 0.25, "omega_scales": [3]}).omega_scales == (3.0,)
+
+
+def test_a_small_share_still_mixes_one_sample_and_counts_are_integers():
+    hist = circle_hist()[None]
+    traj = np.zeros((1, 2, 25, 2), np.float32)
+    out, counts = mix_in(traj, hist, TurnMix(0.05, 0.1), DT)  # round(2 x 0.1) = 0 -> 1
+    assert counts.tolist() == [1] and counts.dtype == np.int64
+    assert out[0, 1].any() and not out[0, 0].any()  # the last sample rolled out, the first kept
+
+
+def test_turning_at_another_sample_rate():
+    # dt 0.1 on a circle: the yaw rate is read over 10-step seconds (v / R either way)
+    v, r = 8.0, 40.0
+    th = (np.arange(31) - 30) * v * 0.1 / r
+    h = np.stack([r * np.cos(th) - r, r * np.sin(th)], -1)[None]
+    turns, yaw = turning(h, TurnMix(0.05, 0.2), 0.1)
+    assert turns.tolist() == [True] and yaw[0] == pytest.approx(v / r)
+    out, counts = mix_in(np.zeros((1, 20, 50, 2), np.float32), h, TurnMix(0.05, 0.2, (0.0,), (1.0,)), 0.1)
+    # the kept turn on the circle: 5 s at 8 m/s is 40 m of arc, the chord 2 R sin(1 / 2)
+    assert np.linalg.norm(out[0, -1, -1]) == pytest.approx(2 * r * np.sin(0.5), rel=1e-4)
