@@ -42,7 +42,7 @@ TESTS = {
     # the kinematic and turning rules: their own tests (known circles, lines, jumps by construction)
     "runtime/c2ftp_runtime/domain.py": ["runtime/tests/test_domain.py", "runtime/tests/test_sideways.py",
                                         "runtime/tests/test_turns.py"],
-    "runtime/c2ftp_runtime/kinematics.py": ["tests/test_ctra_grid.py", "tests/test_kinematic_base.py",
+    "runtime/c2ftp_runtime/kinematics.py": ["runtime/tests/test_kinematics.py", "tests/test_ctra_grid.py", "tests/test_kinematic_base.py",
                                             "runtime/tests/test_turns.py", "runtime/tests/test_sideways.py"],
     "runtime/c2ftp_runtime/turns.py": ["runtime/tests/test_turns.py", "runtime/tests/test_sideways.py"],
     "runtime/c2ftp_runtime/sideways.py": ["runtime/tests/test_sideways.py"],
