@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from c2ftp_runtime import DEFAULT_BUNDLE, InputError, LanePathMix, Predictor
-from c2ftp_runtime.lane_paths import mix_lane_paths, paths_in_frames, paths_per_target, rollout, turn_rad
+from c2ftp_runtime.lane_paths import (check_entries, check_paths, mix_lane_paths, paths_in_frames, paths_per_target,
+                                      rollout, turn_rad, turn_rads)
 
 DT, T_F = 0.2, 25
 R, V = 20.0, 8.0
@@ -248,3 +249,98 @@ def test_one_curving_path_among_straight_ones_fires_for_its_target_alone():
     np.testing.assert_array_equal(out[[0, 2]], traj[[0, 2]])
     want = [rollout(p, V, 0.0, T_F, DT) for p in (straight, quarter_circle())]
     np.testing.assert_allclose(out[1, 18:], np.array(want, np.float32), atol=1e-4)
+
+
+# --- the geometry's parts, each against an answer computed another way --------------------------
+
+def nearest_on(path, n=20001):
+    """The polyline's point nearest the origin, by dense sampling (independent of _arc)."""
+    seg = np.diff(path, axis=0)
+    u = np.linspace(0.0, 1.0, n)[:, None, None]
+    pts = (path[:-1][None] + u * seg[None]).reshape(-1, 2)
+    return pts[np.argmin(np.hypot(pts[:, 0], pts[:, 1]))]
+
+
+@pytest.mark.parametrize("path", [
+    np.array([[3.0, -10.0], [3.0, 50.0]]),  # a lane 3 m to the right
+    np.array([[-20.0, -20.0], [0.5, -20.0], [0.5, 40.0]]),  # nearest on the second segment
+    np.array([[5.0, -10.0], [5.0, 10.0], [1.0, 1.0], [1.0, 30.0]]),  # a segment level with the target is farther
+    np.array([[0.0, 5.0], [0.0, 40.0]]),  # begins ahead: its first point
+])
+def test_a_standing_rollout_sits_at_the_paths_nearest_point(path):
+    got = rollout(path, 0.0, 0.0, 3, DT)
+    np.testing.assert_allclose(got, np.repeat(nearest_on(path)[None], 3, 0), atol=1e-3)
+
+
+def test_rollout_points_lie_at_their_arc_lengths_on_an_l_shaped_lane():
+    path = np.array([[0.0, 0.0], [0.0, 10.0], [0.0, 10.0], [10.0, 10.0]])  # a repeated corner point
+    got = rollout(path, 2.0, 0.0, 25, 1.0)  # s = 2, 4, .., 50 m; clamped at 20
+    s = 2.0 * np.arange(1, 26)
+    want = np.where(s[:, None] <= 10, np.stack([np.zeros(25), s], -1), np.stack([s - 10, np.full(25, 10.0)], -1))
+    want[s > 20] = [10.0, 10.0]
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    np.testing.assert_allclose(rollout(path[[0, 1, 3]], 2.0, 0.0, 25, 1.0), got, atol=1e-12)
+
+
+def test_turns_of_short_and_long_paths_in_any_order():
+    short = np.array([[0.0, 0.0], [0.0, 0.5]])
+    straight = np.array([[0.0, 0.0], [0.0, 30.0]])
+    got = turn_rads([short, quarter_circle(), short, straight, quarter_circle(left=False), short])
+    # the quarter circles: pi / 2 less the two end chords' half angles (1 m chords on R = 20 m)
+    np.testing.assert_allclose(got, [0.0, np.pi / 2 - 1 / R, 0.0, 0.0, np.pi / 2 - 1 / R, 0.0], atol=2e-3)
+    # only the start far enough: still too short at its end for a heading
+    assert turn_rads([np.array([[0.0, 0.0], [0.0, 0.6], [0.9, 0.6]])]).tolist() == [0.0]
+
+
+def test_check_entries_names_a_one_point_path_among_good_ones():
+    good = [np.array([[0.0, 0.0], [0.0, 10.0]])]
+    with pytest.raises(InputError, match=r"t1\[0\]: a path of shape \[1, 2\]; expected a polyline \[P >= 2, 2\]"):
+        check_entries([("t0", good), ("t1", [np.array([[1.0, 2.0]])])])
+    with pytest.raises(InputError, match=r"x\[0\]: a path of shape \[1, 2\]"):
+        check_paths([[[1.0, 2.0]]], "x")
+    got = check_paths([[[0.0, 0.0], [1.0, 1.0]], [[2.0, 2.0], [3.0, 5.0]]], "y")
+    assert [g.tolist() for g in got] == [[[0.0, 0.0], [1.0, 1.0]], [[2.0, 2.0], [3.0, 5.0]]]
+    assert all(g.dtype == np.float64 for g in got)
+
+
+def test_the_mix_keeps_round_k_share_rollouts_and_counts_are_integers():
+    hist = np.stack([np.zeros(16), np.arange(-15, 1) * DT * V], -1)[None]
+    paths = [[quarter_circle(), quarter_circle(left=False), quarter_circle(r=30.0)]]  # 12 rollouts on offer
+    traj = np.zeros((1, 20, T_F, 2), np.float32)
+    out, counts, kin = mix_lane_paths(traj, hist, paths, LanePathMix(), DT)
+    assert counts.tolist() == [8] and counts.dtype == np.int64 and kin.dtype == np.int64
+    assert not out[0, :12].any() and out[0, 12:].any()
+    out2, counts2, _ = mix_lane_paths(traj[:, :2], hist, paths, LanePathMix(share=0.4), DT)  # round(0.8) = 1
+    assert counts2.tolist() == [1] and not out2[0, 0].any()
+
+
+def test_the_mix_reads_speed_at_the_given_sample_rate():
+    # dt 0.1: 8 m/s over 10-step seconds; read over 5 steps it would be 4 m/s (below nothing, but
+    # the rollouts start at the speed read): the first rollout goes 8 m/s along the circle
+    hist = np.stack([np.zeros(31), np.arange(-30, 1) * 0.1 * V], -1)[None]
+    traj = np.zeros((1, 20, 50, 2), np.float32)
+    out, counts, _ = mix_lane_paths(traj, hist, [[quarter_circle()]], LanePathMix(accels_mps2=(0.0,)), 0.1)
+    assert counts.tolist() == [1]
+    np.testing.assert_allclose(out[0, -1, 9], on_circle(V * 1.0), atol=2e-3)
+
+
+def test_paths_in_frames_for_several_targets_and_empty_entries():
+    ids = np.array([7, 8])
+    origin = np.array([[0.0, 0.0], [100.0, 0.0]])
+    forward = np.array([[0.0, 1.0], [0.0, 1.0]])
+    lanes = {7: [np.array([[0.0, 0.0], [0.0, 5.0]]), np.array([[1.0, 0.0], [1.0, 5.0]])],
+             8: [np.array([[100.0, 0.0], [100.0, 9.0]])]}
+    got = paths_in_frames(lanes, ids, origin, forward)
+    assert len(got[0]) == 2 and len(got[1]) == 1
+    np.testing.assert_allclose(got[1][0], [[0.0, 0.0], [0.0, 9.0]], atol=1e-12)  # target 8's own path
+    assert paths_in_frames({7: [], 8: None}, ids, origin, forward) == [[], None]
+
+
+def test_lane_path_settings_bounds():
+    LanePathMix(min_turn_rad=0.0, share=1.0)  # any curve, all of K
+    for kw, msg in (({"min_turn_rad": float("inf")}, r"min_turn_rad inf; expected radians >= 0"),
+                    ({"min_turn_rad": -0.1}, r"min_turn_rad -0\.1"),
+                    ({"share": 1.5}, r"share 1\.5; expected a share of K in \(0, 1\]"),
+                    ({"pull_away_mps2": (0.0,)}, r"pull_away_mps2 \[0\.0\]; expected accelerations > 0")):
+        with pytest.raises(InputError, match=msg):
+            LanePathMix(**kw)
