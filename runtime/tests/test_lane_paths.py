@@ -266,6 +266,7 @@ def nearest_on(path, n=20001):
     np.array([[-20.0, -20.0], [0.5, -20.0], [0.5, 40.0]]),  # nearest on the second segment
     np.array([[5.0, -10.0], [5.0, 10.0], [1.0, 1.0], [1.0, 30.0]]),  # a segment level with the target is farther
     np.array([[0.0, 5.0], [0.0, 40.0]]),  # begins ahead: its first point
+    np.array([[-10.0, 3.0], [10.0, 3.0], [10.0, 40.0]]),  # crossing 3 m ahead: mid-segment, not the corner
 ])
 def test_a_standing_rollout_sits_at_the_paths_nearest_point(path):
     got = rollout(path, 0.0, 0.0, 3, DT)
@@ -288,8 +289,13 @@ def test_turns_of_short_and_long_paths_in_any_order():
     got = turn_rads([short, quarter_circle(), short, straight, quarter_circle(left=False), short])
     # the quarter circles: pi / 2 less the two end chords' half angles (1 m chords on R = 20 m)
     np.testing.assert_allclose(got, [0.0, np.pi / 2 - 1 / R, 0.0, 0.0, np.pi / 2 - 1 / R, 0.0], atol=2e-3)
-    # only the start far enough: still too short at its end for a heading
-    assert turn_rads([np.array([[0.0, 0.0], [0.0, 0.6], [0.9, 0.6]])]).tolist() == [0.0]
+    # the end's heading from the first point, the only one a metre from the end: atan(0.5 / 1.5)
+    hook = np.array([[0.0, 0.0], [0.0, 1.5], [0.5, 1.5]])
+    assert turn_rads([hook])[0] == pytest.approx(np.arctan2(0.5, 1.5))
+    # no point a metre from the start (one is from the end): no heading, last of several or alone
+    back = np.array([[0.0, 0.0], [0.9, 0.0], [-0.5, 0.0]])
+    np.testing.assert_allclose(turn_rads([straight, back]), [0.0, 0.0])
+    assert turn_rads([back]).tolist() == [0.0]
 
 
 def test_check_entries_names_a_one_point_path_among_good_ones():
@@ -334,6 +340,10 @@ def test_paths_in_frames_for_several_targets_and_empty_entries():
     assert len(got[0]) == 2 and len(got[1]) == 1
     np.testing.assert_allclose(got[1][0], [[0.0, 0.0], [0.0, 9.0]], atol=1e-12)  # target 8's own path
     assert paths_in_frames({7: [], 8: None}, ids, origin, forward) == [[], None]
+    three = paths_in_frames({**lanes, 9: [np.array([[200.0, 0.0], [200.0, 4.0]])]}, np.array([7, 8, 9]),
+                            np.array([[0.0, 0.0], [100.0, 0.0], [200.0, 0.0]]), np.array([[0.0, 1.0]] * 3))
+    assert [len(x) for x in three] == [2, 1, 1]
+    np.testing.assert_allclose(three[2][0], [[0.0, 0.0], [0.0, 4.0]], atol=1e-12)  # target 9's own
 
 
 def test_lane_path_settings_bounds():
