@@ -48,7 +48,11 @@ def _export(a):
 
 def _predict(a):
     from c2ftp_runtime.cli import predict_file
-    predict_file(a)
+    lanes = None
+    if a.lanelet2:
+        from c2ftp.data.lanelet2 import lanelet2_map
+        lanes = lanelet2_map(a.lanelet2).for_targets  # looked up at each target's own frame
+    predict_file(a, lane_paths=lanes)
 
 
 def _inspect(a):
@@ -252,6 +256,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("predict", help="predict from a prepared .npz or a raw track CSV (c2ftp-runtime predict)")
     add_predict_args(s)
+    s.add_argument("--lanelet2", default=None, metavar="MAP",
+                   help="a Lanelet2 map with metric nodes (.osm / INTERACTION's .osm_xy) in the tracks' frame: "
+                        "samples along each vehicle's lanes where they curve (lane_paths)")
     s.set_defaults(func=_predict)
 
     s = sub.add_parser("bench", help="latency at scene scale: runtime vs torch eager (and a baseline "

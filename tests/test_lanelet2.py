@@ -155,3 +155,36 @@ def test_the_predictor_looks_the_lanes_up_from_its_own_frames(tmp_path):
     assert len(seen[1]) == 2 and all(np.allclose(a, b, atol=1e-6) for a, b in zip(seen[1], want))
     counts = dict(zip(tp.vehicle_ids.tolist(), tp.prediction.lane_path_samples.tolist()))
     assert counts[1] > 0 and counts[2] == 0
+
+
+def test_c2ftp_predict_with_a_lanelet2_map_says_where_each_targets_samples_came_from(tmp_path, capsys):
+    """`c2ftp predict --input tracks.csv --lanelet2 MAP`: vehicle 1 drives up the approach towards
+    the fork, vehicle 2 stands off the road; with the map 1's last samples follow its lanes (the
+    JSON says how many), without it none do; prepared samples with a map are refused."""
+    import json
+
+    from c2ftp.cli import main
+    o, _ = junction(tmp_path)
+    osm = o.write(tmp_path / "map.osm_xy")
+    t = np.round(np.arange(0.0, 3.01, 0.1), 2)
+    rows = [(1, ti, 0.2, 5.0 + 8.0 * ti) for ti in t] + [(2, ti, 40.0, 0.0) for ti in t]
+    (tmp_path / "tracks.csv").write_text("vehicle_id,t_s,x_m,y_m\n" + "".join(f"{v},{ti},{x},{y}\n" for v, ti, x, y in rows))
+    got = {}
+    for name, extra in (("map", ["--lanelet2", str(osm)]), ("none", [])):
+        out = tmp_path / f"{name}.json"
+        assert main(["predict", "--input", str(tmp_path / "tracks.csv"), "--out", str(out), "--steps", "1",
+                     "--threads", "1", *extra]) == 0
+        got[name] = {d["target"]: d for d in json.loads(out.read_text())["targets"]}
+    assert got["map"][1]["lane_path_samples"] == 8 and got["map"][2]["lane_path_samples"] == 0
+    assert got["none"][1]["lane_path_samples"] == 0 and got["none"][2]["lane_path_samples"] == 0
+    assert got["map"][1]["trajectories_m"][:12] == got["none"][1]["trajectories_m"][:12]  # the model's, untouched
+    assert got["map"][2] == got["none"][2]
+    assert all("kinematic_samples" in d for d in got["map"].values())
+    npz = tmp_path / "s.npz"
+    np.savez(npz, hist=np.zeros((1, 16, 2), np.float32), nbrs=np.zeros((1, 39, 16, 2), np.float32),
+             nbrs_mask=np.zeros((1, 39), bool))
+    capsys.readouterr()
+    assert main(["predict", "--input", str(npz), "--out", str(tmp_path / "x.json"), "--lanelet2", str(osm)]) == 2
+    assert "prepared samples with lane paths from a map; expected a track .csv" in capsys.readouterr().err
+    assert main(["predict", "--input", str(tmp_path / "tracks.csv"), "--out", str(tmp_path / "y.json"),
+                 "--lanelet2", str(tmp_path / "nowhere.osm")]) == 2

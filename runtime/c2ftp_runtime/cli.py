@@ -77,8 +77,10 @@ def load_samples(path: Path) -> tuple:
         raise InputError(f"{path}: not a readable .npz ({e})") from None
 
 
-def predict_file(a) -> None:
-    """``predict``: a prepared .npz (hist, nbrs, nbrs_mask) or a track CSV -> predictions."""
+def predict_file(a, lane_paths=None) -> None:
+    """``predict``: a prepared .npz (hist, nbrs, nbrs_mask) or a track CSV -> predictions.
+    ``lane_paths``: predict_tracks' (a dict, or a function of the targets' ids, origins and
+    directions, e.g. a LaneMap's for_targets); track input only."""
     from .io import read_tracks_csv, write_prediction
     from .predictor import Predictor
     fmt = a.format or {".json": "json", ".csv": "csv"}.get(Path(a.out).suffix, "npz")
@@ -92,10 +94,14 @@ def predict_file(a) -> None:
                   plausibility=not a.no_plausibility, providers=_providers(a.providers))
     extra = {}
     if path.suffix == ".npz":
+        if lane_paths is not None:
+            raise InputError(f"{path}: prepared samples with lane paths from a map; expected a track .csv in the "
+                             "map's frame (the map is looked up at each track's position)")
         out = p.predict(*load_samples(path))
     else:
         t = read_tracks_csv(path)
-        tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane, heading_rad=t.heading_rad)
+        tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane, heading_rad=t.heading_rad,
+                              **({} if lane_paths is None else {"lane_paths": lane_paths}))
         out = tp.prediction
         extra = {"vehicle_id": tp.vehicle_ids, "origin_xy": tp.origin_xy, "forward_xy": tp.forward_xy,
                  "trajectories_xy": tp.trajectories_xy}

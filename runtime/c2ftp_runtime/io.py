@@ -136,8 +136,19 @@ def read_tracks_csv(path) -> Tracks:
 PREDICTION_FORMATS = ("npz", "json", "csv")
 
 
+def sources(out) -> dict:
+    """Where each target's K samples came from, as counts of its last ones [B] (the model's are the
+    rest): ``kinematic_samples`` (turns.py, sideways.py) and ``lane_path_samples`` (lane_paths.py);
+    0 where the Prediction does not say."""
+    b = out.trajectories.shape[0]
+    return {name: (np.zeros(b, np.int64) if v is None else np.asarray(v, np.int64))
+            for name, v in (("kinematic_samples", getattr(out, "kinematic", None)),
+                            ("lane_path_samples", getattr(out, "lane_path_samples", None)))}
+
+
 def write_prediction(path: Path, fmt: str, out, extra: dict, dt_s: float) -> None:
-    """npz: every array; json: one object per target; csv: one row per (target, sample, step).
+    """npz: every array; json: one object per target; csv: one row per (target, sample, step);
+    npz and json also say how many of each target's samples are kinematic or along lane paths.
     ``out``: a Prediction; ``extra``: vehicle_id / origin_xy / forward_xy / trajectories_xy of
     predict_tracks. Written atomically."""
     if fmt not in PREDICTION_FORMATS:
@@ -147,13 +158,15 @@ def write_prediction(path: Path, fmt: str, out, extra: dict, dt_s: float) -> Non
     if fmt == "npz":
         buf = io.BytesIO()
         np.savez(buf, trajectories=out.trajectories, mode_probs=out.mode_probs, coarse=out.coarse,
-                 mode=out.mode, **extra)
+                 mode=out.mode, **sources(out), **extra)
         data = buf.getvalue()
     elif fmt == "json":
         targets = []
+        src = sources(out)
         for i in range(b):
             t = {"target": int(ids[i]) if "vehicle_id" in extra else i, "mode": int(out.mode[i]),
                  "mode_probs": [round(float(v), 6) for v in out.mode_probs[i]],
+                 **{k: int(v[i]) for k, v in src.items()},
                  "trajectories_m": np.round(out.trajectories[i].astype(np.float64), 4).tolist()}
             if "origin_xy" in extra:
                 t["origin_xy_m"] = [float(v) for v in extra["origin_xy"][i]]

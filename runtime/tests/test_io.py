@@ -149,10 +149,24 @@ def test_npz_holds_every_array_and_the_extras(tmp_path):
     p = prediction()
     write_prediction(tmp_path / "p.npz", "npz", p, {"vehicle_id": np.array([11, 12])}, 0.2)
     with np.load(tmp_path / "p.npz") as z:
-        assert sorted(z.files) == ["coarse", "mode", "mode_probs", "trajectories", "vehicle_id"]
+        assert sorted(z.files) == ["coarse", "kinematic_samples", "lane_path_samples", "mode", "mode_probs",
+                                   "trajectories", "vehicle_id"]
+        assert z["kinematic_samples"].tolist() == [0, 0] and z["lane_path_samples"].tolist() == [0, 0]  # not said
         assert np.array_equal(z["trajectories"], p.trajectories) and z["vehicle_id"].tolist() == [11, 12]
         assert np.array_equal(z["mode_probs"], p.mode_probs) and np.array_equal(z["coarse"], p.coarse)
         assert z["mode"].tolist() == [0, 3]
+
+
+def test_npz_and_json_say_where_each_targets_samples_came_from(tmp_path):
+    p = prediction()
+    p.kinematic, p.lane_path_samples = np.array([5, 0]), np.array([0, 8])
+    write_prediction(tmp_path / "p.npz", "npz", p, {}, 0.2)
+    with np.load(tmp_path / "p.npz") as z:
+        assert z["kinematic_samples"].tolist() == [5, 0] and z["lane_path_samples"].tolist() == [0, 8]
+        assert z["kinematic_samples"].dtype == np.int64
+    write_prediction(tmp_path / "p.json", "json", p, {}, 0.2)
+    t = json.loads((tmp_path / "p.json").read_text())["targets"]
+    assert [(d["kinematic_samples"], d["lane_path_samples"]) for d in t] == [(5, 0), (0, 8)]
 
 
 def test_json_by_target_index_or_vehicle_with_its_frame(tmp_path):
