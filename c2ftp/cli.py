@@ -12,8 +12,9 @@ from c2ftp.training.recipes import RECIPES
 from c2ftp_runtime.cli import (OneLineParser, add_predict_args, int_list, nonneg_int, positive_float, positive_int,
                                positive_int_list, run)
 
-SOURCES = ("ngsim", "ngsim-metric", "commonroad", "highd")  # the readers of c2ftp.data.prepare.READERS
-SOURCE_HELP = "which reader: ngsim (raw NGSIM), ngsim-metric (metric CSVs), commonroad (XML scenes), highd"
+SOURCES = ("ngsim", "ngsim-metric", "commonroad", "highd", "interaction")  # c2ftp.data.prepare.READERS
+SOURCE_HELP = ("which reader: ngsim (raw NGSIM), ngsim-metric (metric CSVs), commonroad (XML scenes), highd, "
+               "interaction (vehicle_tracks_*.csv)")
 
 
 def _prepare(a):

@@ -46,6 +46,7 @@ TESTS = {
                                             "runtime/tests/test_turns.py", "runtime/tests/test_sideways.py"],
     "runtime/c2ftp_runtime/turns.py": ["runtime/tests/test_turns.py", "runtime/tests/test_sideways.py"],
     "runtime/c2ftp_runtime/sideways.py": ["runtime/tests/test_sideways.py"],
+    "c2ftp/data/interaction.py": ["tests/test_interaction.py"],
     "runtime/c2ftp_runtime/lane_paths.py": ["runtime/tests/test_lane_paths.py", "tests/test_scene_lanes.py"],
     # c2ftp: data
     "c2ftp/data/augment.py": ["tests/test_augment.py"],

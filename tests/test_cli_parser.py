@@ -116,7 +116,7 @@ def test_replay_hands_every_option_to_replay_and_writes_its_report(monkeypatch, 
 def test_sources_are_the_readers_prepare_has():
     from c2ftp.cli import SOURCES
     from c2ftp.data.prepare import READERS
-    assert SOURCES == tuple(READERS) == ("ngsim", "ngsim-metric", "commonroad", "highd")
+    assert SOURCES == tuple(READERS) == ("ngsim", "ngsim-metric", "commonroad", "highd", "interaction")
 
 
 def test_top_level_help_names_the_commands_and_what_each_does(capsys):
@@ -150,17 +150,17 @@ def test_required_arguments_are_refused_when_missing(argv, missing, capsys):
 
 
 @pytest.mark.parametrize("argv,allowed", [
-    (["prepare", "--source", "lyft", "x", "--out", "o"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd'"),
+    (["prepare", "--source", "lyft", "x", "--out", "o"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd', 'interaction'"),
     (["prepare", "--source", "ngsim", "x", "--out", "o", "--split", "random"], "'by-vehicle', 'all'"),
     (["train", "lstm", "--data", "d", "--out", "r"], "'coarse', 'denoiser', 'joint', 'refine', 'vlstm', 'wta'"),
     (["train", "coarse", "--data", "d", "--out", "r", "--preset", "big"], "'edge', 'reference'"),
-    (["evaluate", "--bundle", "b", "--source", "lyft"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd'"),
+    (["evaluate", "--bundle", "b", "--source", "lyft"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd', 'interaction'"),
     (["evaluate", "--bundle", "b", "--placement", "best"], "'top_mode', 'by_probability'"),
     (["evaluate", "--bundle", "b", "--noise", "sobol"], "'independent', 'latin_hypercube'"),
     (["evaluate", "--bundle", "b", "--split", "dev"], "'test', 'all', 'train', 'val'"),
     (["export", "--checkpoint", "c", "--out", "o", "--placement", "best"], "'top_mode', 'by_probability'"),
     (["export", "--checkpoint", "c", "--out", "o", "--noise", "sobol"], "'independent', 'latin_hypercube'"),
-    (["replay", "--source", "lyft", "x"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd'"),
+    (["replay", "--source", "lyft", "x"], "'ngsim', 'ngsim-metric', 'commonroad', 'highd', 'interaction'"),
 ])
 def test_a_value_outside_the_choices_is_refused_naming_them(argv, allowed, capsys):
     with pytest.raises(SystemExit) as e:

@@ -13,6 +13,8 @@ from c2ftp_runtime.manifest import sha256_file as sha256
 from .commonroad import PATTERNS as COMMONROAD_PATTERNS
 from .commonroad import read_commonroad
 from .highd import read_highd
+from .interaction import PATTERNS as INTERACTION_PATTERNS
+from .interaction import read_interaction
 from .ngsim import read_ngsim
 from .ngsim_metric import read_ngsim_metric
 from .paths import expand_files
@@ -22,9 +24,10 @@ from .tracks import DataFormatError, TrackTable
 READERS = {"ngsim": (read_ngsim, ("*.txt", "*.csv")),
            "ngsim-metric": (read_ngsim_metric, ("*.csv",)),
            "commonroad": (read_commonroad, COMMONROAD_PATTERNS),
-           "highd": (read_highd, ("*_tracks.csv",))}
+           "highd": (read_highd, ("*_tracks.csv",)),
+           "interaction": (read_interaction, INTERACTION_PATTERNS)}
 SPLIT_BY = {"ngsim": "vehicle", "ngsim-metric": "vehicle", "commonroad": "recording",
-            "highd": "vehicle"}
+            "highd": "vehicle", "interaction": "recording"}
 
 
 def expand_paths(source: str, paths) -> list[Path]:
