@@ -69,11 +69,13 @@ def test_prepared_windows_turn_on_the_circle_and_go_straight_on_the_line(tmp_pat
 def test_bad_files_are_refused_naming_the_file_and_what_was_expected(tmp_path):
     p = tmp_path / "vehicle_tracks_001.csv"
     p.write_text("track_id,frame_id,timestamp_ms,agent_type,x,y\n1,1,0,car,0,0\n")
-    with pytest.raises(DataFormatError, match=r"missing column\(s\) \['psi_rad', 'length', 'width'\]"):
+    with pytest.raises(DataFormatError, match=r"vehicle_tracks_001.csv: missing column\(s\) \['psi_rad', 'length', 'width'\]"):
         read_interaction(p)
     p.write_text(HEADER + "\n1,1,100,car,0,0,0,0,0,4,2\n1,2,100,car,1,0,0,0,0,4,2\n")
-    with pytest.raises(DataFormatError, match=r"line 3: vehicle 1 time 0.100 s does not increase"):
+    with pytest.raises(DataFormatError, match=r"vehicle_tracks_001.csv: line 3: vehicle 1 time 0.100 s does not increase"):
         read_interaction(p)
+    p.write_text(HEADER + "\n1,1,0,car,0,0,0,0,0,nan,2\n")  # an unknown length is read
+    assert np.isnan(read_interaction(p).length_m[0])
     p.write_text(HEADER + "\n1,1,0,car,0,nan,0,0,0,4,2\n")
     with pytest.raises(DataFormatError, match=r"line 2: a non-finite track_id, time, position or psi_rad"):
         read_interaction(p)
