@@ -107,6 +107,24 @@ def test_exact_boundaries_of_the_flags():
             domain_flags(bad)
 
 
+def test_heading_against_motion_reads_the_whole_last_second():
+    # dt 0.2: reversing 1 m a step, then 6.5 m ahead in the last step: over the last second 2.5 m
+    # ahead (not against the heading; the second ending a step earlier was 5 m backwards)
+    steps = np.zeros((15, 2))
+    steps[:, 1] = -1.0
+    steps[-1, 1] = 6.5
+    h = np.concatenate([np.zeros((1, 2)), np.cumsum(steps, 0)])
+    h -= h[-1]
+    assert domain_flags(h[None])["heading_vs_motion"].tolist() == [False]
+    # dt 0.1: 0.8 m a step ahead, then 0.2 m a step back for the last 5: 3 m ahead over the second
+    t = np.zeros((30, 2))
+    t[:, 1] = 0.8
+    t[-5:, 1] = -0.2
+    h = np.concatenate([np.zeros((1, 2)), np.cumsum(t, 0)])
+    h -= h[-1]
+    assert domain_flags(h[None], 0.1)["heading_vs_motion"].tolist() == [False]
+
+
 def test_wrap_into_minus_pi_to_pi():
     assert wrap(np.array([1.5 * np.pi, -1.5 * np.pi, np.pi, 0.25, 5 * np.pi / 2])) == pytest.approx(
         [-0.5 * np.pi, 0.5 * np.pi, -np.pi, 0.25, 0.5 * np.pi])
