@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .domain import moves_sideways, window_steps
+from .domain import displacement, moves_sideways, window_steps
 from .errors import InputError
 from .kinematics import ctra_rollout
 from .lane_paths import LanePathMix
@@ -61,7 +61,7 @@ def mix_sideways(traj: np.ndarray, model: np.ndarray, hist: np.ndarray, mix: Sid
     acc = np.asarray(mix.accels_mps2[:max(1, int(round(k * mix.share)))], np.float64)
     n = acc.size
     w = window_steps(dt_s)
-    v = np.maximum((hist[idx, -1, 1] - hist[idx, -1 - w, 1]) / (w * dt_s), 0.0).astype(np.float64)
+    v = np.maximum(displacement(hist[idx], -1, w)[:, 1] / (w * dt_s), 0.0)  # along +y, the last second
     roll = ctra_rollout(np.repeat(v, n), np.full(idx.size * n, np.pi / 2), np.tile(acc, idx.size)[:, None],
                         np.zeros((idx.size * n, 1)), t_f, dt_s)  # [idx * n, 1, T, 2]
     out, counts = traj.copy(), kinematic.copy()
