@@ -101,7 +101,7 @@ def predict_file(a, lane_paths=None) -> None:
     else:
         t = read_tracks_csv(path)
         tp = p.predict_tracks(t.vehicle_id, t.t_s, t.x_m, t.y_m, t.lane, heading_rad=t.heading_rad,
-                              **({} if lane_paths is None else {"lane_paths": lane_paths}))
+                              lane_paths=lane_paths)
         out = tp.prediction
         extra = {"vehicle_id": tp.vehicle_ids, "origin_xy": tp.origin_xy, "forward_xy": tp.forward_xy,
                  "trajectories_xy": tp.trajectories_xy}
