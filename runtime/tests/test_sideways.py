@@ -152,3 +152,16 @@ def test_the_predictor_mixes_only_the_sideways_target():
     np.testing.assert_array_equal(on.trajectories[0, :k - 5], off.trajectories[0, :k - 5])
     np.testing.assert_allclose(on.trajectories[0, k - 5:, :, 0], 0.0, atol=1e-6)  # along +y, not across
     assert np.abs(off.trajectories[0, :, -1, 0]).max() > 5.0  # the model alone sends it across the road
+
+
+def test_the_speed_is_read_over_the_rates_own_window():
+    # dt 0.3: the window is 3 steps (0.9 s); the last 3 steps go 0.5 m aside and 0.1 m ahead each,
+    # the ones before 1 m ahead: the speed along +y is 0.3 m / 0.9 s
+    steps = np.tile([0.0, 1.0], (15, 1))
+    steps[-3:] = [0.5, 0.1]
+    h = np.concatenate([np.zeros((1, 2)), np.cumsum(steps, 0)])
+    h -= h[-1]
+    zeros = np.zeros((1, 20, 17, 2), np.float32)
+    out, kin = mix_sideways(zeros, zeros, h[None], SidewaysMix(), 0.3, np.zeros(1, np.int64))
+    assert kin.tolist() == [5]
+    np.testing.assert_allclose(out[0, 15, :, 1], 0.3 / 0.9 * 0.3 * np.arange(1, 18), atol=1e-5)
